@@ -72,3 +72,13 @@ pub enum SimError {
         time_s: f64,
     },
 }
+
+impl SimError {
+    /// Time [s], step and location of a divergence; `None` for a cancelled run.
+    pub fn place(&self) -> Option<(f64, u64, &str)> {
+        match self {
+            SimError::Diverged { time_s, step, location, .. } => Some((*time_s, *step, location)),
+            SimError::Cancelled { .. } => None,
+        }
+    }
+}

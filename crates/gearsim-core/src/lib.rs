@@ -26,6 +26,7 @@ pub mod fe;
 pub mod features;
 pub mod model;
 pub mod presets;
+pub mod rng;
 pub mod signals;
 pub mod solver;
 

@@ -53,6 +53,31 @@ impl Observer for SignalBuffer {
     }
 }
 
+/// `*`-pattern match, the one used for signal selection everywhere (features, waveforms,
+/// sweep specs): `*` matches any run of characters, including none; every other character
+/// matches itself. Linear-time backtracking on the last `*`.
+pub fn glob_match(pattern: &str, name: &str) -> bool {
+    let (p, n) = (pattern.as_bytes(), name.as_bytes());
+    let (mut i, mut j, mut star, mut mark) = (0, 0, None, 0);
+    while j < n.len() {
+        if i < p.len() && p[i] != b'*' && p[i] == n[j] {
+            i += 1;
+            j += 1;
+        } else if i < p.len() && p[i] == b'*' {
+            star = Some(i);
+            mark = j;
+            i += 1;
+        } else if let Some(s) = star {
+            i = s + 1;
+            mark += 1;
+            j = mark;
+        } else {
+            return false;
+        }
+    }
+    p[i..].iter().all(|&c| c == b'*')
+}
+
 /// Mean, RMS, minimum and maximum of a slice (the `simulate` summary).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Summary {
@@ -81,5 +106,23 @@ impl Summary {
             hi = hi.max(v);
         }
         Self { mean: s / n, rms: (s2 / n).sqrt(), min: lo, max: hi }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::glob_match;
+
+    #[test]
+    fn glob() {
+        assert!(glob_match("gear*_alpha", "gear1_alpha"));
+        assert!(glob_match("gear*_alpha", "gear12_alpha"));
+        assert!(!glob_match("gear*_alpha", "gear1_omega"));
+        assert!(glob_match("*", "anything") && glob_match("*", ""));
+        assert!(glob_match("mesh*_force", "mesh2_force"));
+        assert!(!glob_match("a*a", "a"));
+        assert!(glob_match("a*b*c", "axxbyyc") && glob_match("a*b*c", "aXbYbc"));
+        assert!(!glob_match("a*b*c", "axxcyyb"));
+        assert!(!glob_match("abc", "abcd") && !glob_match("abcd", "abc"));
     }
 }

@@ -11,11 +11,11 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use gearsim_core::features::rng::GaussianRng;
 use gearsim_core::features::synthetic::SyntheticCase;
 use gearsim_core::features::{
     CaseSignals, FeatureSettings, SignalRef, SpectrumAnalyzer, TachoRef, extract, gear,
 };
+use gearsim_core::rng::GaussianRng;
 
 /// Exit status of the script when numpy or scipy cannot be imported.
 const SKIP_STATUS: i32 = 3;

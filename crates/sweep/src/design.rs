@@ -10,47 +10,38 @@ use serde::{Deserialize, Serialize};
 
 use crate::value::{ColumnType, Value};
 
-/// The SplitMix64 finaliser (Steele, Lea and Flood 2014): a bijective 64-bit mix.
-pub fn splitmix64(z: u64) -> u64 {
-    let mut z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
+use gearsim_core::rng::{SplitMix64, mix64};
 
-/// The seed of case `case_index`: `splitmix64(master_seed ^ splitmix64(case_index))`.
+/// The seed of case `case_index`: `splitmix64(master_seed ^ splitmix64(case_index))`, with
+/// splitmix64 the one-step output [`mix64`].
 pub fn case_seed(master_seed: u64, case_index: u64) -> u64 {
-    splitmix64(master_seed ^ splitmix64(case_index))
+    mix64(master_seed ^ mix64(case_index))
 }
 
 /// The default seed of design block `block` (0-based) of a `random` or `lhs` design:
 /// `splitmix64(master_seed ^ splitmix64(0x5EED_B10C_0000_0000 + block))`.
 pub fn block_seed(master_seed: u64, block: usize) -> u64 {
-    splitmix64(master_seed ^ splitmix64(0x5EED_B10C_0000_0000 + block as u64))
+    mix64(master_seed ^ mix64(0x5EED_B10C_0000_0000 + block as u64))
 }
 
-/// A SplitMix64 stream: small, fast, and good enough to place design points.
+/// A SplitMix64 stream ([`gearsim_core::rng::SplitMix64`]) with the draws designs need.
 #[derive(Debug, Clone)]
-pub struct Rng(u64);
+pub struct Rng(SplitMix64);
 
 impl Rng {
     /// A stream starting from `seed`.
     pub fn new(seed: u64) -> Self {
-        Rng(seed)
+        Rng(SplitMix64(seed))
     }
 
     /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
 
     /// A uniform float in [0, 1) with 53 random bits.
     pub fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+        self.0.next_f64()
     }
 
     /// A uniform integer in `0..n` (n > 0), by rejection (no modulo bias).

@@ -8,33 +8,11 @@
 use gearsim_core::case::{CaseError, run_case_with};
 use gearsim_core::features::{FeatureError, FeatureExtractor, FeatureSettings};
 use gearsim_core::model::Model;
+use gearsim_core::signals::glob_match;
 use gearsim_core::{ModelConfig, SimError};
 
 /// The spec's `[features]` table: `gearsim_core`'s feature settings (see `docs/features.md`).
 pub type FeatureConfig = FeatureSettings;
-
-/// `*`-pattern match (`*` matches any run of characters, including none).
-pub fn glob_match(pattern: &str, name: &str) -> bool {
-    let (p, n) = (pattern.as_bytes(), name.as_bytes());
-    let (mut i, mut j, mut star, mut mark) = (0, 0, None, 0);
-    while j < n.len() {
-        if i < p.len() && p[i] != b'*' && p[i] == n[j] {
-            i += 1;
-            j += 1;
-        } else if i < p.len() && p[i] == b'*' {
-            star = Some(i);
-            mark = j;
-            i += 1;
-        } else if let Some(s) = star {
-            i = s + 1;
-            mark += 1;
-            j = mark;
-        } else {
-            return false;
-        }
-    }
-    p[i..].iter().all(|&c| c == b'*')
-}
 
 /// Indices into [`Model::signals`] of the signals `patterns` select, in the model's order.
 pub fn select_signals(model: &Model, patterns: &[String]) -> Vec<usize> {
@@ -75,8 +53,17 @@ pub enum Outcome {
         /// Waveform samples (empty when none were requested).
         waveforms: Vec<Vec<f32>>,
     },
-    /// The solver stopped on a non-finite or unphysical state.
-    Diverged(String),
+    /// The solver stopped on a non-finite or unphysical state: when and where.
+    Diverged {
+        /// Simulated time of the divergence [s].
+        time_s: f64,
+        /// Time step at which it was seen.
+        step: u64,
+        /// Which degree of freedom (`gear1 tooth 3`, `mesh1 pair 12 (Drive flank)`).
+        location: String,
+        /// The whole message.
+        message: String,
+    },
     /// Any other error (invalid case config, feature error).
     Failed(String),
     /// `cancel` returned true (time limit or interruption).
@@ -111,8 +98,10 @@ pub fn execute(
     let out = match run_case_with(cfg, extractor, seed, cancel) {
         Ok(out) => out,
         Err(CaseError::Sim(SimError::Cancelled { .. })) => return Outcome::Cancelled,
-        Err(e @ CaseError::Sim(SimError::Diverged { .. })) => {
-            return Outcome::Diverged(e.to_string());
+        Err(CaseError::Sim(e @ SimError::Diverged { .. })) => {
+            let (time_s, step, location) = e.place().expect("a divergence has a place");
+            let location = location.to_string();
+            return Outcome::Diverged { time_s, step, location, message: e.to_string() };
         }
         Err(CaseError::Config(e)) => return Outcome::Failed(format!("invalid case config: {e}")),
         Err(e) => return Outcome::Failed(e.to_string()),
@@ -152,16 +141,6 @@ pub fn execute(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn globs() {
-        assert!(glob_match("gear*_alpha", "gear1_alpha"));
-        assert!(glob_match("*", "x"));
-        assert!(glob_match("mesh*_force", "mesh12_force"));
-        assert!(!glob_match("gear*_alpha", "gear1_omega"));
-        assert!(glob_match("a*b*c", "aXbYbc"));
-        assert!(!glob_match("abc", "abcd"));
-    }
 
     #[test]
     fn short_case_gives_the_announced_columns() {

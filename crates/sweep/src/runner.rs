@@ -727,7 +727,7 @@ fn run_one(
         Ok(Outcome::Ok { features, waveforms }) => {
             (Status::Ok, None, Some(features), window.map(|_| waveforms))
         }
-        Ok(Outcome::Diverged(m)) => (Status::Diverged, Some(m), None, None),
+        Ok(Outcome::Diverged { message, .. }) => (Status::Diverged, Some(message), None, None),
         Ok(Outcome::Failed(m)) => (Status::Failed, Some(m), None, None),
         Ok(Outcome::Cancelled) if timed_out.load(Ordering::Relaxed) => (
             Status::Timeout,

@@ -463,7 +463,7 @@ impl OrderAnalyzer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::features::rng::GaussianRng;
+    use crate::rng::GaussianRng;
     use std::f64::consts::PI;
 
     /// An angle with a 2 % once-per-rev speed ripple, so samples per revolution are not whole

@@ -22,7 +22,6 @@
 //! then 8 TSA condition indicators. Names are `<signal>__<feature>`.
 
 pub mod gear;
-pub mod rng;
 pub mod sensor;
 pub mod settings;
 pub mod spectrum;
@@ -658,7 +657,7 @@ fn condition_signal(
         None => return false,
     }
     if let Some(snr) = s.noise_snr_db {
-        add_noise(work, snr, rng::stream_seed(seed, name));
+        add_noise(work, snr, crate::rng::stream_seed(seed, name));
     }
     true
 }

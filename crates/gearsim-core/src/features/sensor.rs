@@ -10,8 +10,8 @@
 //! would alias survives above -80 dB.
 
 use super::FeatureError;
-use super::rng::GaussianRng;
 use super::time_domain::time_stats;
+use crate::rng::GaussianRng;
 
 /// Attenuation of the anti-alias filter from the lower Nyquist frequency up [dB]. 80 dB keeps
 /// aliases below a 16-bit acquisition's quantisation floor (~96 dB full scale for a full-scale
@@ -224,7 +224,7 @@ pub fn interpolate_linear(x: &[f64], positions: impl Iterator<Item = f64>, out: 
 /// Adds white Gaussian noise to `x` at `snr_db`, the ratio of the signal's *variance* to the
 /// noise variance: the mean is a sensor offset, not signal power (otherwise the large mean of
 /// a torque or force would drown its ripple). The stream is seeded by `seed` (use
-/// [`super::rng::stream_seed`] of the case seed and signal name). Returns the noise standard
+/// [`crate::rng::stream_seed`] of the case seed and signal name). Returns the noise standard
 /// deviation; a constant signal gets none.
 pub fn add_noise(x: &mut [f64], snr_db: f64, seed: u64) -> f64 {
     let sigma_signal = time_stats(x).std;

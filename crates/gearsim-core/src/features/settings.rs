@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use super::FeatureError;
 use super::spectrum::WindowKind;
+use crate::signals::glob_match;
 
 /// A frequency band whose power becomes the feature `band_<name>`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -235,29 +236,6 @@ impl FeatureSettings {
     }
 }
 
-/// `*`-only glob: `*` matches any run of characters (including none), everything else itself.
-pub fn glob_match(pattern: &str, name: &str) -> bool {
-    let parts: Vec<&str> = pattern.split('*').collect();
-    if parts.len() == 1 {
-        return pattern == name;
-    }
-    let (first, last) = (parts[0], parts[parts.len() - 1]);
-    if !name.starts_with(first)
-        || !name[first.len()..].ends_with(last)
-        || name.len() < first.len() + last.len()
-    {
-        return false;
-    }
-    let mut rest = &name[first.len()..name.len() - last.len()];
-    for mid in &parts[1..parts.len() - 1] {
-        match rest.find(mid) {
-            Some(i) => rest = &rest[i + mid.len()..],
-            None => return false,
-        }
-    }
-    true
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -295,15 +273,7 @@ mod tests {
     }
 
     #[test]
-    fn features_settings_glob() {
-        assert!(glob_match("gear*_alpha", "gear1_alpha"));
-        assert!(glob_match("gear*_alpha", "gear12_alpha"));
-        assert!(!glob_match("gear*_alpha", "gear1_omega"));
-        assert!(glob_match("*", "anything"));
-        assert!(glob_match("mesh*_force", "mesh2_force"));
-        assert!(!glob_match("a*a", "a"));
-        assert!(glob_match("a*b*c", "axxbyyc"));
-        assert!(!glob_match("a*b*c", "axxcyyb"));
+    fn features_settings_select() {
         let s = FeatureSettings::default();
         assert!(s.selects("defect_tooth_accel") && !s.selects("gear1_phi"));
     }

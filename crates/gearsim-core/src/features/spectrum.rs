@@ -468,7 +468,7 @@ pub fn amplitude_near(spec: &Spectrum, f_hz: f64, half_width_hz: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::features::rng::GaussianRng;
+    use crate::rng::GaussianRng;
     use std::f64::consts::PI;
 
     fn tones(n: usize, fs: f64, parts: &[(f64, f64, f64)]) -> Vec<f64> {

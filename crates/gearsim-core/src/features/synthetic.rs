@@ -9,8 +9,8 @@
 
 use std::f64::consts::PI;
 
-use super::rng::GaussianRng;
 use super::{MeshRef, SignalRef, TachoRef};
+use crate::rng::GaussianRng;
 
 /// Teeth of gears 1 to 4.
 pub const TEETH: [u32; 4] = [30, 47, 19, 61];

@@ -178,7 +178,7 @@ pub fn normalized_even_moment(x: &[f64], k: u32, scale: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::features::rng::GaussianRng;
+    use crate::rng::GaussianRng;
 
     #[test]
     fn features_time_gaussian_noise_kurtosis_and_skewness_within_sampling_bounds() {

@@ -1,5 +1,6 @@
-//! Seeded pseudo-random numbers for sensor noise: splitmix64 for seeding, xoshiro256** for the
-//! stream and Marsaglia's polar method for Gaussian deviates.
+//! Seeded pseudo-random numbers, the one source of randomness in gearsim: splitmix64 for
+//! seeding (case seeds, per-signal streams, design points), xoshiro256** for long streams and
+//! Marsaglia's polar method for Gaussian deviates.
 //!
 //! Written by hand rather than pulled from `rand` so that the noise of a dataset is pinned by
 //! this file alone: a dependency upgrade can never change the bytes of a published sweep.
@@ -14,6 +15,30 @@ pub fn splitmix64(state: &mut u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
+}
+
+/// The splitmix64 output for state `z` (one step from `z`, without keeping the state): a
+/// bijective 64-bit mix, used to derive seeds (`case_seed = mix64(master ^ mix64(index))`).
+pub fn mix64(z: u64) -> u64 {
+    let mut s = z;
+    splitmix64(&mut s)
+}
+
+/// A splitmix64 stream: small and fast, for placing design points (not for long noise
+/// streams, see [`Xoshiro256StarStar`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SplitMix64(pub u64);
+
+impl SplitMix64 {
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        splitmix64(&mut self.0)
+    }
+
+    /// A uniform deviate in [0, 1) with 53 random bits.
+    pub fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
 }
 
 /// 64-bit FNV-1a hash of a byte string: a stable, dependency-free way to turn a signal name
@@ -132,7 +157,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn features_rng_xoshiro_matches_reference_vector() {
+    fn rng_xoshiro_matches_reference_vector() {
         // First outputs of the reference C implementation from state {1, 2, 3, 4}.
         let mut g = Xoshiro256StarStar::from_state([1, 2, 3, 4]);
         let got: Vec<u64> = (0..4).map(|_| g.next_u64()).collect();
@@ -140,7 +165,7 @@ mod tests {
     }
 
     #[test]
-    fn features_rng_splitmix_matches_reference_vector() {
+    fn rng_splitmix_matches_reference_vector() {
         // Published splitmix64 outputs for seed 1234567.
         let mut s = 1234567u64;
         let got: Vec<u64> = (0..3).map(|_| splitmix64(&mut s)).collect();
@@ -148,7 +173,7 @@ mod tests {
     }
 
     #[test]
-    fn features_rng_streams_are_keyed_by_case_and_name() {
+    fn rng_streams_are_keyed_by_case_and_name() {
         let a = stream_seed(7, "gear1_alpha");
         assert_eq!(a, stream_seed(7, "gear1_alpha"));
         assert_ne!(a, stream_seed(8, "gear1_alpha"));
@@ -161,7 +186,7 @@ mod tests {
     }
 
     #[test]
-    fn features_rng_uniform_mean_and_variance() {
+    fn rng_uniform_mean_and_variance() {
         // Uniform [0,1): mean 1/2, variance 1/12; standard errors sqrt(1/12/n) and ~sqrt(1/180/n).
         let n = 1_000_000;
         let mut g = Xoshiro256StarStar::seed_from_u64(42);
