@@ -18,6 +18,9 @@ pub const MOTOR_NODE: &str = "motor";
 /// A legal but suspicious setting.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Warning {
+    /// Stable name of the kind of warning (`base-pitch-mismatch`), by which a user silences
+    /// it ([`WARNING_CODES`] lists them all).
+    pub code: &'static str,
     /// Dotted path of the field concerned.
     pub field: String,
     /// What is suspicious and what it means.
@@ -26,9 +29,19 @@ pub struct Warning {
 
 impl std::fmt::Display for Warning {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "warning: `{}`: {}", self.field, self.message)
+        write!(f, "warning [{}]: `{}`: {}", self.code, self.field, self.message)
     }
 }
+
+/// Every warning code, with what it means.
+pub const WARNING_CODES: &[(&str, &str)] = &[
+    (
+        "base-pitch-mismatch",
+        "the meshing gears' base pitches differ (their radii do not fit their teeth counts)",
+    ),
+    ("dt-contact", "the time step is too coarse for the stiffest tooth contact"),
+    ("dt-rk4", "the rk4 integrator will be unstable at this time step"),
+];
 
 /// A rotor chain: the DOFs joined by shafts, with assembled matrices.
 #[derive(Debug, Clone)]
@@ -511,6 +524,7 @@ impl Model {
                 (2.0 * std::f64::consts::PI * ra / za, 2.0 * std::f64::consts::PI * rb / zb);
             if ((pa - pb) / pa).abs() > 0.01 {
                 warnings.push(Warning {
+                    code: "base-pitch-mismatch",
                     field: format!("meshes.{i}"),
                     message: format!(
                         "base pitches differ: `{}` {:.3} mm vs `{}` {:.3} mm ({:+.1} %); real gears that mesh have equal base pitch. Pairs are counted on the driving gear's pitch.",
@@ -635,6 +649,7 @@ impl Model {
                 * (1u64 << (crate::solver::exact::LEVELS - 1)) as f64;
             if wdt > limit {
                 warnings.push(Warning {
+                    code: "dt-contact",
                     field: "sim.dt_s".into(),
                     message: format!(
                         "mesh {} contact mode at {:.0} N: w dt = {wdt:.1}, beyond what sub-cycling the contact impulses covers ({limit:.1}); the run will likely diverge: reduce dt_s",
@@ -652,6 +667,7 @@ impl Model {
                 let lam = (w * w * beta).max(w);
                 if lam * s.dt_s > 2.5 {
                     warnings.push(Warning {
+                        code: "dt-rk4",
                         field: "sim.dt_s".into(),
                         message: format!(
                             "rk4 on chain {i}: fastest linear rate {lam:.3e} 1/s gives |lambda dt| = {:.2} > 2.5; RK4 will blow up: reduce dt_s or shaft elements/beta, or use exact-split",
