@@ -10,7 +10,7 @@ use crate::features::{
     CaseSignals, Feature, FeatureError, FeatureExtractor, FeatureSettings, MeshRef, SignalRef,
     TachoRef,
 };
-use crate::model::{Model, SignalSpec, Warning};
+use crate::model::{Model, SignalSpec, Warning, mesh_name};
 use crate::signals::{Observer, SignalBuffer};
 use crate::solver::{self, RunStats};
 
@@ -41,11 +41,6 @@ pub struct CaseOutput {
     pub stats: RunStats,
     /// Features over the steady-state window, in [`feature_columns`] order.
     pub features: Vec<Feature>,
-}
-
-/// Names of a model's meshes in signal and feature names (`mesh1`, `mesh2`, ...).
-pub fn mesh_name(index: usize) -> String {
-    format!("mesh{}", index + 1)
 }
 
 fn mesh_refs(model: &Model, buf: Option<(&SignalBuffer, usize)>) -> Vec<MeshRef> {
@@ -142,7 +137,7 @@ pub fn run_case_with(
     seed: u64,
     cancel: &dyn Fn() -> bool,
 ) -> Result<CaseOutput, CaseError> {
-    let (model, warnings) = Model::new(cfg)?;
+    let (model, warnings) = crate::validate(cfg)?;
     let mut obs = Collect { buf: SignalBuffer::default(), cancel };
     let stats = solver::simulate(&model, &mut obs)?;
     let signals = obs.buf;

@@ -33,3 +33,12 @@ pub mod solver;
 pub use config::ModelConfig;
 pub use error::{ConfigError, SimError};
 pub use model::Model;
+
+/// Validates `config` into a [`Model`] with every warning: the model's own
+/// ([`Model::new`]) and the configured integrator's about the time step
+/// ([`solver::dt_warnings`]). What the binary and the sweeps call before running a case.
+pub fn validate(config: &ModelConfig) -> Result<(Model, Vec<model::Warning>), ConfigError> {
+    let (model, mut warnings) = Model::new(config)?;
+    warnings.extend(solver::dt_warnings(&model));
+    Ok((model, warnings))
+}

@@ -5,7 +5,7 @@ mod common;
 
 use gearsim_core::Model;
 use gearsim_core::config::IntegratorKind;
-use gearsim_core::solver::{self, Integrator};
+use gearsim_core::solver::{self, Integrator, IntegratorExt};
 
 /// Zero crossings (upward) of tooth 0's deflection, with linear interpolation.
 fn ring(cfg: &gearsim_core::ModelConfig, seconds: f64) -> (Vec<f64>, f64, f64) {

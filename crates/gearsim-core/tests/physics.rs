@@ -3,7 +3,7 @@
 mod common;
 
 use gearsim_core::signals::SignalBuffer;
-use gearsim_core::solver;
+use gearsim_core::solver::{self, IntegratorExt};
 use gearsim_core::{Model, ModelConfig, presets};
 
 /// Effective restitution of a Lankarani-Nikravesh impact of two free bodies, from an
@@ -204,8 +204,11 @@ fn divergence_is_an_error_that_says_when_and_where() {
     cfg.meshes[0].hertz_k = Some(1e16);
     cfg.sim.t_end_s = 0.05;
     cfg.sim.steady_start_s = 0.0;
-    let (model, warnings) = Model::new(&cfg).unwrap();
-    assert!(warnings.iter().any(|w| w.field == "sim.dt_s"), "{warnings:?}");
+    let (model, warnings) = gearsim_core::validate(&cfg).unwrap();
+    assert!(
+        warnings.iter().any(|w| w.code == "dt-contact" && w.field == "sim.dt_s"),
+        "{warnings:?}"
+    );
     let err = solver::simulate(&model, &mut SignalBuffer::default()).unwrap_err();
     let text = err.to_string();
     println!("{text}");

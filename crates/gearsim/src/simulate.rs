@@ -73,7 +73,7 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode> {
         None => FeatureSettings::default(),
     };
     // Validate before simulating so a bad model fails fast with its own message.
-    let (_, warnings) = gearsim_core::Model::new(&cfg).context("invalid model")?;
+    let (_, warnings) = gearsim_core::validate(&cfg).context("invalid model")?;
     for w in &warnings {
         eprintln!("{w}");
     }

@@ -1,6 +1,7 @@
 //! Tooth-pair contact shared by the integrators: which pairs are in the contact zone (the
-//! `s_mesh` rule), the Hertz / Lankarani-Nikravesh law (eq. 10), and the per-pair memory of the
-//! approach velocity at contact onset.
+//! `s_mesh` rule) and their penetration ([`for_each_flank`]), the Hertz / Lankarani-Nikravesh
+//! law (eq. 10), the per-pair memory of the approach velocity at contact onset, and the record
+//! of a flank in contact ([`ContactState`]) that the sample writer and the energy read.
 //!
 //! Conventions (stated once, tested in `tests/`): every gear's angle and every tooth's
 //! displacement `q` are measured along the line of action in that gear's own direction of
@@ -13,7 +14,7 @@
 //! uses tooth `m mod z` on each gear (teeth numbered from 0 in the direction of rotation, so
 //! the paper's tooth 1 is index 0 and is in mesh at t = 0).
 
-use crate::model::Mesh;
+use crate::model::{Mesh, Model};
 
 /// The flank of a contact.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -22,6 +23,78 @@ pub enum Flank {
     Drive,
     /// The back flanks (driven tooth pushing the driving one).
     Coast,
+}
+
+/// Most concurrent flank contacts on one mesh: 3 pairs x 2 flanks (contact ratio below 3).
+pub const MAX_CONTACTS: usize = 6;
+
+/// A flank in contact at the current state.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ContactState {
+    /// Global index of the driving gear's tooth.
+    pub a: usize,
+    /// Global index of the driven gear's tooth.
+    pub b: usize,
+    /// +1 drive flank (pushes `a` back, `b` forward), -1 coast.
+    pub sign: f64,
+    /// Penetration \[m\], > 0.
+    pub delta: f64,
+    /// Contact force \[N\], never negative.
+    pub force: f64,
+}
+
+/// One flank of a pair in the contact zone, touching or not.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlankState {
+    /// Pair number (see the pair rule above).
+    pub m: i64,
+    /// Which flank.
+    pub flank: Flank,
+    /// Global index of the driving gear's tooth.
+    pub a: usize,
+    /// Global index of the driven gear's tooth.
+    pub b: usize,
+    /// +1 drive flank, -1 coast.
+    pub sign: f64,
+    /// Penetration \[m\]: positive when the flanks overlap.
+    pub delta: f64,
+    /// Approach rate `d delta / dt` \[m/s\].
+    pub rate: f64,
+}
+
+/// Position of mesh `mesh` \[base pitches\] for the driving gear's hub angle `phi_driving_rad`.
+#[inline]
+pub fn position(model: &Model, mesh: &Mesh, phi_driving_rad: f64) -> f64 {
+    model.gears[mesh.driving].base_radius_m * phi_driving_rad / mesh.base_pitch_m
+}
+
+/// Calls `f` for both flanks (the coast flank only when the mesh has one) of every pair
+/// `m` in `lo..=hi` of mesh `mesh`. `first` gives the first global tooth of the driving and
+/// driven gears; `tooth(g, t)` the absolute displacement \[m\] and velocity \[m/s\] of global
+/// tooth `t` of gear `g` along the line of action.
+#[inline]
+pub fn for_each_flank(
+    model: &Model,
+    mesh: &Mesh,
+    (lo, hi): (i64, i64),
+    first: (usize, usize),
+    tooth: impl Fn(usize, usize) -> (f64, f64),
+    mut f: impl FnMut(FlankState),
+) {
+    let (za, zb) = (model.gears[mesh.driving].teeth(), model.gears[mesh.driven].teeth());
+    for m in lo..=hi {
+        let a = first.0 + tooth_of(m, za);
+        let b = first.1 + tooth_of(m, zb);
+        let ((qa, va), (qb, vb)) = (tooth(mesh.driving, a), tooth(mesh.driven, b));
+        for (flank, sign, gap) in
+            [(Flank::Drive, 1.0, Some(mesh.gap_m)), (Flank::Coast, -1.0, mesh.coast_gap_m)]
+        {
+            let Some(gap) = gap else { continue };
+            let delta = sign * (qa - qb) - gap;
+            let rate = sign * (va - vb);
+            f(FlankState { m, flank, a, b, sign, delta, rate });
+        }
+    }
 }
 
 /// Range `lo..=hi` of pair numbers in the contact zone at mesh position `s` [pitches].

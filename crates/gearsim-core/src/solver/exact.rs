@@ -16,17 +16,17 @@
 //!   through `y` and `W = sum_i w_i`, which is also carried in the chain system.
 //!
 //! Contact impulses change tooth velocities only (`w_i'` and `W'`), never a hub, so the
-//! coupling is exact and momentum is conserved. The Lankarani-Nikravesh damping term is taken
-//! implicitly in the pair's relative velocity (backward Euler on the damper), which keeps a
-//! low approach-velocity floor stable. A tooth ringing freely is reproduced to rounding: no
-//! numerical damping, no period error. The splitting is second order where contacts are smooth.
+//! coupling is exact and momentum is conserved. The Lankarani-Nikravesh damping term is taken at
+//! the mean of the pair's approach rates before and after the step's impulse (Crank-Nicolson,
+//! [`impulse_force`]). A tooth ringing freely is reproduced to rounding: no numerical damping,
+//! no period error. The splitting is second order where contacts are smooth.
 
 use nalgebra::DMatrix;
 
-use super::Integrator;
-use super::contact::{self, Flank, PairMemory};
+use super::contact::{self, ContactState, MAX_CONTACTS, PairMemory};
+use super::{Integrator, SolverStats, StateView};
 use crate::error::SimError;
-use crate::model::Model;
+use crate::model::{Model, Warning};
 
 /// Chain state layout and exact propagator.
 struct ChainSys {
@@ -43,7 +43,12 @@ struct ChainSys {
 
 /// Teeth of one gear sharing (m, k, c).
 struct Class {
+    gear: usize,
     chain: usize,
+    /// Bending stiffness of the class's teeth \[N/m\].
+    k: f64,
+    /// Number of teeth in the class.
+    count: usize,
     /// Index of `y` in the chain state; `y'`, `W`, `W'` follow.
     base: usize,
     /// Exact propagator of `m w'' + c w' + k w = 0` over `dt / 2^level`, row-major 2x2.
@@ -56,18 +61,6 @@ struct GearIx {
     r: f64,
     first_tooth: usize,
     m: f64,
-    c: f64,
-}
-
-#[derive(Clone, Copy, Default)]
-struct ActiveContact {
-    a: usize,
-    b: usize,
-    /// +1 drive flank (pushes `a` back, `b` forward), -1 coast.
-    sign: f64,
-    delta: f64,
-    /// Contact force over the step around this instant [N], never negative.
-    force: f64,
 }
 
 /// The contact force for one step of impulses at a pair whose approach rate (after the drift,
@@ -83,9 +76,6 @@ fn impulse_force(fe: f64, cd: f64, rate: f64, inv_mu: f64, dt: f64) -> f64 {
     ((rate - after) / (dt * inv_mu)).max(0.0)
 }
 
-/// Most concurrent contacts on one mesh: 3 pairs x 2 flanks.
-const MAX_CONTACTS: usize = 6;
-
 /// Sub-cycling levels: a step may be cut into up to `2^(LEVELS-1)` = 32 sub-steps.
 pub const LEVELS: usize = 6;
 
@@ -96,7 +86,7 @@ pub const THETA_MAX: f64 = 0.7;
 struct MeshSys {
     memory: PairMemory,
     frozen: Option<(i64, i64)>,
-    contacts: [ActiveContact; MAX_CONTACTS],
+    contacts: [ContactState; MAX_CONTACTS],
     n: usize,
 }
 
@@ -108,16 +98,16 @@ pub struct ExactSplit<'m> {
     gears: Vec<GearIx>,
     meshes: Vec<MeshSys>,
     tooth_class: Vec<usize>,
-    tooth_k: Vec<f64>,
     w: Vec<f64>,
     wd: Vec<f64>,
     dt: f64,
     step: u64,
-    /// Sub-step of the current (sub-)step [s] and its level.
+    /// Sub-step of the current (sub-)step \[s\] and its level.
     h: f64,
     level: usize,
-    /// Largest `k_c / mu` of the contacts found by the latest evaluation [1/s^2].
+    /// Largest `k_c / mu` of the contacts found by the latest evaluation \[1/s^2\].
     stiffest: f64,
+    stats: SolverStats,
 }
 
 fn exp_2x2(k: f64, c: f64, m: f64, dt: f64) -> [f64; 4] {
@@ -126,172 +116,242 @@ fn exp_2x2(k: f64, c: f64, m: f64, dt: f64) -> [f64; 4] {
     [e[(0, 0)], e[(0, 1)], e[(1, 0)], e[(1, 1)]]
 }
 
+/// The exact-split integrator's warning about the time step: when even the deepest
+/// sub-cycling of the contact impulses would not resolve a mesh's contact mode at a force of
+/// three times the motor's breakdown torque (or the load) over the smallest base radius.
+pub fn dt_warnings(model: &Model) -> Vec<Warning> {
+    let cfg = &model.config;
+    let (m, l) = (&cfg.motor, &cfg.load);
+    let rmin = model.gears.iter().map(|g| g.base_radius_m).fold(f64::INFINITY, f64::min);
+    let limit = THETA_MAX * (1u64 << (LEVELS - 1)) as f64;
+    let mut out = Vec::new();
+    for (i, ms) in model.meshes.iter().enumerate() {
+        let f_ref = 3.0 * m.breakdown_torque_n_m.max(l.torque_n_m.abs() + l.amplitude_n_m) / rmin;
+        let delta = (f_ref / ms.hertz_k).powf(1.0 / ms.exponent);
+        let kc = ms.exponent * ms.hertz_k * delta.powf(ms.exponent - 1.0);
+        let mu = 1.0
+            / (1.0 / model.gears[ms.driving].tooth_mass_kg
+                + 1.0 / model.gears[ms.driven].tooth_mass_kg);
+        let wdt = (kc / mu).sqrt() * cfg.sim.dt_s;
+        if wdt > limit {
+            out.push(Warning {
+                code: "dt-contact",
+                field: "sim.dt_s".into(),
+                message: format!(
+                    "mesh {} contact mode at {:.0} N: w dt = {wdt:.1}, beyond what sub-cycling the contact impulses covers ({limit:.1}); the run will likely diverge: reduce dt_s",
+                    i + 1,
+                    f_ref
+                ),
+            });
+        }
+    }
+    out
+}
+
+/// Tooth classes: per gear, teeth with bitwise-equal stiffness share a class. Returns the
+/// classes (without their place in the chain state yet) and each global tooth's class.
+fn tooth_classes(model: &Model) -> (Vec<Class>, Vec<usize>) {
+    let dt = model.dt_s();
+    let mut classes: Vec<Class> = Vec::new();
+    let mut tooth_class = Vec::new();
+    for (gi, g) in model.gears.iter().enumerate() {
+        for &k in &g.tooth_stiffness_n_m {
+            let ci = match classes.iter().position(|c| c.gear == gi && c.k.to_bits() == k.to_bits())
+            {
+                Some(ci) => ci,
+                None => {
+                    classes.push(Class {
+                        gear: gi,
+                        chain: g.chain,
+                        k,
+                        count: 0,
+                        base: 0,
+                        prop: std::array::from_fn(|l| {
+                            exp_2x2(
+                                k,
+                                g.tooth_damping_n_s_m,
+                                g.tooth_mass_kg,
+                                dt / (1u64 << l) as f64,
+                            )
+                        }),
+                    });
+                    classes.len() - 1
+                }
+            };
+            classes[ci].count += 1;
+            tooth_class.push(ci);
+        }
+    }
+    (classes, tooth_class)
+}
+
+/// Where the extra states of a chain sit after its `2 n` angles and speeds.
+struct ChainLayout {
+    dim: usize,
+    motor: Option<usize>,
+    load_sine: Option<usize>,
+    one: usize,
+}
+
+/// Lays out chain `ci`'s state and gives its classes their place in it.
+fn chain_layout(model: &Model, ci: usize, classes: &mut [Class]) -> ChainLayout {
+    let ch = &model.chains[ci];
+    let mut dim = 2 * ch.dofs();
+    for c in classes.iter_mut().filter(|c| c.chain == ci) {
+        c.base = dim;
+        dim += 4;
+    }
+    let motor = (model.motor.chain == ci && model.motor.enabled).then(|| {
+        dim += 1;
+        dim - 1
+    });
+    let load_sine = (ch.load_dof.is_some() && model.config.load.amplitude_n_m > 0.0).then(|| {
+        dim += 2;
+        dim - 2
+    });
+    ChainLayout { dim: dim + 1, motor, load_sine, one: dim }
+}
+
+/// The generalised forces on chain `ci`'s DOFs as linear functions of its state (`dofs x dim`),
+/// and the rows of `M^-1` times them: each DOF's acceleration.
+fn chain_accelerations(
+    model: &Model,
+    ci: usize,
+    lay: &ChainLayout,
+    classes: &[Class],
+) -> DMatrix<f64> {
+    let ch = &model.chains[ci];
+    let cfg = &model.config;
+    let n = ch.dofs();
+    let mut f = DMatrix::<f64>::zeros(n, lay.dim);
+    for i in 0..n {
+        for j in 0..n {
+            f[(i, j)] -= ch.stiffness[(i, j)];
+            f[(i, n + j)] -= ch.damping[(i, j)];
+        }
+    }
+    for c in classes.iter().filter(|c| c.chain == ci) {
+        let gear = &model.gears[c.gear];
+        let (r, damping) = (gear.base_radius_m, gear.tooth_damping_n_s_m);
+        let (b, d) = (c.base, gear.dof);
+        f[(d, b)] += r * c.count as f64 * c.k;
+        f[(d, b + 1)] += r * c.count as f64 * damping;
+        f[(d, b + 2)] += r * c.k;
+        f[(d, b + 3)] += r * damping;
+    }
+    if let (Some(mi), Some(d)) = (lay.motor, ch.motor_dof) {
+        f[(d, mi)] += 1.0;
+    }
+    if let Some(d) = ch.load_dof {
+        f[(d, lay.one)] -= cfg.load.torque_n_m;
+        if let Some(s) = lay.load_sine {
+            f[(d, s)] -= cfg.load.amplitude_n_m;
+        }
+    }
+    let minv =
+        ch.mass.clone().cholesky().expect("chain mass matrix is positive definite").inverse();
+    &minv * &f
+}
+
+/// The state matrix `A` of chain `ci` (`x' = A x`), given its accelerations.
+fn chain_matrix(
+    model: &Model,
+    ci: usize,
+    lay: &ChainLayout,
+    classes: &[Class],
+    acc: &DMatrix<f64>,
+) -> DMatrix<f64> {
+    let n = model.chains[ci].dofs();
+    let dim = lay.dim;
+    let mut a = DMatrix::<f64>::zeros(dim, dim);
+    for i in 0..n {
+        a[(i, n + i)] = 1.0;
+        for j in 0..dim {
+            a[(n + i, j)] = acc[(i, j)];
+        }
+    }
+    for c in classes.iter().filter(|c| c.chain == ci) {
+        let gear = &model.gears[c.gear];
+        let (m, damping, r) = (gear.tooth_mass_kg, gear.tooth_damping_n_s_m, gear.base_radius_m);
+        let b = c.base;
+        a[(b, b + 1)] = 1.0;
+        for j in 0..dim {
+            a[(b + 1, j)] = -r * acc[(gear.dof, j)];
+        }
+        a[(b + 1, b)] -= c.k / m;
+        a[(b + 1, b + 1)] -= damping / m;
+        a[(b + 2, b + 3)] = 1.0;
+        a[(b + 3, b + 2)] = -c.k / m;
+        a[(b + 3, b + 3)] = -damping / m;
+    }
+    if let (Some(mi), Some(d)) = (lay.motor, model.chains[ci].motor_dof) {
+        let mo = &model.motor;
+        a[(mi, lay.one)] = mo.c_v * mo.w0_rad_s / mo.d_v;
+        a[(mi, n + d)] = -mo.c_v / mo.d_v;
+        a[(mi, mi)] = -1.0 / mo.d_v;
+    }
+    if let Some(s) = lay.load_sine {
+        let w = 2.0 * std::f64::consts::PI * model.config.load.frequency_hz;
+        a[(s, s + 1)] = w;
+        a[(s + 1, s)] = -w;
+    }
+    a
+}
+
+/// Chain `ci`'s exact system: propagators for every sub-cycling level and the initial state.
+fn chain_system(model: &Model, ci: usize, classes: &mut [Class]) -> ChainSys {
+    let lay = chain_layout(model, ci, classes);
+    let acc = chain_accelerations(model, ci, &lay, classes);
+    let a = chain_matrix(model, ci, &lay, classes, &acc);
+    let dt = model.dt_s();
+    let phi = (0..LEVELS)
+        .map(|l| (&a * (dt / (1u64 << l) as f64)).exp().transpose().as_slice().to_vec())
+        .collect();
+    let ch = &model.chains[ci];
+    let n = ch.dofs();
+    let mut x = vec![0.0; lay.dim];
+    for i in 0..n {
+        x[n + i] = ch.initial_omega_rad_s;
+    }
+    if let Some(mi) = lay.motor {
+        let mo = &model.motor;
+        x[mi] = mo.c_v * (mo.w0_rad_s - ch.initial_omega_rad_s);
+    }
+    if let Some(s) = lay.load_sine {
+        x[s + 1] = 1.0;
+    }
+    x[lay.one] = 1.0;
+    ChainSys {
+        dim: lay.dim,
+        phi,
+        acc: acc.transpose().as_slice().to_vec(),
+        x,
+        tmp: vec![0.0; lay.dim],
+        dofs: n,
+        motor: lay.motor,
+    }
+}
+
 impl<'m> ExactSplit<'m> {
-    /// Builds the propagators (one matrix exponential per chain) and the initial state.
+    /// Builds the propagators (one matrix exponential per chain and level) and the initial
+    /// state.
     pub fn new(model: &'m Model) -> Self {
         let dt = model.dt_s();
-        let cfg = &model.config;
-        // Tooth classes per gear: teeth with bitwise-equal stiffness share a class.
-        let mut classes: Vec<Class> = Vec::new();
-        let mut class_k: Vec<(usize, f64, usize)> = Vec::new(); // (gear, k, count)
-        let mut tooth_class = Vec::new();
-        let mut tooth_k = Vec::new();
-        let mut gears = Vec::new();
-        for (gi, g) in model.gears.iter().enumerate() {
-            gears.push(GearIx {
+        let (mut classes, tooth_class) = tooth_classes(model);
+        let chains =
+            (0..model.chains.len()).map(|ci| chain_system(model, ci, &mut classes)).collect();
+        let gears = model
+            .gears
+            .iter()
+            .enumerate()
+            .map(|(gi, g)| GearIx {
                 chain: g.chain,
                 dof: g.dof,
                 r: g.base_radius_m,
-                first_tooth: tooth_class.len(),
+                first_tooth: super::first_tooth(model, gi),
                 m: g.tooth_mass_kg,
-                c: g.tooth_damping_n_s_m,
-            });
-            for &k in &g.tooth_stiffness_n_m {
-                let ci = match class_k
-                    .iter()
-                    .position(|&(cg, ck, _)| cg == gi && ck.to_bits() == k.to_bits())
-                {
-                    Some(ci) => ci,
-                    None => {
-                        class_k.push((gi, k, 0));
-                        classes.push(Class {
-                            chain: g.chain,
-                            base: 0,
-                            prop: std::array::from_fn(|l| {
-                                exp_2x2(
-                                    k,
-                                    g.tooth_damping_n_s_m,
-                                    g.tooth_mass_kg,
-                                    dt / (1u64 << l) as f64,
-                                )
-                            }),
-                        });
-                        class_k.len() - 1
-                    }
-                };
-                class_k[ci].2 += 1;
-                tooth_class.push(ci);
-                tooth_k.push(k);
-            }
-        }
-
-        let mut chains = Vec::new();
-        for (ci, ch) in model.chains.iter().enumerate() {
-            let n = ch.dofs();
-            let mut dim = 2 * n;
-            let my_classes: Vec<usize> =
-                (0..classes.len()).filter(|&k| classes[k].chain == ci).collect();
-            for &k in &my_classes {
-                classes[k].base = dim;
-                dim += 4;
-            }
-            let motor = (model.motor.chain == ci && model.motor.enabled).then(|| {
-                dim += 1;
-                dim - 1
-            });
-            let load_sine = (ch.load_dof.is_some() && cfg.load.amplitude_n_m > 0.0).then(|| {
-                dim += 2;
-                dim - 2
-            });
-            let one = dim;
-            dim += 1;
-
-            // Generalised forces on the DOFs as linear functions of the state.
-            let mut f = DMatrix::<f64>::zeros(n, dim);
-            for i in 0..n {
-                for j in 0..n {
-                    f[(i, j)] -= ch.stiffness[(i, j)];
-                    f[(i, n + j)] -= ch.damping[(i, j)];
-                }
-            }
-            for &k in &my_classes {
-                let (g, kk, count) = class_k[k];
-                let gear = &model.gears[g];
-                let (r, c) = (gear.base_radius_m, gear.tooth_damping_n_s_m);
-                let b = classes[k].base;
-                let d = gear.dof;
-                f[(d, b)] += r * count as f64 * kk;
-                f[(d, b + 1)] += r * count as f64 * c;
-                f[(d, b + 2)] += r * kk;
-                f[(d, b + 3)] += r * c;
-            }
-            if let (Some(mi), Some(d)) = (motor, ch.motor_dof) {
-                f[(d, mi)] += 1.0;
-            }
-            if let Some(d) = ch.load_dof {
-                f[(d, one)] -= cfg.load.torque_n_m;
-                if let Some(s) = load_sine {
-                    f[(d, s)] -= cfg.load.amplitude_n_m;
-                }
-            }
-            let minv = ch
-                .mass
-                .clone()
-                .cholesky()
-                .expect("chain mass matrix is positive definite")
-                .inverse();
-            let acc = &minv * &f;
-
-            let mut a = DMatrix::<f64>::zeros(dim, dim);
-            for i in 0..n {
-                a[(i, n + i)] = 1.0;
-                for j in 0..dim {
-                    a[(n + i, j)] = acc[(i, j)];
-                }
-            }
-            for &k in &my_classes {
-                let (g, kk, _) = class_k[k];
-                let gear = &model.gears[g];
-                let (m, c, r) = (gear.tooth_mass_kg, gear.tooth_damping_n_s_m, gear.base_radius_m);
-                let b = classes[k].base;
-                a[(b, b + 1)] = 1.0;
-                for j in 0..dim {
-                    a[(b + 1, j)] = -r * acc[(gear.dof, j)];
-                }
-                a[(b + 1, b)] -= kk / m;
-                a[(b + 1, b + 1)] -= c / m;
-                a[(b + 2, b + 3)] = 1.0;
-                a[(b + 3, b + 2)] = -kk / m;
-                a[(b + 3, b + 3)] = -c / m;
-            }
-            if let (Some(mi), Some(d)) = (motor, ch.motor_dof) {
-                let mo = &model.motor;
-                a[(mi, one)] = mo.c_v * mo.w0_rad_s / mo.d_v;
-                a[(mi, n + d)] = -mo.c_v / mo.d_v;
-                a[(mi, mi)] = -1.0 / mo.d_v;
-            }
-            if let Some(s) = load_sine {
-                let w = 2.0 * std::f64::consts::PI * cfg.load.frequency_hz;
-                a[(s, s + 1)] = w;
-                a[(s + 1, s)] = -w;
-            }
-            let phi = (0..LEVELS)
-                .map(|l| (&a * (dt / (1u64 << l) as f64)).exp().transpose().as_slice().to_vec())
-                .collect();
-
-            let mut x = vec![0.0; dim];
-            for i in 0..n {
-                x[n + i] = ch.initial_omega_rad_s;
-            }
-            if let Some(mi) = motor {
-                let mo = &model.motor;
-                x[mi] = mo.c_v * (mo.w0_rad_s - ch.initial_omega_rad_s);
-            }
-            if let Some(s) = load_sine {
-                x[s + 1] = 1.0;
-            }
-            x[one] = 1.0;
-            chains.push(ChainSys {
-                dim,
-                phi,
-                acc: acc.transpose().as_slice().to_vec(),
-                x,
-                tmp: vec![0.0; dim],
-                dofs: n,
-                motor,
-            });
-        }
-
+            })
+            .collect();
         let teeth = tooth_class.len();
         let mut s = Self {
             model,
@@ -300,7 +360,6 @@ impl<'m> ExactSplit<'m> {
             gears,
             meshes: Vec::new(),
             tooth_class,
-            tooth_k,
             w: vec![0.0; teeth],
             wd: vec![0.0; teeth],
             dt,
@@ -308,16 +367,18 @@ impl<'m> ExactSplit<'m> {
             h: dt,
             level: 0,
             stiffest: 0.0,
+            stats: SolverStats::default(),
         };
         for mesh in &model.meshes {
-            let frozen = cfg
+            let frozen = model
+                .config
                 .sim
                 .freeze_pairs
                 .then(|| contact::zone(s.mesh_position(mesh), mesh.contact_ratio));
             s.meshes.push(MeshSys {
                 memory: PairMemory::default(),
                 frozen,
-                contacts: [ActiveContact::default(); MAX_CONTACTS],
+                contacts: [ContactState::default(); MAX_CONTACTS],
                 n: 0,
             });
         }
@@ -329,7 +390,7 @@ impl<'m> ExactSplit<'m> {
 
     fn mesh_position(&self, mesh: &crate::model::Mesh) -> f64 {
         let g = &self.gears[mesh.driving];
-        g.r * self.chains[g.chain].x[g.dof] / mesh.base_pitch_m
+        contact::position(self.model, mesh, self.chains[g.chain].x[g.dof])
     }
 
     /// Absolute displacement and velocity of global tooth `t` of gear `g` along the line of
@@ -346,67 +407,67 @@ impl<'m> ExactSplit<'m> {
         )
     }
 
-    /// Tooth deflection `u = q - R phi` and its rate.
-    #[inline]
-    fn tooth_rel(&self, t: usize) -> (f64, f64) {
-        let c = &self.classes[self.tooth_class[t]];
-        let x = &self.chains[c.chain].x;
-        (x[c.base] + self.w[t], x[c.base + 1] + self.wd[t])
-    }
-
     /// Positions changed: find the pairs in contact and the force each carries over the step.
     fn evaluate_contacts(&mut self) -> Result<(), SimError> {
         self.stiffest = 0.0;
-        for mi in 0..self.model.meshes.len() {
-            let mesh = &self.model.meshes[mi];
-            let (za, zb) =
-                (self.model.gears[mesh.driving].teeth(), self.model.gears[mesh.driven].teeth());
-            let s = self.mesh_position(mesh);
-            let (lo, hi) =
-                self.meshes[mi].frozen.unwrap_or_else(|| contact::zone(s, mesh.contact_ratio));
+        let model = self.model;
+        for (mi, mesh) in model.meshes.iter().enumerate() {
+            let zone = self.meshes[mi]
+                .frozen
+                .unwrap_or_else(|| contact::zone(self.mesh_position(mesh), mesh.contact_ratio));
             let inv_mu = 1.0 / self.gears[mesh.driving].m + 1.0 / self.gears[mesh.driven].m;
-            let mut n = 0;
-            for m in lo..=hi {
-                let a = self.gears[mesh.driving].first_tooth + contact::tooth_of(m, za);
-                let b = self.gears[mesh.driven].first_tooth + contact::tooth_of(m, zb);
-                let (qa, va) = self.tooth_abs(mesh.driving, a);
-                let (qb, vb) = self.tooth_abs(mesh.driven, b);
-                for (flank, sign, gap) in
-                    [(Flank::Drive, 1.0, Some(mesh.gap_m)), (Flank::Coast, -1.0, mesh.coast_gap_m)]
-                {
-                    let Some(gap) = gap else { continue };
-                    let delta = sign * (qa - qb) - gap;
-                    let rate = sign * (va - vb);
-                    let touching = delta > 0.0;
-                    let v_minus = self.meshes[mi].memory.update(
-                        m,
-                        flank,
+            let first = (self.gears[mesh.driving].first_tooth, self.gears[mesh.driven].first_tooth);
+            let (mut n, mut stiffest, mut bad) = (0, self.stiffest, None);
+            let mut contacts = self.meshes[mi].contacts;
+            let mut memory = std::mem::take(&mut self.meshes[mi].memory);
+            let h = self.h;
+            contact::for_each_flank(
+                model,
+                mesh,
+                zone,
+                first,
+                |g, t| self.tooth_abs(g, t),
+                |fl| {
+                    let touching = fl.delta > 0.0;
+                    let v_minus = memory.update(
+                        fl.m,
+                        fl.flank,
                         touching,
-                        rate,
+                        fl.rate,
                         mesh.approach_velocity_floor_m_s,
                     );
-                    if !touching {
-                        continue;
+                    if !touching || bad.is_some() {
+                        return;
                     }
                     // Half a base pitch deep, the teeth would have passed through each other.
-                    if !(delta < 0.5 * mesh.base_pitch_m) {
-                        return Err(self.diverged(
-                            format!("mesh{} pair {m} ({flank:?} flank)", mi + 1),
-                            format!(
-                                "penetration {delta:.3e} m exceeds half the base pitch ({:.3e} m)",
-                                0.5 * mesh.base_pitch_m
-                            ),
-                        ));
+                    if !(fl.delta < 0.5 * mesh.base_pitch_m) {
+                        bad = Some(fl);
+                        return;
                     }
-                    let fe = contact::hertz(mesh, delta);
+                    let fe = contact::hertz(mesh, fl.delta);
                     let force =
-                        impulse_force(fe, fe * mesh.ln_factor / v_minus, rate, inv_mu, self.h);
+                        impulse_force(fe, fe * mesh.ln_factor / v_minus, fl.rate, inv_mu, h);
                     // Linearised contact stiffness n K delta^(n-1) = n F / delta.
-                    self.stiffest = self.stiffest.max(mesh.exponent * fe / delta * inv_mu);
-                    self.meshes[mi].contacts[n] = ActiveContact { a, b, sign, delta, force };
+                    stiffest = stiffest.max(mesh.exponent * fe / fl.delta * inv_mu);
+                    contacts[n] =
+                        ContactState { a: fl.a, b: fl.b, sign: fl.sign, delta: fl.delta, force };
                     n += 1;
-                }
+                },
+            );
+            self.meshes[mi].memory = memory;
+            if let Some(fl) = bad {
+                return Err(self.diverged(
+                    format!("mesh{} pair {} ({:?} flank)", mi + 1, fl.m, fl.flank),
+                    format!(
+                        "penetration {:.3e} m exceeds half the base pitch ({:.3e} m)",
+                        fl.delta,
+                        0.5 * mesh.base_pitch_m
+                    ),
+                ));
             }
+            self.stiffest = stiffest;
+            self.stats.contact_evaluations += n as u64;
+            self.meshes[mi].contacts = contacts;
             self.meshes[mi].n = n;
         }
         Ok(())
@@ -451,25 +512,49 @@ impl<'m> ExactSplit<'m> {
         }
     }
 
-    fn net_contact_force(&self, t: usize) -> f64 {
-        let mut f = 0.0;
-        for ms in &self.meshes {
-            for c in &ms.contacts[..ms.n] {
-                if c.a == t {
-                    f -= c.sign * c.force;
-                }
-                if c.b == t {
-                    f += c.sign * c.force;
-                }
-            }
-        }
-        f
+    fn diverged(&self, location: String, detail: String) -> SimError {
+        SimError::Diverged { time_s: self.time_s(), step: self.step, location, detail }
+    }
+}
+
+impl StateView for ExactSplit<'_> {
+    fn time_s(&self) -> f64 {
+        self.step as f64 * self.dt
+    }
+
+    fn motor_torque_n_m(&self) -> f64 {
+        let ch = &self.chains[self.model.motor.chain];
+        ch.motor.map_or(0.0, |i| ch.x[i])
+    }
+
+    fn dof(&self, chain: usize, dof: usize) -> (f64, f64) {
+        let ch = &self.chains[chain];
+        (ch.x[dof], ch.x[ch.dofs + dof])
+    }
+
+    fn gear_alpha(&self, gear: usize) -> f64 {
+        let g = &self.gears[gear];
+        let ch = &self.chains[g.chain];
+        let row = &ch.acc[g.dof * ch.dim..(g.dof + 1) * ch.dim];
+        row.iter().zip(&ch.x).map(|(a, b)| a * b).sum()
+    }
+
+    #[inline]
+    fn tooth_deflection(&self, t: usize) -> (f64, f64) {
+        let c = &self.classes[self.tooth_class[t]];
+        let x = &self.chains[c.chain].x;
+        (x[c.base] + self.w[t], x[c.base + 1] + self.wd[t])
+    }
+
+    fn contacts(&self, mesh: usize) -> &[ContactState] {
+        let m = &self.meshes[mesh];
+        &m.contacts[..m.n]
     }
 }
 
 impl Integrator for ExactSplit<'_> {
-    fn time_s(&self) -> f64 {
-        self.step as f64 * self.dt
+    fn model(&self) -> &Model {
+        self.model
     }
 
     /// Kick (h/2) at t_n, exact drift over h, kick (h/2) at t_n+1. The state after the second
@@ -493,59 +578,17 @@ impl Integrator for ExactSplit<'_> {
             self.half_kick();
         }
         self.step += 1;
+        self.stats.steps += 1;
+        self.stats.substeps += 1 << level;
+        self.stats.max_level = self.stats.max_level.max(level as u32);
         Ok(())
-    }
-
-    fn write_sample(&mut self, out: &mut [f64]) -> Result<(), SimError> {
-        let model = self.model;
-        let mut k = 0;
-        let mut push = |v: f64| {
-            out[k] = v;
-            k += 1;
-        };
-        let mch = &self.chains[model.motor.chain];
-        let mdof =
-            model.chains[model.motor.chain].motor_dof.expect("motor chain has the motor DOF");
-        push(mch.motor.map_or(0.0, |i| mch.x[i]));
-        push(mch.x[mch.dofs + mdof]);
-        for g in &self.gears {
-            push(self.chains[g.chain].x[g.dof]);
-        }
-        for g in &self.gears {
-            let ch = &self.chains[g.chain];
-            push(ch.x[ch.dofs + g.dof]);
-        }
-        for g in &self.gears {
-            push(self.gear_alpha(g));
-        }
-        for ms in &self.meshes {
-            push(ms.contacts[..ms.n].iter().map(|c| c.sign * c.force).sum());
-        }
-        for mesh in &model.meshes {
-            let (a, b) = (&self.gears[mesh.driving], &self.gears[mesh.driven]);
-            push(a.r * self.chains[a.chain].x[a.dof] - b.r * self.chains[b.chain].x[b.dof]);
-        }
-        let (wg, wt) = model.watched_tooth;
-        let t = self.gears[wg].first_tooth + wt;
-        let (u, ud) = self.tooth_rel(t);
-        push(u);
-        push(
-            (self.net_contact_force(t) - self.tooth_k[t] * u - self.gears[wg].c * ud)
-                / self.gears[wg].m,
-        );
-        match out.iter().position(|v| !v.is_finite()) {
-            Some(i) => {
-                Err(self.diverged(model.signals[i].name.clone(), format!("value {}", out[i])))
-            }
-            None => Ok(()),
-        }
     }
 
     fn check_state(&self) -> Result<(), SimError> {
         for (gi, g) in self.model.gears.iter().enumerate() {
             let first = self.gears[gi].first_tooth;
             for t in 0..g.teeth() {
-                let (u, _) = self.tooth_rel(first + t);
+                let (u, _) = self.tooth_deflection(first + t);
                 if !(u.abs() < 1e-2) {
                     return Err(self.diverged(
                         format!("{} tooth {}", g.name, t + 1),
@@ -564,34 +607,9 @@ impl Integrator for ExactSplit<'_> {
         Ok(())
     }
 
-    fn energy_j(&self) -> f64 {
-        let mut e = 0.0;
-        for (ch, mc) in self.chains.iter().zip(&self.model.chains) {
-            let n = ch.dofs;
-            let (phi, om) = (&ch.x[..n], &ch.x[n..2 * n]);
-            for i in 0..n {
-                for j in 0..n {
-                    e += 0.5 * om[i] * mc.mass[(i, j)] * om[j]
-                        + 0.5 * phi[i] * mc.stiffness[(i, j)] * phi[j];
-                }
-            }
-        }
-        for (gi, g) in self.gears.iter().enumerate() {
-            for t in g.first_tooth..g.first_tooth + self.model.gears[gi].teeth() {
-                let (u, _) = self.tooth_rel(t);
-                let (_, v) = self.tooth_abs(gi, t);
-                e += 0.5 * g.m * v * v + 0.5 * self.tooth_k[t] * u * u;
-            }
-        }
-        for (ms, mesh) in self.meshes.iter().zip(&self.model.meshes) {
-            e += ms.contacts[..ms.n].iter().map(|c| contact::potential(mesh, c.delta)).sum::<f64>();
-        }
-        e
-    }
-
     fn set_tooth(&mut self, gear: usize, tooth: usize, deflection_m: f64, rate_m_s: f64) {
         let t = self.gears[gear].first_tooth + tooth;
-        let (u, ud) = self.tooth_rel(t);
+        let (u, ud) = self.tooth_deflection(t);
         let (du, dv) = (deflection_m - u, rate_m_s - ud);
         self.w[t] += du;
         self.wd[t] += dv;
@@ -602,25 +620,7 @@ impl Integrator for ExactSplit<'_> {
         let _ = self.evaluate_contacts();
     }
 
-    fn tooth(&self, gear: usize, tooth: usize) -> (f64, f64) {
-        self.tooth_rel(self.gears[gear].first_tooth + tooth)
-    }
-
-    fn gear(&self, gear: usize) -> (f64, f64) {
-        let g = &self.gears[gear];
-        let ch = &self.chains[g.chain];
-        (ch.x[g.dof], ch.x[ch.dofs + g.dof])
-    }
-}
-
-impl ExactSplit<'_> {
-    fn gear_alpha(&self, g: &GearIx) -> f64 {
-        let ch = &self.chains[g.chain];
-        let row = &ch.acc[g.dof * ch.dim..(g.dof + 1) * ch.dim];
-        row.iter().zip(&ch.x).map(|(a, b)| a * b).sum()
-    }
-
-    fn diverged(&self, location: String, detail: String) -> SimError {
-        SimError::Diverged { time_s: self.time_s(), step: self.step, location, detail }
+    fn stats(&self) -> SolverStats {
+        self.stats
     }
 }

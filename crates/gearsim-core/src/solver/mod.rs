@@ -1,9 +1,14 @@
-//! Time integration: the [`Integrator`] interface, the two integrators, and the run loop that
-//! samples signals into an [`Observer`].
+//! Time integration: the solver contract ([`StateView`], [`Integrator`]), the generic pieces
+//! every integrator shares (the sample writer [`write_sample`], [`energy_j`], the run loop
+//! [`run`]), and the integrators themselves.
 //!
 //! * [`exact::ExactSplit`] (default): exact linear propagation plus contact impulses.
 //! * [`rk4::Rk4`]: classical Runge-Kutta on the paper's equations in absolute coordinates, an
 //!   independent implementation for cross-checks.
+//!
+//! A new integrator is one file implementing [`Integrator`] plus one arm in [`integrator`]
+//! and [`dt_warnings`]: the signal list, the sample rows, the energy and the run loop come from
+//! here, the pair rule and contact law from [`contact`].
 
 pub mod contact;
 pub mod exact;
@@ -11,38 +16,82 @@ pub mod rk4;
 
 use crate::config::IntegratorKind;
 use crate::error::SimError;
-use crate::model::Model;
+use crate::model::{Model, Source, Warning};
 use crate::signals::Observer;
 
-/// What a time integrator offers the run loop and the tests.
-pub trait Integrator {
-    /// Simulated time of the current state [s].
+pub use contact::ContactState;
+
+/// Read access to an integrator's state at the current time: the questions the sample writer
+/// and the energy ask. Teeth are numbered globally, gear by gear ([`Model::teeth`]).
+pub trait StateView {
+    /// Simulated time of the current state \[s\].
     fn time_s(&self) -> f64;
+    /// Motor torque M \[N m\] (0 when the motor is off).
+    fn motor_torque_n_m(&self) -> f64;
+    /// Angle \[rad\] and angular velocity \[rad/s\] of DOF `dof` of chain `chain`.
+    fn dof(&self, chain: usize, dof: usize) -> (f64, f64);
+    /// Angular acceleration of a gear hub \[rad/s^2\].
+    fn gear_alpha(&self, gear: usize) -> f64;
+    /// Deflection `u = q - R phi` \[m\] and its rate \[m/s\] of global tooth `tooth`.
+    fn tooth_deflection(&self, tooth: usize) -> (f64, f64);
+    /// The flanks of mesh `mesh` in contact, with their penetration and force.
+    fn contacts(&self, mesh: usize) -> &[ContactState];
+}
+
+/// What a time integrator offers the run loop and the tests, beyond reading its state.
+pub trait Integrator: StateView {
+    /// The model it integrates.
+    fn model(&self) -> &Model;
     /// Advances one time step.
     fn step(&mut self) -> Result<(), SimError>;
-    /// Writes the current values of [`Model::signals`] into `out`; fails when a value is not
-    /// finite.
-    fn write_sample(&mut self, out: &mut [f64]) -> Result<(), SimError>;
-    /// A fuller divergence check of the whole state (every tooth), run every
-    /// [`CHECK_EVERY_STEPS`] steps.
-    fn check_state(&self) -> Result<(), SimError> {
-        Ok(())
-    }
-    /// Total mechanical energy: kinetic, shaft and tooth springs, contact potential
-    /// `K delta^(n+1) / (n+1)` [J].
-    fn energy_j(&self) -> f64;
-    /// Sets tooth `tooth` (0-based) of gear `gear`: deflection `u = q - R phi` [m] and its rate
-    /// [m/s]; for tests and initial conditions.
+    /// A fuller divergence check of the whole state, run every [`CHECK_EVERY_STEPS`] steps.
+    fn check_state(&self) -> Result<(), SimError>;
+    /// Sets tooth `tooth` (0-based) of gear `gear`: deflection `u = q - R phi` \[m\] and its rate
+    /// \[m/s\]; for tests and initial conditions.
     fn set_tooth(&mut self, gear: usize, tooth: usize, deflection_m: f64, rate_m_s: f64);
-    /// Deflection and its rate of a tooth (0-based).
-    fn tooth(&self, gear: usize, tooth: usize) -> (f64, f64);
-    /// Angle [rad] and angular velocity [rad/s] of a gear hub.
-    fn gear(&self, gear: usize) -> (f64, f64);
+    /// Counters of the work done so far (sub-steps, contact evaluations).
+    fn stats(&self) -> SolverStats;
+}
+
+impl<I: Integrator + ?Sized> IntegratorExt for I {}
+
+/// Conveniences over any [`Integrator`], by gear and tooth number.
+pub trait IntegratorExt: Integrator {
+    /// Angle \[rad\] and angular velocity \[rad/s\] of a gear hub.
+    fn gear(&self, gear: usize) -> (f64, f64) {
+        let g = &self.model().gears[gear];
+        self.dof(g.chain, g.dof)
+    }
+    /// Deflection and its rate of tooth `tooth` (0-based) of gear `gear`.
+    fn tooth(&self, gear: usize, tooth: usize) -> (f64, f64) {
+        self.tooth_deflection(first_tooth(self.model(), gear) + tooth)
+    }
+    /// Total mechanical energy \[J\] ([`energy_j`]).
+    fn energy_j(&self) -> f64 {
+        energy_j(self.model(), self)
+    }
+    /// Writes the current sample row ([`write_sample`]).
+    fn write_sample(&self, out: &mut [f64]) -> Result<(), SimError> {
+        write_sample(self.model(), self, out)
+    }
 }
 
 /// Steps between full state checks: divergence is reported within 1 ms of simulated time at
 /// the paper's dt, at a cost far below one step's.
 pub const CHECK_EVERY_STEPS: u64 = 100;
+
+/// Work counters of an integrator, pinned by the snapshot tests.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct SolverStats {
+    /// Time steps taken.
+    pub steps: u64,
+    /// Sub-steps taken (equal to `steps` when no step was sub-cycled).
+    pub substeps: u64,
+    /// Flank contacts evaluated (one per flank in contact per evaluation).
+    pub contact_evaluations: u64,
+    /// Deepest sub-cycling level used (a step cut into 2^level sub-steps).
+    pub max_level: u32,
+}
 
 /// Counters of a finished run.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -51,10 +100,12 @@ pub struct RunStats {
     pub steps: u64,
     /// Output samples delivered.
     pub samples: usize,
-    /// Wall time of the time loop [s].
+    /// Wall time of the time loop \[s\].
     pub wall_s: f64,
     /// Steps per wall-clock second.
     pub steps_per_s: f64,
+    /// The integrator's own counters.
+    pub solver: SolverStats,
 }
 
 /// Builds the model's configured integrator.
@@ -65,19 +116,132 @@ pub fn integrator(model: &Model) -> Box<dyn Integrator + '_> {
     }
 }
 
+/// The configured integrator's warnings about the model's time step (each integrator knows
+/// its own stability limits).
+pub fn dt_warnings(model: &Model) -> Vec<Warning> {
+    match model.config.sim.integrator {
+        IntegratorKind::ExactSplit => exact::dt_warnings(model),
+        IntegratorKind::Rk4 => rk4::dt_warnings(model),
+    }
+}
+
+/// Index of the first tooth of `gear` in the global tooth numbering.
+pub fn first_tooth(model: &Model, gear: usize) -> usize {
+    model.gears[..gear].iter().map(|g| g.teeth()).sum()
+}
+
+/// Net contact force on global tooth `tooth` \[N\], along its gear's line of action.
+pub fn tooth_contact_force<V: StateView + ?Sized>(model: &Model, view: &V, tooth: usize) -> f64 {
+    let mut f = 0.0;
+    for m in 0..model.meshes.len() {
+        for c in view.contacts(m) {
+            if c.a == tooth {
+                f -= c.sign * c.force;
+            }
+            if c.b == tooth {
+                f += c.sign * c.force;
+            }
+        }
+    }
+    f
+}
+
+/// One value of a signal from the state.
+fn signal_value<V: StateView + ?Sized>(model: &Model, view: &V, source: Source) -> f64 {
+    let gear_dof = |g: usize| view.dof(model.gears[g].chain, model.gears[g].dof);
+    match source {
+        Source::MotorTorque => view.motor_torque_n_m(),
+        Source::MotorOmega => {
+            let c = model.motor.chain;
+            view.dof(c, model.chains[c].motor_dof.expect("motor chain has the motor DOF")).1
+        }
+        Source::GearAngle(g) => gear_dof(g).0,
+        Source::GearOmega(g) => gear_dof(g).1,
+        Source::GearAlpha(g) => view.gear_alpha(g),
+        Source::MeshForce(m) => view.contacts(m).iter().map(|c| c.sign * c.force).sum(),
+        Source::MeshTe(m) => {
+            let mesh = &model.meshes[m];
+            let (a, b) = (&model.gears[mesh.driving], &model.gears[mesh.driven]);
+            a.base_radius_m * gear_dof(mesh.driving).0 - b.base_radius_m * gear_dof(mesh.driven).0
+        }
+        Source::ToothDeflection { gear, tooth } => {
+            view.tooth_deflection(first_tooth(model, gear) + tooth).0
+        }
+        Source::ToothAccel { gear, tooth } => {
+            let t = first_tooth(model, gear) + tooth;
+            let g = &model.gears[gear];
+            let (u, ud) = view.tooth_deflection(t);
+            (tooth_contact_force(model, view, t)
+                - g.tooth_stiffness_n_m[tooth] * u
+                - g.tooth_damping_n_s_m * ud)
+                / g.tooth_mass_kg
+        }
+    }
+}
+
+/// Writes the current values of [`Model::signals`] into `out`, in order; fails (as a
+/// divergence naming the signal) when a value is not finite.
+pub fn write_sample<V: StateView + ?Sized>(
+    model: &Model,
+    view: &V,
+    out: &mut [f64],
+) -> Result<(), SimError> {
+    for (o, s) in out.iter_mut().zip(&model.signals) {
+        *o = signal_value(model, view, s.source);
+    }
+    match out.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(SimError::Diverged {
+            time_s: view.time_s(),
+            step: (view.time_s() / model.dt_s()).round() as u64,
+            location: model.signals[i].name.clone(),
+            detail: format!("value {}", out[i]),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Total mechanical energy \[J\]: chain kinetic and shaft strain energy, tooth bodies' kinetic
+/// and spring energy, and the contact potential `K delta^(n+1) / (n+1)` of every flank in
+/// contact.
+pub fn energy_j<V: StateView + ?Sized>(model: &Model, view: &V) -> f64 {
+    let mut e = 0.0;
+    for (c, ch) in model.chains.iter().enumerate() {
+        let n = ch.dofs();
+        let state: Vec<(f64, f64)> = (0..n).map(|i| view.dof(c, i)).collect();
+        for i in 0..n {
+            for j in 0..n {
+                e += 0.5 * state[i].1 * ch.mass[(i, j)] * state[j].1
+                    + 0.5 * state[i].0 * ch.stiffness[(i, j)] * state[j].0;
+            }
+        }
+    }
+    let mut t = 0;
+    for g in &model.gears {
+        let (_, omega) = view.dof(g.chain, g.dof);
+        for &k in &g.tooth_stiffness_n_m {
+            let (u, ud) = view.tooth_deflection(t);
+            let v = g.base_radius_m * omega + ud;
+            e += 0.5 * g.tooth_mass_kg * v * v + 0.5 * k * u * u;
+            t += 1;
+        }
+    }
+    for (m, mesh) in model.meshes.iter().enumerate() {
+        e += view.contacts(m).iter().map(|c| contact::potential(mesh, c.delta)).sum::<f64>();
+    }
+    e
+}
+
 /// Simulates `model` from t = 0 to `t_end_s`, delivering every output sample to `observer`.
 pub fn simulate(model: &Model, observer: &mut dyn Observer) -> Result<RunStats, SimError> {
     let mut integ = integrator(model);
-    run(model, integ.as_mut(), observer)
+    run(integ.as_mut(), observer)
 }
 
 /// The run loop over a given integrator (which may have been given initial conditions).
-pub fn run(
-    model: &Model,
-    integ: &mut dyn Integrator,
-    observer: &mut dyn Observer,
-) -> Result<RunStats, SimError> {
+pub fn run(integ: &mut dyn Integrator, observer: &mut dyn Observer) -> Result<RunStats, SimError> {
+    let model = integ.model();
     let samples = model.samples();
+    let decimation = model.decimation;
     observer.start(&model.signals, samples);
     let mut row = vec![0.0; model.signals.len()];
     let started = std::time::Instant::now();
@@ -86,10 +250,10 @@ pub fn run(
     let mut steps = 0u64;
     let mut next_check = CHECK_EVERY_STEPS;
     for _ in 1..samples {
-        for _ in 0..model.decimation {
+        for _ in 0..decimation {
             integ.step()?;
         }
-        steps += model.decimation;
+        steps += decimation;
         if steps >= next_check {
             integ.check_state()?;
             next_check = steps + CHECK_EVERY_STEPS;
@@ -101,5 +265,11 @@ pub fn run(
         }
     }
     let wall_s = started.elapsed().as_secs_f64();
-    Ok(RunStats { steps, samples, wall_s, steps_per_s: steps as f64 / wall_s.max(1e-12) })
+    Ok(RunStats {
+        steps,
+        samples,
+        wall_s,
+        steps_per_s: steps as f64 / wall_s.max(1e-12),
+        solver: integ.stats(),
+    })
 }

@@ -6,10 +6,11 @@
 //! shaft damping (`|lambda dt| < 2.78`), so it needs a small dt; it exists to check the default
 //! integrator, not to replace it.
 
-use super::Integrator;
-use super::contact::{self, Flank, PairMemory};
+use super::contact::{self, ContactState, MAX_CONTACTS, PairMemory};
+use super::{Integrator, SolverStats, StateView};
 use crate::error::SimError;
-use crate::model::Model;
+use crate::fe;
+use crate::model::{Model, Warning};
 
 struct ChainIx {
     /// Offset of the chain's angles in the state; velocities follow after `n`.
@@ -18,28 +19,59 @@ struct ChainIx {
     minv: Vec<f64>,
 }
 
+/// The flanks in contact of one mesh at the latest right-hand side of the current state.
+#[derive(Clone, Copy)]
+struct MeshContacts {
+    list: [ContactState; MAX_CONTACTS],
+    n: usize,
+}
+
 /// The RK4 integrator.
 pub struct Rk4<'m> {
     model: &'m Model,
     chains: Vec<ChainIx>,
     /// State: chains `[phi, omega]`, motor torque, teeth `q`, teeth `q'`.
     y: Vec<f64>,
+    /// Stage derivatives; `k[0]` is always the right-hand side at the current state.
     k: [Vec<f64>; 4],
     stage: Vec<f64>,
-    /// Per-tooth contact force of the latest right-hand side [N].
+    /// Per-tooth contact force of the latest right-hand side \[N\].
     tooth_force: Vec<f64>,
-    /// Per-tooth acceleration of the latest right-hand side [m/s^2].
-    tooth_acc: Vec<f64>,
     gear_torque: Vec<f64>,
-    mesh_force: Vec<f64>,
     forces_gen: Vec<f64>,
     memory: Vec<PairMemory>,
     frozen: Vec<Option<(i64, i64)>>,
+    /// Contacts of the right-hand side at the current state (what samples read).
+    contacts: Vec<MeshContacts>,
     first_tooth: Vec<usize>,
     motor_ix: usize,
     teeth: usize,
     dt: f64,
     step: u64,
+    stats: SolverStats,
+}
+
+/// RK4's warning about the time step: its stability region ends at `|lambda dt| ~ 2.78` for
+/// the fastest linear rate of a chain (stiffness damping `w^2 beta` or the frequency `w`).
+pub fn dt_warnings(model: &Model) -> Vec<Warning> {
+    let dt = model.dt_s();
+    let beta = model.config.shafts.iter().map(|s| s.rayleigh_beta).fold(0.0, f64::max);
+    let mut out = Vec::new();
+    for (i, c) in model.chains.iter().enumerate() {
+        let w = fe::natural_frequencies(&c.mass, &c.stiffness).last().copied().unwrap_or(0.0);
+        let lam = (w * w * beta).max(w);
+        if lam * dt > 2.5 {
+            out.push(Warning {
+                code: "dt-rk4",
+                field: "sim.dt_s".into(),
+                message: format!(
+                    "rk4 on chain {i}: fastest linear rate {lam:.3e} 1/s gives |lambda dt| = {:.2} > 2.5; RK4 will blow up: reduce dt_s or shaft elements/beta, or use exact-split",
+                    lam * dt
+                ),
+            });
+        }
+    }
+    out
 }
 
 impl<'m> Rk4<'m> {
@@ -55,12 +87,9 @@ impl<'m> Rk4<'m> {
             off += 2 * n;
         }
         let motor_ix = off;
-        let mut first_tooth = Vec::new();
-        let mut teeth = 0;
-        for g in &model.gears {
-            first_tooth.push(teeth);
-            teeth += g.teeth();
-        }
+        let first_tooth: Vec<usize> =
+            (0..model.gears.len()).map(|g| super::first_tooth(model, g)).collect();
+        let teeth = model.teeth();
         let len = motor_ix + 1 + 2 * teeth;
         let mut y = vec![0.0; len];
         for (c, ci) in model.chains.iter().zip(&chains) {
@@ -78,6 +107,7 @@ impl<'m> Rk4<'m> {
                 y[motor_ix + 1 + teeth + first_tooth[gi] + t] = g.base_radius_m * w;
             }
         }
+        let empty = MeshContacts { list: [ContactState::default(); MAX_CONTACTS], n: 0 };
         let mut s = Self {
             model,
             chains,
@@ -85,24 +115,24 @@ impl<'m> Rk4<'m> {
             stage: vec![0.0; len],
             y,
             tooth_force: vec![0.0; teeth],
-            tooth_acc: vec![0.0; teeth],
             gear_torque: vec![0.0; model.gears.len()],
-            mesh_force: vec![0.0; model.meshes.len()],
             forces_gen: vec![0.0; model.chains.iter().map(|c| c.dofs()).max().unwrap_or(0)],
             memory: vec![PairMemory::default(); model.meshes.len()],
             frozen: vec![None; model.meshes.len()],
+            contacts: vec![empty; model.meshes.len()],
             first_tooth,
             motor_ix,
             teeth,
             dt: model.dt_s(),
             step: 0,
+            stats: SolverStats::default(),
         };
         if model.config.sim.freeze_pairs {
             for (i, mesh) in model.meshes.iter().enumerate() {
                 s.frozen[i] = Some(contact::zone(s.mesh_position(&s.y, i), mesh.contact_ratio));
             }
         }
-        s.remember_contacts();
+        s.settle();
         s
     }
 
@@ -114,8 +144,7 @@ impl<'m> Rk4<'m> {
 
     fn mesh_position(&self, y: &[f64], mi: usize) -> f64 {
         let mesh = &self.model.meshes[mi];
-        self.model.gears[mesh.driving].base_radius_m * self.gear_angle(y, mesh.driving).0
-            / mesh.base_pitch_m
+        contact::position(self.model, mesh, self.gear_angle(y, mesh.driving).0)
     }
 
     fn q(&self, y: &[f64], t: usize) -> (f64, f64) {
@@ -123,42 +152,37 @@ impl<'m> Rk4<'m> {
         (y[base + t], y[base + self.teeth + t])
     }
 
-    /// Calls `f(m, flank, tooth_a, tooth_b, delta, rate)` for every flank of every pair in
-    /// every mesh's contact zone.
-    fn for_each_flank(
-        &self,
-        y: &[f64],
-        mut f: impl FnMut(usize, i64, Flank, usize, usize, f64, f64),
-    ) {
+    /// Calls `f(mesh, flank)` for every flank of every pair in every mesh's contact zone.
+    fn for_each_flank(&self, y: &[f64], mut f: impl FnMut(usize, contact::FlankState)) {
         for (mi, mesh) in self.model.meshes.iter().enumerate() {
-            let (za, zb) =
-                (self.model.gears[mesh.driving].teeth(), self.model.gears[mesh.driven].teeth());
-            let (lo, hi) = self.frozen[mi]
+            let zone = self.frozen[mi]
                 .unwrap_or_else(|| contact::zone(self.mesh_position(y, mi), mesh.contact_ratio));
-            for m in lo..=hi {
-                let a = self.first_tooth[mesh.driving] + contact::tooth_of(m, za);
-                let b = self.first_tooth[mesh.driven] + contact::tooth_of(m, zb);
-                let ((qa, va), (qb, vb)) = (self.q(y, a), self.q(y, b));
-                f(mi, m, Flank::Drive, a, b, qa - qb - mesh.gap_m, va - vb);
-                if let Some(gap) = mesh.coast_gap_m {
-                    f(mi, m, Flank::Coast, a, b, qb - qa - gap, vb - va);
-                }
-            }
+            let first = (self.first_tooth[mesh.driving], self.first_tooth[mesh.driven]);
+            contact::for_each_flank(
+                self.model,
+                mesh,
+                zone,
+                first,
+                |_, t| self.q(y, t),
+                |fl| f(mi, fl),
+            );
         }
     }
 
-    fn remember_contacts(&mut self) {
+    /// After the state changed: record contact onsets, then evaluate the right-hand side at
+    /// the state (the next step's first stage and what samples read).
+    fn settle(&mut self) {
         let mut seen = Vec::new();
-        self.for_each_flank(&self.y, |mi, m, flank, _, _, delta, rate| {
-            seen.push((mi, m, flank, delta > 0.0, rate))
-        });
-        for (mi, m, flank, touching, rate) in seen {
+        self.for_each_flank(&self.y, |mi, fl| seen.push((mi, fl)));
+        for (mi, fl) in seen {
             let floor = self.model.meshes[mi].approach_velocity_floor_m_s;
-            self.memory[mi].update(m, flank, touching, rate, floor);
+            self.memory[mi].update(fl.m, fl.flank, fl.delta > 0.0, fl.rate, floor);
         }
+        self.rhs(self.time_s(), Source::State, 0);
     }
 
-    /// Right-hand side `dy = f(t, y)`; also leaves forces and accelerations in the scratch.
+    /// Right-hand side `dy = f(t, y)`; also leaves forces in the scratch, and the contact list
+    /// when evaluated at the state.
     fn rhs(&mut self, t: f64, src: Source, k: usize) {
         let y = match src {
             Source::State => std::mem::take(&mut self.y),
@@ -167,26 +191,31 @@ impl<'m> Rk4<'m> {
         let mut dy = std::mem::take(&mut self.k[k]);
         let model = self.model;
         self.tooth_force.iter_mut().for_each(|f| *f = 0.0);
-        self.mesh_force.iter_mut().for_each(|f| *f = 0.0);
         let mut forces = std::mem::take(&mut self.tooth_force);
-        let mut mesh_force = std::mem::take(&mut self.mesh_force);
-        self.for_each_flank(&y, |mi, m, flank, a, b, delta, rate| {
-            if delta <= 0.0 {
+        let mut contacts = self.contacts.clone();
+        contacts.iter_mut().for_each(|c| c.n = 0);
+        self.for_each_flank(&y, |mi, fl| {
+            if fl.delta <= 0.0 {
                 return;
             }
             let mesh = &model.meshes[mi];
             let v_minus = self.memory[mi]
-                .v_minus(m, flank)
-                .unwrap_or(rate.max(mesh.approach_velocity_floor_m_s));
-            let f =
-                (contact::hertz(mesh, delta) * (1.0 + mesh.ln_factor * rate / v_minus)).max(0.0);
-            let sign = if flank == Flank::Drive { 1.0 } else { -1.0 };
-            forces[a] -= sign * f;
-            forces[b] += sign * f;
-            mesh_force[mi] += sign * f;
+                .v_minus(fl.m, fl.flank)
+                .unwrap_or(fl.rate.max(mesh.approach_velocity_floor_m_s));
+            let f = (contact::hertz(mesh, fl.delta) * (1.0 + mesh.ln_factor * fl.rate / v_minus))
+                .max(0.0);
+            forces[fl.a] -= fl.sign * f;
+            forces[fl.b] += fl.sign * f;
+            let c = &mut contacts[mi];
+            c.list[c.n] =
+                ContactState { a: fl.a, b: fl.b, sign: fl.sign, delta: fl.delta, force: f };
+            c.n += 1;
         });
         self.tooth_force = forces;
-        self.mesh_force = mesh_force;
+        if matches!(src, Source::State) {
+            self.stats.contact_evaluations += contacts.iter().map(|c| c.n as u64).sum::<u64>();
+            self.contacts = contacts;
+        }
 
         let base = self.motor_ix + 1;
         for (gi, g) in model.gears.iter().enumerate() {
@@ -199,14 +228,22 @@ impl<'m> Rk4<'m> {
                 let spring = g.tooth_stiffness_n_m[ti] * (r * phi - q)
                     + g.tooth_damping_n_s_m * (r * om - v);
                 torque -= r * spring;
-                let acc = (spring + self.tooth_force[t_]) / g.tooth_mass_kg;
-                self.tooth_acc[t_] = acc;
                 dy[base + t_] = v;
-                dy[base + self.teeth + t_] = acc;
+                dy[base + self.teeth + t_] = (spring + self.tooth_force[t_]) / g.tooth_mass_kg;
             }
             self.gear_torque[gi] = torque;
         }
+        self.chain_derivatives(t, &y, &mut dy);
+        self.k[k] = dy;
+        match src {
+            Source::State => self.y = y,
+            Source::Stage => self.stage = y,
+        }
+    }
 
+    /// The chains' and the motor's part of the right-hand side, given the gear torques.
+    fn chain_derivatives(&mut self, t: f64, y: &[f64], dy: &mut [f64]) {
+        let model = self.model;
         let load = &model.config.load;
         let load_torque = load.torque_n_m
             + load.amplitude_n_m * (2.0 * std::f64::consts::PI * load.frequency_hz * t).sin();
@@ -243,11 +280,6 @@ impl<'m> Rk4<'m> {
                 };
             }
         }
-        self.k[k] = dy;
-        match src {
-            Source::State => self.y = y,
-            Source::Stage => self.stage = y,
-        }
     }
 
     fn set_stage(&mut self, from: usize, h: f64) {
@@ -263,14 +295,48 @@ enum Source {
     Stage,
 }
 
-impl Integrator for Rk4<'_> {
+impl StateView for Rk4<'_> {
     fn time_s(&self) -> f64 {
         self.step as f64 * self.dt
     }
 
+    fn motor_torque_n_m(&self) -> f64 {
+        if self.model.motor.enabled { self.y[self.motor_ix] } else { 0.0 }
+    }
+
+    fn dof(&self, chain: usize, dof: usize) -> (f64, f64) {
+        let c = &self.chains[chain];
+        (self.y[c.off + dof], self.y[c.off + c.n + dof])
+    }
+
+    fn gear_alpha(&self, gear: usize) -> f64 {
+        let g = &self.model.gears[gear];
+        let c = &self.chains[g.chain];
+        self.k[0][c.off + c.n + g.dof]
+    }
+
+    fn tooth_deflection(&self, t: usize) -> (f64, f64) {
+        let g = self.first_tooth.partition_point(|&f| f <= t) - 1;
+        let (phi, om) = self.gear_angle(&self.y, g);
+        let r = self.model.gears[g].base_radius_m;
+        let (q, v) = self.q(&self.y, t);
+        (q - r * phi, v - r * om)
+    }
+
+    fn contacts(&self, mesh: usize) -> &[ContactState] {
+        let c = &self.contacts[mesh];
+        &c.list[..c.n]
+    }
+}
+
+impl Integrator for Rk4<'_> {
+    fn model(&self) -> &Model {
+        self.model
+    }
+
     fn step(&mut self) -> Result<(), SimError> {
         let (t, h) = (self.time_s(), self.dt);
-        self.rhs(t, Source::State, 0);
+        // k[0] holds the right-hand side at (t, y) from `settle`.
         self.set_stage(0, 0.5 * h);
         self.rhs(t + 0.5 * h, Source::Stage, 1);
         self.set_stage(1, 0.5 * h);
@@ -282,81 +348,22 @@ impl Integrator for Rk4<'_> {
                 h / 6.0 * (self.k[0][i] + 2.0 * self.k[1][i] + 2.0 * self.k[2][i] + self.k[3][i]);
         }
         self.step += 1;
-        self.remember_contacts();
+        self.stats.steps += 1;
+        self.stats.substeps += 1;
+        self.settle();
         Ok(())
     }
 
-    fn write_sample(&mut self, out: &mut [f64]) -> Result<(), SimError> {
-        self.rhs(self.time_s(), Source::State, 0);
-        let model = self.model;
-        let mut k = 0;
-        let mut push = |v: f64| {
-            out[k] = v;
-            k += 1;
-        };
-        let mc = &self.chains[model.motor.chain];
-        let mdof =
-            model.chains[model.motor.chain].motor_dof.expect("motor chain has the motor DOF");
-        push(if model.motor.enabled { self.y[self.motor_ix] } else { 0.0 });
-        push(self.y[mc.off + mc.n + mdof]);
-        for g in 0..model.gears.len() {
-            push(self.gear_angle(&self.y, g).0);
-        }
-        for g in 0..model.gears.len() {
-            push(self.gear_angle(&self.y, g).1);
-        }
-        for g in &model.gears {
-            let c = &self.chains[g.chain];
-            push(self.k[0][c.off + c.n + g.dof]);
-        }
-        for &f in &self.mesh_force {
-            push(f);
-        }
-        for mesh in &model.meshes {
-            let (a, b) = (&model.gears[mesh.driving], &model.gears[mesh.driven]);
-            push(
-                a.base_radius_m * self.gear_angle(&self.y, mesh.driving).0
-                    - b.base_radius_m * self.gear_angle(&self.y, mesh.driven).0,
-            );
-        }
-        let (wg, wt) = model.watched_tooth;
-        push(self.tooth(wg, wt).0);
-        push(self.tooth_acc[self.first_tooth[wg] + wt]);
-        if let Some(i) = out.iter().position(|v| !v.is_finite()) {
-            return Err(SimError::Diverged {
+    fn check_state(&self) -> Result<(), SimError> {
+        match self.y.iter().position(|v| !v.is_finite()) {
+            Some(i) => Err(SimError::Diverged {
                 time_s: self.time_s(),
                 step: self.step,
-                location: model.signals[i].name.clone(),
-                detail: format!("value {}", out[i]),
-            });
+                location: format!("rk4 state {i}"),
+                detail: format!("value {}", self.y[i]),
+            }),
+            None => Ok(()),
         }
-        Ok(())
-    }
-
-    fn energy_j(&self) -> f64 {
-        let mut e = 0.0;
-        for (ch, ix) in self.model.chains.iter().zip(&self.chains) {
-            let (phi, om) =
-                (&self.y[ix.off..ix.off + ix.n], &self.y[ix.off + ix.n..ix.off + 2 * ix.n]);
-            for i in 0..ix.n {
-                for j in 0..ix.n {
-                    e += 0.5 * om[i] * ch.mass[(i, j)] * om[j]
-                        + 0.5 * phi[i] * ch.stiffness[(i, j)] * phi[j];
-                }
-            }
-        }
-        for (gi, g) in self.model.gears.iter().enumerate() {
-            for t in 0..g.teeth() {
-                let (u, _) = self.tooth(gi, t);
-                let (_, v) = self.q(&self.y, self.first_tooth[gi] + t);
-                e += 0.5 * g.tooth_mass_kg * v * v + 0.5 * g.tooth_stiffness_n_m[t] * u * u;
-            }
-        }
-        let mut contact_e = 0.0;
-        self.for_each_flank(&self.y, |mi, _, _, _, _, delta, _| {
-            contact_e += contact::potential(&self.model.meshes[mi], delta);
-        });
-        e + contact_e
     }
 
     fn set_tooth(&mut self, gear: usize, tooth: usize, deflection_m: f64, rate_m_s: f64) {
@@ -365,17 +372,10 @@ impl Integrator for Rk4<'_> {
         let t = self.motor_ix + 1 + self.first_tooth[gear] + tooth;
         self.y[t] = r * phi + deflection_m;
         self.y[t + self.teeth] = r * om + rate_m_s;
-        self.remember_contacts();
+        self.settle();
     }
 
-    fn tooth(&self, gear: usize, tooth: usize) -> (f64, f64) {
-        let (phi, om) = self.gear_angle(&self.y, gear);
-        let r = self.model.gears[gear].base_radius_m;
-        let (q, v) = self.q(&self.y, self.first_tooth[gear] + tooth);
-        (q - r * phi, v - r * om)
-    }
-
-    fn gear(&self, gear: usize) -> (f64, f64) {
-        self.gear_angle(&self.y, gear)
+    fn stats(&self) -> SolverStats {
+        self.stats
     }
 }

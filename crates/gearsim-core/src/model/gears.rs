@@ -1,0 +1,176 @@
+//! Gears and their teeth: validation of the gear tables, each tooth's bending stiffness after
+//! defects (eq. 8-9), and the watched tooth behind the `defect_tooth_*` signals.
+
+use super::check::{finite_below, finite_in, non_negative, positive};
+use super::topology::{MOTOR_NODE, Topology};
+use crate::config::{DefectConfig, GearConfig, ModelConfig, ToothStiffnessSource};
+use crate::error::ConfigError;
+
+/// A gear with its teeth.
+#[derive(Debug, Clone)]
+pub struct Gear {
+    /// Name (signal prefix).
+    pub name: String,
+    /// Chain index.
+    pub chain: usize,
+    /// DOF within the chain.
+    pub dof: usize,
+    /// Base radius R \[m\].
+    pub base_radius_m: f64,
+    /// Tooth mass m \[kg\].
+    pub tooth_mass_kg: f64,
+    /// Tooth damping c \[N s/m\].
+    pub tooth_damping_n_s_m: f64,
+    /// Bending stiffness of each tooth after defects \[N/m\], tooth 0 first.
+    pub tooth_stiffness_n_m: Vec<f64>,
+}
+
+impl Gear {
+    /// Number of teeth.
+    pub fn teeth(&self) -> usize {
+        self.tooth_stiffness_n_m.len()
+    }
+}
+
+/// k0 of a sound tooth of a (validated) gear: as given, or from Annex A.
+pub fn sound_tooth_stiffness(g: &GearConfig) -> f64 {
+    match (&g.tooth_stiffness, &g.tooth_geometry) {
+        (ToothStiffnessSource::AnnexA, Some(geo)) => crate::annex_a::tooth_stiffness(geo, g.teeth),
+        _ => g.tooth_stiffness_n_m,
+    }
+}
+
+/// Defect size from eq. (9) read as a stiffness *loss*: the damaged tooth keeps
+/// `(E_D / E) (1 - L_D / L)^3` of its stiffness, so `D = 1 - (E_D / E) (1 - L_D / L)^3`.
+/// (The paper prints the kept fraction as D, which would make a sound tooth D = 1.)
+pub fn defect_size_from_ratios(modulus_ratio: f64, depth_ratio: f64) -> f64 {
+    1.0 - modulus_ratio * (1.0 - depth_ratio).powi(3)
+}
+
+/// Checks every `[[gears]]` table on its own (names unique and not `motor`, counts, positive
+/// physical values, Annex A geometry when asked for).
+pub fn check_gears(cfg: &ModelConfig) -> Result<(), ConfigError> {
+    if cfg.gears.is_empty() {
+        return Err(ConfigError::range("gears", "[]", "at least one gear is required"));
+    }
+    for (i, g) in cfg.gears.iter().enumerate() {
+        let f = |s: &str| format!("gears.{i}.{s}");
+        if g.name.is_empty()
+            || g.name == MOTOR_NODE
+            || cfg.gears[..i].iter().any(|o| o.name == g.name)
+        {
+            return Err(ConfigError::BadReference {
+                field: f("name"),
+                value: g.name.clone(),
+                reason: "gear names must be non-empty, unique and not `motor`".into(),
+            });
+        }
+        if g.teeth == 0 || g.teeth > 10_000 {
+            return Err(ConfigError::range(
+                f("teeth"),
+                g.teeth,
+                "must be a whole number in 1..=10000",
+            ));
+        }
+        positive(&f("base_radius_m"), g.base_radius_m)?;
+        positive(&f("inertia_kg_m2"), g.inertia_kg_m2)?;
+        positive(&f("tooth_mass_kg"), g.tooth_mass_kg)?;
+        positive(&f("tooth_stiffness_n_m"), g.tooth_stiffness_n_m)?;
+        if g.tooth_stiffness == ToothStiffnessSource::AnnexA {
+            match &g.tooth_geometry {
+                Some(geo) => geo.validate(&f("tooth_geometry"), g.teeth)?,
+                None => {
+                    return Err(ConfigError::BadReference {
+                        field: f("tooth_geometry"),
+                        value: "(missing)".into(),
+                        reason:
+                            "tooth_stiffness = \"annex-a\" needs a [gears.tooth_geometry] table"
+                                .into(),
+                    });
+                }
+            }
+        }
+        non_negative(&f("tooth_damping_n_s_m"), g.tooth_damping_n_s_m)?;
+    }
+    Ok(())
+}
+
+/// The gears with every tooth's stiffness (defects applied) and the watched tooth
+/// `(gear, tooth)`: the first defect's, or tooth 1 of the first gear.
+pub fn build_gears(
+    cfg: &ModelConfig,
+    topo: &Topology,
+) -> Result<(Vec<Gear>, (usize, usize)), ConfigError> {
+    let mut gears: Vec<Gear> = cfg
+        .gears
+        .iter()
+        .enumerate()
+        .map(|(i, g)| Gear {
+            name: g.name.clone(),
+            chain: topo.node_chain[i + 1],
+            dof: topo.node_dof[i + 1],
+            base_radius_m: g.base_radius_m,
+            tooth_mass_kg: g.tooth_mass_kg,
+            tooth_damping_n_s_m: g.tooth_damping_n_s_m,
+            tooth_stiffness_n_m: vec![sound_tooth_stiffness(g); g.teeth as usize],
+        })
+        .collect();
+    let mut seen: Vec<(usize, usize)> = Vec::new();
+    for (i, d) in cfg.defects.iter().enumerate() {
+        let (g, t, size) = resolve_defect(cfg, topo, i, d)?;
+        if seen.contains(&(g, t)) {
+            return Err(ConfigError::BadReference {
+                field: format!("defects.{i}.tooth"),
+                value: d.tooth.to_string(),
+                reason: format!("tooth {} of `{}` already has a defect", d.tooth, d.gear),
+            });
+        }
+        seen.push((g, t));
+        gears[g].tooth_stiffness_n_m[t] *= 1.0 - size;
+    }
+    Ok((gears, seen.first().copied().unwrap_or((0, 0))))
+}
+
+/// Gear, 0-based tooth and size D of defect `i`.
+fn resolve_defect(
+    cfg: &ModelConfig,
+    topo: &Topology,
+    i: usize,
+    d: &DefectConfig,
+) -> Result<(usize, usize, f64), ConfigError> {
+    let f = |x: &str| format!("defects.{i}.{x}");
+    let g = topo.gear(&f("gear"), &d.gear)?;
+    let z = cfg.gears[g].teeth;
+    if d.tooth == 0 || d.tooth > z {
+        return Err(ConfigError::range(
+            f("tooth"),
+            d.tooth,
+            format!("must be a tooth number in 1..={z} (1-based)"),
+        ));
+    }
+    let size = match (d.size, d.modulus_ratio, d.depth_ratio) {
+        (Some(s), None, None) => {
+            finite_below(
+                &f("size"),
+                s,
+                0.0,
+                1.0,
+                "must be in [0, 1): 0 is sound, 1 would remove the tooth",
+            )?;
+            s
+        }
+        (None, Some(er), Some(lr)) => {
+            finite_in(&f("modulus_ratio"), er, 0.0, 1.0, true, "must be in (0, 1]")?;
+            finite_below(&f("depth_ratio"), lr, 0.0, 1.0, "must be in [0, 1)")?;
+            defect_size_from_ratios(er, lr)
+        }
+        _ => {
+            return Err(ConfigError::BadReference {
+                field: f("size"),
+                value: format!("{:?}", d.size),
+                reason: "give either `size`, or both `modulus_ratio` and `depth_ratio`".into(),
+            });
+        }
+    };
+    Ok((g, d.tooth as usize - 1, size))
+}

@@ -1,0 +1,377 @@
+//! The resolved model: a validated [`ModelConfig`] turned into numbers the solver uses
+//! directly (DOF numbering, assembled shaft matrices, per-tooth stiffness, mesh constants,
+//! the signal list).
+//!
+//! Topology is data: nodes are the motor and the gears; shafts join nodes into *rotor chains*
+//! (connected components, each a linear FE system, [`topology`]); meshes couple teeth of two
+//! gears through contact only ([`meshes`]). Validation errors name the field as a dotted path,
+//! the value and what is allowed; legal-but-suspicious input produces [`Warning`]s. Warnings
+//! about the time step belong to the integrators ([`crate::solver::dt_warnings`]).
+
+mod check;
+pub mod gears;
+pub mod meshes;
+pub mod signal_list;
+pub mod topology;
+
+use check::{finite_below, finite_in, non_negative, positive};
+pub use gears::{Gear, defect_size_from_ratios, sound_tooth_stiffness};
+pub use meshes::{Mesh, derived_hertz_k};
+pub use signal_list::{SignalSpec, Source, mesh_name};
+pub use topology::{Chain, MOTOR_NODE};
+
+use crate::config::*;
+use crate::error::ConfigError;
+
+/// A legal but suspicious setting.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Warning {
+    /// Stable name of the kind of warning (`base-pitch-mismatch`), by which a user silences
+    /// it ([`WARNING_CODES`] lists them all).
+    pub code: &'static str,
+    /// Dotted path of the field concerned.
+    pub field: String,
+    /// What is suspicious and what it means.
+    pub message: String,
+}
+
+impl std::fmt::Display for Warning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "warning [{}]: `{}`: {}", self.code, self.field, self.message)
+    }
+}
+
+/// Every warning code, with what it means.
+pub const WARNING_CODES: &[(&str, &str)] = &[
+    (
+        "base-pitch-mismatch",
+        "the meshing gears' base pitches differ (their radii do not fit their teeth counts)",
+    ),
+    ("dt-contact", "the time step is too coarse for the stiffest tooth contact"),
+    ("dt-rk4", "the rk4 integrator will be unstable at this time step"),
+];
+
+/// The motor's eq. (1) constants.
+#[derive(Debug, Clone, Copy)]
+pub struct Motor {
+    /// Chain holding the motor DOF.
+    pub chain: usize,
+    /// `c_v = 2 M_v / (w0 S_v)` \[N m s/rad\].
+    pub c_v: f64,
+    /// `d_v = 1 / (w_e S_v)` \[s\].
+    pub d_v: f64,
+    /// Idle speed w0 \[rad/s\].
+    pub w0_rad_s: f64,
+    /// Whether the torque acts at all.
+    pub enabled: bool,
+}
+
+/// A validated model, ready to simulate.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// The configuration it was built from (validated).
+    pub config: ModelConfig,
+    /// Rotor chains.
+    pub chains: Vec<Chain>,
+    /// Gears, in configuration order.
+    pub gears: Vec<Gear>,
+    /// Meshes, in configuration order.
+    pub meshes: Vec<Mesh>,
+    /// Motor constants.
+    pub motor: Motor,
+    /// The watched tooth `(gear, tooth)` behind the `defect_tooth_*` signals: the first defect,
+    /// or tooth 1 of the first gear when there is none.
+    pub watched_tooth: (usize, usize),
+    /// Integration steps in the run.
+    pub steps: u64,
+    /// Steps between output samples.
+    pub decimation: u64,
+    /// Output signals, in output order.
+    pub signals: Vec<SignalSpec>,
+}
+
+impl Model {
+    /// Validates `config` and resolves it into a model, with warnings for suspicious values.
+    /// The integrator's own warnings about the time step come from
+    /// [`crate::solver::dt_warnings`].
+    pub fn new(config: &ModelConfig) -> Result<(Self, Vec<Warning>), ConfigError> {
+        let mut warnings = Vec::new();
+        check_motor(&config.motor)?;
+        gears::check_gears(config)?;
+        let mut topo = topology::Topology::build(config)?;
+        let (gears, watched_tooth) = gears::build_gears(config, &topo)?;
+        let meshes = meshes::build_meshes(config, &topo, &mut warnings)?;
+        let load_node = check_load(config, &topo)?;
+        topo.chains[topo.node_chain[load_node]].load_dof = Some(topo.node_dof[load_node]);
+        let motor_chain = topo.node_chain[0];
+        initial_speeds(
+            &mut topo.chains,
+            &gears,
+            &meshes,
+            motor_chain,
+            config.motor.initial_omega_rad_s,
+        );
+        let (steps, decimation) = check_sim(&config.sim)?;
+        let m = &config.motor;
+        let signals = signal_list::signal_list(&gears, &meshes, watched_tooth);
+        let model = Model {
+            config: config.clone(),
+            chains: topo.chains,
+            gears,
+            meshes,
+            motor: Motor {
+                chain: motor_chain,
+                c_v: 2.0 * m.breakdown_torque_n_m / (m.synchronous_omega_rad_s * m.critical_slip),
+                d_v: 1.0 / (m.supply_omega_rad_s * m.critical_slip),
+                w0_rad_s: m.synchronous_omega_rad_s,
+                enabled: m.enabled,
+            },
+            watched_tooth,
+            steps,
+            decimation,
+            signals,
+        };
+        Ok((model, warnings))
+    }
+
+    /// Time step \[s\].
+    pub fn dt_s(&self) -> f64 {
+        self.config.sim.dt_s
+    }
+
+    /// Output sample interval \[s\].
+    pub fn sample_interval_s(&self) -> f64 {
+        self.dt_s() * self.decimation as f64
+    }
+
+    /// Number of output samples (including t = 0).
+    pub fn samples(&self) -> usize {
+        (self.steps / self.decimation) as usize + 1
+    }
+
+    /// Index of a signal by name.
+    pub fn signal_index(&self, name: &str) -> Option<usize> {
+        self.signals.iter().position(|s| s.name == name)
+    }
+
+    /// Total number of teeth.
+    pub fn teeth(&self) -> usize {
+        self.gears.iter().map(Gear::teeth).sum()
+    }
+}
+
+fn check_motor(m: &MotorConfig) -> Result<(), ConfigError> {
+    positive("motor.inertia_kg_m2", m.inertia_kg_m2)?;
+    positive("motor.synchronous_omega_rad_s", m.synchronous_omega_rad_s)?;
+    positive("motor.breakdown_torque_n_m", m.breakdown_torque_n_m)?;
+    finite_in("motor.critical_slip", m.critical_slip, 0.0, 1.0, true, "must be in (0, 1)")?;
+    if m.critical_slip >= 1.0 {
+        return Err(ConfigError::range(
+            "motor.critical_slip",
+            m.critical_slip,
+            "must be in (0, 1)",
+        ));
+    }
+    positive("motor.supply_omega_rad_s", m.supply_omega_rad_s)?;
+    non_negative("motor.initial_omega_rad_s", m.initial_omega_rad_s)
+}
+
+/// Checks the load table; returns the node it acts on (default: the last node).
+fn check_load(cfg: &ModelConfig, topo: &topology::Topology) -> Result<usize, ConfigError> {
+    let l = &cfg.load;
+    let node =
+        if l.node.is_empty() { topo.names.len() - 1 } else { topo.node("load.node", &l.node)? };
+    finite_in(
+        "load.torque_n_m",
+        l.torque_n_m,
+        f64::MIN,
+        f64::MAX,
+        false,
+        "must be a finite number",
+    )?;
+    non_negative("load.amplitude_n_m", l.amplitude_n_m)?;
+    non_negative("load.frequency_hz", l.frequency_hz)?;
+    if l.amplitude_n_m > 0.0 && l.frequency_hz <= 0.0 {
+        return Err(ConfigError::range(
+            "load.frequency_hz",
+            l.frequency_hz,
+            "must be > 0 when amplitude_n_m > 0",
+        ));
+    }
+    Ok(node)
+}
+
+/// Initial speeds: the motor's, carried across meshes by base-radius ratios.
+fn initial_speeds(
+    chains: &mut [Chain],
+    gears: &[Gear],
+    meshes: &[Mesh],
+    motor_chain: usize,
+    motor_omega_rad_s: f64,
+) {
+    let mut omega: Vec<Option<f64>> = vec![None; chains.len()];
+    omega[motor_chain] = Some(motor_omega_rad_s);
+    for _ in 0..chains.len() {
+        for ms in meshes {
+            let (ga, gb) = (&gears[ms.driving], &gears[ms.driven]);
+            if let (Some(w), None) = (omega[ga.chain], omega[gb.chain]) {
+                omega[gb.chain] = Some(w * ga.base_radius_m / gb.base_radius_m);
+            }
+        }
+    }
+    for (c, w) in chains.iter_mut().zip(&omega) {
+        c.initial_omega_rad_s = w.unwrap_or(0.0);
+    }
+}
+
+/// Checks the `[sim]` table; returns the number of steps and the steps per output sample.
+fn check_sim(s: &SimConfig) -> Result<(u64, u64), ConfigError> {
+    finite_in("sim.dt_s", s.dt_s, 0.0, 1e-3, true, "must be in (0, 1e-3] s")?;
+    positive("sim.t_end_s", s.t_end_s)?;
+    let steps_f = (s.t_end_s / s.dt_s).round();
+    if steps_f > 1e10 {
+        return Err(ConfigError::range(
+            "sim.t_end_s",
+            s.t_end_s,
+            "t_end_s / dt_s must be at most 1e10 steps",
+        ));
+    }
+    finite_in(
+        "sim.output_rate_hz",
+        s.output_rate_hz,
+        0.0,
+        1.0 / s.dt_s * (1.0 + 1e-9),
+        true,
+        "must be in (0, 1/dt_s]",
+    )?;
+    let dec_f = 1.0 / (s.dt_s * s.output_rate_hz);
+    let decimation = dec_f.round().max(1.0);
+    if ((dec_f - decimation) / decimation).abs() > 1e-6 {
+        return Err(ConfigError::range(
+            "sim.output_rate_hz",
+            s.output_rate_hz,
+            format!("1 / (dt_s * output_rate_hz) = {dec_f:.6} must be a whole number of steps"),
+        ));
+    }
+    finite_below(
+        "sim.steady_start_s",
+        s.steady_start_s,
+        0.0,
+        s.t_end_s,
+        "must be in [0, t_end_s)",
+    )?;
+    Ok((steps_f as u64, decimation as u64))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::presets;
+
+    fn err_of(cfg: &ModelConfig) -> ConfigError {
+        Model::new(cfg).expect_err("config must be rejected")
+    }
+
+    #[test]
+    fn paper_preset_resolves() {
+        let (m, warnings) = Model::new(&presets::paper()).unwrap();
+        assert_eq!(m.chains.len(), 3);
+        assert_eq!(m.gears.iter().map(Gear::teeth).sum::<usize>(), 100);
+        // Motor + 7 interior + gear1; gear2 + 7 + gear3; gear4.
+        let dofs: Vec<usize> = m.chains.iter().map(Chain::dofs).collect();
+        assert_eq!(dofs, vec![9, 9, 1]);
+        assert_eq!(m.steps, 500_000);
+        // The paper's radii do not mesh with its teeth counts: the check must say so.
+        assert!(warnings.iter().any(|w| w.message.contains("base pitches differ")), "{warnings:?}");
+    }
+
+    #[test]
+    fn bad_values_name_field_value_and_range() {
+        let mut c = presets::paper();
+        c.defects[0].size = Some(1.5);
+        let e = err_of(&c).to_string();
+        assert!(e.contains("defects.0.size") && e.contains("1.5") && e.contains("[0, 1)"), "{e}");
+
+        let mut c = presets::paper();
+        c.meshes[0].gap_m = -1e-6;
+        let e = err_of(&c).to_string();
+        assert!(
+            e.contains("meshes.0.gap_m") && e.contains("-0.000001") && e.contains(">= 0"),
+            "{e}"
+        );
+
+        let mut c = presets::paper();
+        c.gears[1].teeth = 0;
+        let e = err_of(&c).to_string();
+        assert!(e.contains("gears.1.teeth") && e.contains("= 0") && e.contains("1..=10000"), "{e}");
+
+        for dt in [0.0, -1e-5] {
+            let mut c = presets::paper();
+            c.sim.dt_s = dt;
+            let e = err_of(&c).to_string();
+            assert!(e.contains("sim.dt_s") && e.contains("(0, 1e-3]"), "{e}");
+        }
+    }
+
+    #[test]
+    fn unknown_keys_are_rejected() {
+        let mut v = serde_json::to_value(presets::paper()).unwrap();
+        v["meshes"][0]["gapp_m"] = serde_json::json!(1e-5);
+        let e = serde_json::from_value::<ModelConfig>(v).unwrap_err().to_string();
+        assert!(e.contains("unknown field `gapp_m`"), "{e}");
+        let e = presets::paper().with_overrides(&["sim.dtt=1"]).unwrap_err().to_string();
+        assert!(e.contains("unknown field `dtt`"), "{e}");
+        let e = presets::paper().with_overrides(&["defects.3.size=0.1"]).unwrap_err().to_string();
+        assert!(e.contains("index 3 out of range"), "{e}");
+    }
+
+    #[test]
+    fn overrides_and_toml_round_trip() {
+        let c = presets::paper()
+            .with_overrides(&["defects.0.size=0.5", "meshes.0.gap_m=2e-5"])
+            .unwrap();
+        assert_eq!(c.defects[0].size, Some(0.5));
+        assert_eq!(c.meshes[0].gap_m, 2e-5);
+        let back = ModelConfig::from_toml_str(&c.to_toml_string()).unwrap();
+        assert_eq!(back, c);
+    }
+
+    #[test]
+    fn annex_a_option_sets_k0_from_geometry_and_defects_scale_it() {
+        let mut c = presets::paper();
+        c.gears[0].tooth_stiffness = ToothStiffnessSource::AnnexA;
+        let e = err_of(&c).to_string();
+        assert!(e.contains("gears.0.tooth_geometry") && e.contains("annex-a"), "{e}");
+        let geo = crate::annex_a::ToothGeometry::standard(4.5e-3, 20e-3);
+        c.gears[0].tooth_geometry = Some(geo.clone());
+        c.defects[0].size = Some(0.5);
+        let (m, _) = Model::new(&c).unwrap();
+        let k0 = crate::annex_a::tooth_stiffness(&geo, 30);
+        assert_eq!(m.gears[0].tooth_stiffness_n_m[1], k0);
+        assert_eq!(m.gears[0].tooth_stiffness_n_m[0], 0.5 * k0);
+        let text = c.to_toml_string();
+        assert!(
+            text.contains("tooth_stiffness = \"annex-a\"")
+                && text.contains("[gears.tooth_geometry]"),
+            "{text}"
+        );
+        assert_eq!(ModelConfig::from_toml_str(&text).unwrap(), c);
+    }
+
+    #[test]
+    fn eq9_defect_from_ratios() {
+        assert_eq!(defect_size_from_ratios(1.0, 0.0), 0.0);
+        assert!((defect_size_from_ratios(1.0, 0.5) - 0.875).abs() < 1e-15);
+        assert!((defect_size_from_ratios(0.5, 0.0) - 0.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn derived_hertz_stiffness_matches_hand_value() {
+        // E* = 210e9 / (2 * 0.91); rho = 65.5 and 45.5 mm * tan 20; K = 4/3 E* sqrt(R*).
+        let k = derived_hertz_k(210e9, 0.3, 20.0, 65.5e-3, 45.5e-3);
+        let t = 20f64.to_radians().tan();
+        let r = (65.5e-3 * t) * (45.5e-3 * t) / ((65.5e-3 + 45.5e-3) * t);
+        assert!((k - 4.0 / 3.0 * 210e9 / 1.82 * r.sqrt()).abs() / k < 1e-12);
+        assert!(k > 1.4e10 && k < 1.6e10, "{k}");
+    }
+}

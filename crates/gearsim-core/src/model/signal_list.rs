@@ -1,0 +1,87 @@
+//! The output signals of a model: names, units and where each value comes from. The model owns
+//! this list; integrators only answer the questions in [`crate::solver::StateView`], and one
+//! generic writer ([`crate::solver::write_sample`]) turns the answers into a row in this order.
+
+use super::{Gear, Mesh};
+
+/// What a signal measures, in terms an integrator can answer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Source {
+    /// Motor torque M \[N m\].
+    MotorTorque,
+    /// Motor speed \[rad/s\].
+    MotorOmega,
+    /// Hub angle of a gear \[rad\].
+    GearAngle(usize),
+    /// Hub speed of a gear \[rad/s\].
+    GearOmega(usize),
+    /// Hub angular acceleration of a gear \[rad/s^2\].
+    GearAlpha(usize),
+    /// Sum of a mesh's contact forces \[N\], drive flank positive.
+    MeshForce(usize),
+    /// Transmission error of a mesh `R_a phi_a - R_b phi_b` \[m\].
+    MeshTe(usize),
+    /// Deflection `q - R phi` of tooth `tooth` (0-based) of gear `gear` \[m\].
+    ToothDeflection {
+        /// Gear index.
+        gear: usize,
+        /// Tooth index, 0-based.
+        tooth: usize,
+    },
+    /// Absolute acceleration `q''` of a tooth \[m/s^2\].
+    ToothAccel {
+        /// Gear index.
+        gear: usize,
+        /// Tooth index, 0-based.
+        tooth: usize,
+    },
+}
+
+/// Name, unit and source of an output signal.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SignalSpec {
+    /// Name (`gear1_alpha`).
+    pub name: String,
+    /// Unit (`rad/s^2`).
+    pub unit: &'static str,
+    /// Where its value comes from.
+    pub source: Source,
+}
+
+/// Name of mesh `index` in signal and feature names (`mesh1`, `mesh2`, ...).
+pub fn mesh_name(index: usize) -> String {
+    format!("mesh{}", index + 1)
+}
+
+/// The signal list of a model, in output order.
+pub fn signal_list(gears: &[Gear], meshes: &[Mesh], watched: (usize, usize)) -> Vec<SignalSpec> {
+    let sig = |name: String, unit, source| SignalSpec { name, unit, source };
+    let mut s = vec![
+        sig("motor_torque".into(), "N m", Source::MotorTorque),
+        sig("motor_omega".into(), "rad/s", Source::MotorOmega),
+    ];
+    let per_gear: [(&str, &str, fn(usize) -> Source); 3] = [
+        ("phi", "rad", Source::GearAngle),
+        ("omega", "rad/s", Source::GearOmega),
+        ("alpha", "rad/s^2", Source::GearAlpha),
+    ];
+    for (suffix, unit, source) in per_gear {
+        s.extend(
+            gears
+                .iter()
+                .enumerate()
+                .map(|(g, gear)| sig(format!("{}_{suffix}", gear.name), unit, source(g))),
+        );
+    }
+    let per_mesh: [(&str, &str, fn(usize) -> Source); 2] =
+        [("force", "N", Source::MeshForce), ("te", "m", Source::MeshTe)];
+    for (suffix, unit, source) in per_mesh {
+        s.extend(
+            (0..meshes.len()).map(|m| sig(format!("{}_{suffix}", mesh_name(m)), unit, source(m))),
+        );
+    }
+    let (gear, tooth) = watched;
+    s.push(sig("defect_tooth_q".into(), "m", Source::ToothDeflection { gear, tooth }));
+    s.push(sig("defect_tooth_accel".into(), "m/s^2", Source::ToothAccel { gear, tooth }));
+    s
+}
