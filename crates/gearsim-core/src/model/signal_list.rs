@@ -53,6 +53,9 @@ pub fn mesh_name(index: usize) -> String {
     format!("mesh{}", index + 1)
 }
 
+/// A family of signals: name suffix, unit, and the source for an index.
+type Family = (&'static str, &'static str, fn(usize) -> Source);
+
 /// The signal list of a model, in output order.
 pub fn signal_list(gears: &[Gear], meshes: &[Mesh], watched: (usize, usize)) -> Vec<SignalSpec> {
     let sig = |name: String, unit, source| SignalSpec { name, unit, source };
@@ -60,7 +63,7 @@ pub fn signal_list(gears: &[Gear], meshes: &[Mesh], watched: (usize, usize)) -> 
         sig("motor_torque".into(), "N m", Source::MotorTorque),
         sig("motor_omega".into(), "rad/s", Source::MotorOmega),
     ];
-    let per_gear: [(&str, &str, fn(usize) -> Source); 3] = [
+    let per_gear: [Family; 3] = [
         ("phi", "rad", Source::GearAngle),
         ("omega", "rad/s", Source::GearOmega),
         ("alpha", "rad/s^2", Source::GearAlpha),
@@ -73,8 +76,7 @@ pub fn signal_list(gears: &[Gear], meshes: &[Mesh], watched: (usize, usize)) -> 
                 .map(|(g, gear)| sig(format!("{}_{suffix}", gear.name), unit, source(g))),
         );
     }
-    let per_mesh: [(&str, &str, fn(usize) -> Source); 2] =
-        [("force", "N", Source::MeshForce), ("te", "m", Source::MeshTe)];
+    let per_mesh: [Family; 2] = [("force", "N", Source::MeshForce), ("te", "m", Source::MeshTe)];
     for (suffix, unit, source) in per_mesh {
         s.extend(
             (0..meshes.len()).map(|m| sig(format!("{}_{suffix}", mesh_name(m)), unit, source(m))),
