@@ -39,8 +39,19 @@ pub struct CaseOutput {
     pub signals: SignalBuffer,
     /// Solver counters.
     pub stats: RunStats,
-    /// Features over the steady-state window, in [`feature_columns`] order.
-    pub features: Vec<Feature>,
+    /// Feature values over the steady-state window, in [`feature_columns`] order.
+    pub features: Vec<f64>,
+}
+
+impl CaseOutput {
+    /// The features with their names and units (the columns of [`feature_columns`]).
+    pub fn named_features(&self, extractor: &FeatureExtractor) -> Vec<Feature> {
+        feature_columns(&self.model, extractor)
+            .into_iter()
+            .zip(&self.features)
+            .map(|((name, unit), &value)| Feature { name, unit, value })
+            .collect()
+    }
 }
 
 fn mesh_refs(model: &Model, buf: Option<(&SignalBuffer, usize)>) -> Vec<MeshRef> {
@@ -67,19 +78,45 @@ fn mesh_refs(model: &Model, buf: Option<(&SignalBuffer, usize)>) -> Vec<MeshRef>
         .collect()
 }
 
-/// The `(name, unit)` of every feature column of this model, in order: known before running.
-pub fn feature_columns(model: &Model, extractor: &FeatureExtractor) -> Vec<(String, String)> {
-    let su: Vec<(&str, &str)> = model.signals.iter().map(|s| (s.name.as_str(), s.unit)).collect();
-    extractor.feature_names(&su, &mesh_refs(model, None))
+fn names_units(model: &Model) -> Vec<(&str, &str)> {
+    model.signals.iter().map(|s| (s.name.as_str(), s.unit)).collect()
 }
 
-/// Features of a finished run over `[steady_start_s, end]`.
+/// The `(name, unit)` of every feature column of this model, in order: known before running.
+pub fn feature_columns(model: &Model, extractor: &FeatureExtractor) -> Vec<(String, String)> {
+    extractor.feature_names(&names_units(model), &mesh_refs(model, None))
+}
+
+/// What decides a model's feature columns besides the settings: its featurised signals (name
+/// and unit, in order) and its mesh names. Two models with equal keys have equal
+/// [`feature_columns`]; comparing keys is how a sweep checks a case against its schema without
+/// building 500 names per case.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FeatureKey {
+    signals: Vec<(String, String)>,
+    meshes: Vec<String>,
+}
+
+/// The [`FeatureKey`] of `model` under `extractor`'s settings.
+pub fn feature_key(model: &Model, extractor: &FeatureExtractor) -> FeatureKey {
+    FeatureKey {
+        signals: extractor
+            .selected_signals(&names_units(model))
+            .into_iter()
+            .map(|(n, u)| (n.to_string(), u.to_string()))
+            .collect(),
+        meshes: (0..model.meshes.len()).map(mesh_name).collect(),
+    }
+}
+
+/// Feature values of a finished run over `[steady_start_s, end]`, in [`feature_columns`]
+/// order.
 pub fn case_features(
     model: &Model,
     signals: &SignalBuffer,
     extractor: &mut FeatureExtractor,
     seed: u64,
-) -> Result<Vec<Feature>, FeatureError> {
+) -> Result<Vec<f64>, FeatureError> {
     let from = signals.index_at(model.config.sim.steady_start_s);
     let refs: Vec<SignalRef> = signals
         .signals
@@ -108,7 +145,9 @@ pub fn case_features(
         tachos: &tachos,
         seed,
     };
-    extractor.extract(&case)
+    let mut values = Vec::new();
+    extractor.extract_values(&case, &mut values)?;
+    Ok(values)
 }
 
 /// An observer that keeps every sample and asks `cancel` whether to stop.
@@ -169,13 +208,19 @@ mod tests {
         cfg.sim.output_rate_hz = 20_000.0;
         let settings = FeatureSettings::default();
         let out = run_case(&cfg, &settings, 7, &|| false).unwrap();
-        let cols = feature_columns(&out.model, &FeatureExtractor::new(settings).unwrap());
+        let extractor = FeatureExtractor::new(settings).unwrap();
+        let cols = feature_columns(&out.model, &extractor);
         assert_eq!(cols.len(), out.features.len());
-        for ((n, u), f) in cols.iter().zip(&out.features) {
-            assert_eq!((n, u), (&f.name, &f.unit));
-        }
-        let rms = out.features.iter().find(|f| f.name == "gear1_alpha__rms").unwrap();
+        let named = out.named_features(&extractor);
+        let rms = named.iter().find(|f| f.name == "gear1_alpha__rms").unwrap();
         assert!(rms.value.is_finite() && rms.value > 0.0);
+        // The key decides the columns: a defect elsewhere keeps it, another mesh count not.
+        let key = feature_key(&out.model, &extractor);
+        let mut other = cfg.clone();
+        other.defects[0].tooth = 3;
+        assert_eq!(feature_key(&Model::new(&other).unwrap().0, &extractor), key);
+        other.meshes.pop();
+        assert_ne!(feature_key(&Model::new(&other).unwrap().0, &extractor), key);
     }
 
     #[test]

@@ -8,7 +8,7 @@ use clap::Args;
 use serde_json::json;
 
 use gearsim_core::case::{self, CaseOutput};
-use gearsim_core::features::FeatureSettings;
+use gearsim_core::features::{Feature, FeatureExtractor, FeatureSettings};
 use gearsim_core::signals::Summary;
 
 use crate::ModelArgs;
@@ -36,12 +36,12 @@ pub struct SimulateArgs {
 }
 
 /// Writes the case's files under `dir`.
-fn write_case(dir: &Path, out: &CaseOutput, plot: bool) -> Result<()> {
+fn write_case(dir: &Path, out: &CaseOutput, features: &[Feature], plot: bool) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let cfg = &out.model.config;
     let json = serde_json::to_string(cfg)?;
     sweep::case_files::write_signals(&dir.join("signals.parquet"), &out.signals, &json)?;
-    sweep::case_files::write_features(&dir.join("features.parquet"), &out.features, &json)?;
+    sweep::case_files::write_features(&dir.join("features.parquet"), features, &json)?;
     let header = "# The fully resolved config of this case: rerun it with\n# gearsim simulate --config config.toml\n";
     sweep::case_files::write_config(
         &dir.join("config.toml"),
@@ -77,9 +77,11 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode> {
     for w in &warnings {
         eprintln!("{w}");
     }
-    let out = case::run_case(&cfg, &settings, args.seed, &|| false).context("simulation failed")?;
+    let mut extractor = FeatureExtractor::new(settings).context("feature settings")?;
+    let out = case::run_case_with(&cfg, &mut extractor, args.seed, &|| false)
+        .context("simulation failed")?;
     if let Some(dir) = &args.out {
-        write_case(dir, &out, args.plot)?;
+        write_case(dir, &out, &out.named_features(&extractor), args.plot)?;
     }
     let CaseOutput { model, signals: buf, stats, .. } = out;
     let from = buf.index_at(cfg.sim.steady_start_s);

@@ -5,7 +5,9 @@
 //! its FFT plans and buffers from case to case, plus the optional waveform window cut from the
 //! case's signals.
 
-use gearsim_core::case::{CaseError, run_case_with};
+use gearsim_core::case::{
+    CaseError, FeatureKey, feature_columns as case_columns, feature_key, run_case_with,
+};
 use gearsim_core::features::{FeatureError, FeatureExtractor, FeatureSettings};
 use gearsim_core::model::Model;
 use gearsim_core::signals::glob_match;
@@ -71,10 +73,12 @@ pub enum Outcome {
 }
 
 /// What a worker reuses from case to case: the feature extractor (FFT plans, filters,
-/// buffers), built on first use.
+/// buffers), built on first use, and the feature keys already checked against the dataset's
+/// columns (so a case costs a key comparison, not a rebuild of every column name).
 #[derive(Debug, Default)]
 pub struct Scratch {
     extractor: Option<FeatureExtractor>,
+    verified: Vec<FeatureKey>,
 }
 
 /// Runs one case. `expected` is the dataset's feature column list: a case whose own list
@@ -93,6 +97,7 @@ pub fn execute(
             Ok(e) => scratch.extractor = Some(e),
             Err(e) => return Outcome::Failed(format!("feature settings: {e}")),
         }
+        scratch.verified.clear();
     }
     let extractor = scratch.extractor.as_mut().expect("extractor built above");
     let out = match run_case_with(cfg, extractor, seed, cancel) {
@@ -106,10 +111,15 @@ pub fn execute(
         Err(CaseError::Config(e)) => return Outcome::Failed(format!("invalid case config: {e}")),
         Err(e) => return Outcome::Failed(e.to_string()),
     };
-    if out.features.len() != expected.len()
-        || out.features.iter().zip(expected).any(|(f, (n, u))| f.name != *n || f.unit != *u)
-    {
-        return Outcome::Failed("the case's feature columns differ from the dataset schema".into());
+    let extractor = scratch.extractor.as_ref().expect("extractor built above");
+    let key = feature_key(&out.model, extractor);
+    if !scratch.verified.contains(&key) {
+        if case_columns(&out.model, extractor) != expected {
+            return Outcome::Failed(
+                "the case's feature columns differ from the dataset schema".into(),
+            );
+        }
+        scratch.verified.push(key);
     }
     let mut waveforms = Vec::new();
     if let Some(w) = window {
@@ -135,7 +145,7 @@ pub fn execute(
             );
         }
     }
-    Outcome::Ok { features: out.features.iter().map(|f| f.value).collect(), waveforms }
+    Outcome::Ok { features: out.features, waveforms }
 }
 
 #[cfg(test)]

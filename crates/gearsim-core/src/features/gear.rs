@@ -19,7 +19,7 @@ use super::MeshRef;
 use super::spectrum::{Spectrum, amplitude_near};
 use super::time_domain::{normalized_even_moment, ratio, time_stats};
 
-/// Number of values [`mesh_spectrum_features`] writes per mesh for `harmonics` harmonics.
+/// Number of features [`MeshLines::emit`] gives per mesh for `harmonics` harmonics.
 pub fn mesh_feature_count(harmonics: u32) -> usize {
     5 * harmonics as usize + 4
 }
@@ -28,10 +28,62 @@ pub fn mesh_feature_count(harmonics: u32) -> usize {
 /// Hann main lobe (two bins either side): its sidebands are reported as NaN.
 const MIN_SIDEBAND_BINS: f64 = 3.0;
 
-/// Appends to `out`, for mesh `mesh`: for each harmonic h = 1..=`harmonics` the amplitude at
-/// h GMF, then the lower and upper first-order sidebands about it for the driving shaft and
-/// for the driven shaft (5 values per harmonic); then the sideband level factors
-/// (driving, driven) and the sideband indices (driving, driven) of the fundamental.
+/// The lines of one mesh harmonic: its amplitude and the first-order sidebands about it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HarmonicLines {
+    /// Amplitude at h GMF \[signal unit\].
+    pub amp: f64,
+    /// Lower and upper sideband, driving shaft \[signal unit\].
+    pub driving: [f64; 2],
+    /// Lower and upper sideband, driven shaft \[signal unit\].
+    pub driven: [f64; 2],
+}
+
+/// The mesh-spectrum features of one signal and mesh ([`mesh_spectrum_features`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MeshLines {
+    /// Harmonics 1..=H.
+    pub harmonics: Vec<HarmonicLines>,
+    /// Sideband level factors (driving, driven) \[-\].
+    pub slf: [f64; 2],
+    /// Sideband indices (driving, driven) \[signal unit\].
+    pub si: [f64; 2],
+}
+
+impl MeshLines {
+    /// Emits the features of mesh `mesh` (`<mesh>_h<h>_amp`, `_lsb_driving`, `_usb_driving`,
+    /// `_lsb_driven`, `_usb_driven` per harmonic, then `slf_*`, `si_*`) of signal `signal`
+    /// into `sink`; `lines = None` emits the names with NaN values.
+    pub fn emit(
+        lines: Option<&Self>,
+        signal: &str,
+        mesh: &str,
+        harmonics: u32,
+        unit: &str,
+        sink: &mut dyn super::FeatureSink,
+    ) {
+        for h in 1..=harmonics {
+            let l = lines.and_then(|l| l.harmonics.get(h as usize - 1));
+            let v = |f: fn(&HarmonicLines) -> f64| l.map_or(f64::NAN, f);
+            sink.put(signal, format_args!("{mesh}_h{h}_amp"), unit, v(|l| l.amp));
+            sink.put(signal, format_args!("{mesh}_h{h}_lsb_driving"), unit, v(|l| l.driving[0]));
+            sink.put(signal, format_args!("{mesh}_h{h}_usb_driving"), unit, v(|l| l.driving[1]));
+            sink.put(signal, format_args!("{mesh}_h{h}_lsb_driven"), unit, v(|l| l.driven[0]));
+            sink.put(signal, format_args!("{mesh}_h{h}_usb_driven"), unit, v(|l| l.driven[1]));
+        }
+        let pair = |f: fn(&Self) -> [f64; 2]| lines.map_or([f64::NAN; 2], f);
+        let (slf, si) = (pair(|l| l.slf), pair(|l| l.si));
+        sink.put(signal, format_args!("{mesh}_slf_driving"), super::NO_UNIT, slf[0]);
+        sink.put(signal, format_args!("{mesh}_slf_driven"), super::NO_UNIT, slf[1]);
+        sink.put(signal, format_args!("{mesh}_si_driving"), unit, si[0]);
+        sink.put(signal, format_args!("{mesh}_si_driven"), unit, si[1]);
+    }
+}
+
+/// The mesh-spectrum features of mesh `mesh` into `out`: for each harmonic h =
+/// 1..=`harmonics` the amplitude at h GMF and the lower and upper first-order sidebands about
+/// it for the driving shaft and for the driven shaft; then the sideband level factors and the
+/// sideband indices of the fundamental.
 ///
 /// GMF = driving teeth x driving shaft frequency. Each amplitude is the strongest component
 /// within `tolerance` x its frequency (at least one bin, at most 0.4 of the slower shaft's
@@ -43,35 +95,35 @@ pub fn mesh_spectrum_features(
     harmonics: u32,
     tolerance: f64,
     signal_std: f64,
-    out: &mut Vec<f64>,
+    out: &mut MeshLines,
 ) {
     let gmf = f64::from(mesh.driving_teeth) * mesh.driving_shaft_hz;
     let shafts = [mesh.driving_shaft_hz, mesh.driven_shaft_hz];
     let slowest = shafts[0].min(shafts[1]);
     let half_width = |f: f64| (tolerance * f).max(spec.df_hz).min(0.4 * slowest);
     let read = |f: f64| amplitude_near(spec, f, half_width(f));
-    let mut first = [[f64::NAN; 2]; 2]; // [shaft][lower, upper] at the fundamental
+    out.harmonics.clear();
     for h in 1..=harmonics {
         let fc = f64::from(h) * gmf;
-        out.push(read(fc));
-        for (s, &fs) in shafts.iter().enumerate() {
-            let resolved = fs >= MIN_SIDEBAND_BINS * spec.df_hz;
-            let lower = if resolved { read(fc - fs) } else { f64::NAN };
-            let upper = if resolved { read(fc + fs) } else { f64::NAN };
-            out.push(lower);
-            out.push(upper);
-            if h == 1 {
-                first[s] = [lower, upper];
+        let sidebands = |fs: f64| {
+            if fs >= MIN_SIDEBAND_BINS * spec.df_hz {
+                [read(fc - fs), read(fc + fs)]
+            } else {
+                [f64::NAN; 2]
             }
-        }
+        };
+        out.harmonics.push(HarmonicLines {
+            amp: read(fc),
+            driving: sidebands(shafts[0]),
+            driven: sidebands(shafts[1]),
+        });
     }
     // Sideband level factor and sideband index (Lebold et al. 2000): first-order sidebands of
     // the fundamental, summed over the standard deviation, and averaged.
-    for pair in &first {
-        out.push(ratio(pair[0] + pair[1], signal_std));
-    }
-    for pair in &first {
-        out.push(0.5 * (pair[0] + pair[1]));
+    let first = out.harmonics[0];
+    for (k, pair) in [first.driving, first.driven].iter().enumerate() {
+        out.slf[k] = ratio(pair[0] + pair[1], signal_std);
+        out.si[k] = 0.5 * (pair[0] + pair[1]);
     }
 }
 
@@ -622,17 +674,21 @@ mod tests {
             driving_shaft_hz: f1,
             driven_shaft_hz: f2,
         };
-        let mut out = Vec::new();
+        let mut out = MeshLines::default();
         let std = time_stats(&x).std;
         mesh_spectrum_features(&spec, &mesh, 3, 0.005, std, &mut out);
-        assert_eq!(out.len(), mesh_feature_count(3));
+        assert_eq!(out.harmonics.len(), 3);
         let close = |a: f64, b: f64| (a - b).abs() < 0.005 * b.max(0.01) + 1e-3;
+        let h1 = out.harmonics[0];
         assert!(
-            close(out[0], 2.0) && close(out[1], 0.3) && close(out[2], 0.2) && close(out[4], 0.1),
+            close(h1.amp, 2.0)
+                && close(h1.driving[0], 0.3)
+                && close(h1.driving[1], 0.2)
+                && close(h1.driven[1], 0.1),
             "{out:?}"
         );
-        assert!(close(out[5], 0.7));
-        assert!((out[15] - 0.5 / std).abs() < 0.01 * 0.5 / std); // SLF driving
-        assert!((out[17] - 0.25).abs() < 0.003); // SI driving
+        assert!(close(out.harmonics[1].amp, 0.7));
+        assert!((out.slf[0] - 0.5 / std).abs() < 0.01 * 0.5 / std);
+        assert!((out.si[0] - 0.25).abs() < 0.003);
     }
 }

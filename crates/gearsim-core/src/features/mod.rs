@@ -31,7 +31,7 @@ pub mod time_domain;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-pub use gear::{AngleGrid, ConditionIndicators, OrderAnalyzer, OrderSets, tsa};
+pub use gear::{AngleGrid, ConditionIndicators, MeshLines, OrderAnalyzer, OrderSets, tsa};
 pub use sensor::{Resampler, add_noise, resample, tacho_pulses};
 pub use settings::{Band, FeatureSettings};
 pub use spectrum::{Peak, Spectrum, SpectrumAnalyzer, WindowKind, find_peaks};
@@ -154,23 +154,79 @@ pub struct Feature {
     pub value: f64,
 }
 
-/// Time-domain feature names, in order, and whether each carries the signal's unit.
-const TIME_FEATURES: [(&str, bool); 10] = [
-    ("mean", true),
-    ("std", true),
-    ("rms", true),
-    ("peak", true),
-    ("peak_to_peak", true),
-    ("crest_factor", false),
-    ("kurtosis", false),
-    ("skewness", false),
-    ("shape_factor", false),
-    ("impulse_factor", false),
+/// Receives a case's features one at a time, in output order: the single walk
+/// ([`FeatureExtractor::emit`]) that gives both the names and the values, so they cannot
+/// disagree. A feature's name is `<signal>__<feature>`; `feature` is formatted only by sinks
+/// that want names.
+pub trait FeatureSink {
+    /// One feature of `signal`.
+    fn put(&mut self, signal: &str, feature: std::fmt::Arguments<'_>, unit: &str, value: f64);
+}
+
+/// Collects `(name, unit)` pairs.
+struct NameSink(Vec<(String, String)>);
+
+impl FeatureSink for NameSink {
+    fn put(&mut self, signal: &str, feature: std::fmt::Arguments<'_>, unit: &str, _: f64) {
+        self.0.push((format!("{signal}__{feature}"), unit.to_string()));
+    }
+}
+
+/// Collects values only.
+struct ValueSink<'a>(&'a mut Vec<f64>);
+
+impl FeatureSink for ValueSink<'_> {
+    fn put(&mut self, _: &str, _: std::fmt::Arguments<'_>, _: &str, value: f64) {
+        self.0.push(value);
+    }
+}
+
+/// Whether a feature carries the signal's unit or is dimensionless.
+#[derive(Clone, Copy)]
+enum UnitOf {
+    Signal,
+    None,
+}
+
+/// A feature of a computed record: name, unit, value.
+type Field<R, U> = (&'static str, U, fn(&R) -> f64);
+
+/// Time-domain features, in order.
+const TIME_FEATURES: [Field<TimeStats, UnitOf>; 10] = [
+    ("mean", UnitOf::Signal, |t| t.mean),
+    ("std", UnitOf::Signal, |t| t.std),
+    ("rms", UnitOf::Signal, |t| t.rms),
+    ("peak", UnitOf::Signal, |t| t.peak),
+    ("peak_to_peak", UnitOf::Signal, |t| t.peak_to_peak),
+    ("crest_factor", UnitOf::None, |t| t.crest_factor),
+    ("kurtosis", UnitOf::None, |t| t.kurtosis),
+    ("skewness", UnitOf::None, |t| t.skewness),
+    ("shape_factor", UnitOf::None, |t| t.shape_factor),
+    ("impulse_factor", UnitOf::None, |t| t.impulse_factor),
 ];
 
-/// Condition-indicator feature names, in order.
-const TSA_FEATURES: [&str; 8] =
-    ["tsa_revolutions", "tsa_rms", "fm0", "fm4", "m6a", "m8a", "na4", "er"];
+/// The TSA of one signal: the revolutions averaged and its condition indicators.
+#[derive(Debug, Clone, Copy)]
+struct TsaResult {
+    revolutions: f64,
+    ci: ConditionIndicators,
+}
+
+impl TsaResult {
+    const NAN: Self = Self { revolutions: f64::NAN, ci: ConditionIndicators::NAN };
+}
+
+/// Condition-indicator features, in order (`tsa_revolutions` is counted in revolutions).
+const TSA_FEATURES: [Field<TsaResult, Option<UnitOf>>; 8] = [
+    ("tsa_revolutions", None, |r| r.revolutions),
+    ("tsa_rms", Some(UnitOf::Signal), |r| r.ci.tsa_rms),
+    ("fm0", Some(UnitOf::None), |r| r.ci.fm0),
+    ("fm4", Some(UnitOf::None), |r| r.ci.fm4),
+    ("m6a", Some(UnitOf::None), |r| r.ci.m6a),
+    ("m8a", Some(UnitOf::None), |r| r.ci.m8a),
+    ("na4", Some(UnitOf::None), |r| r.ci.na4),
+    ("er", Some(UnitOf::None), |r| r.ci.er),
+];
 
 /// Dimensionless unit.
 const NO_UNIT: &str = "-";
@@ -192,13 +248,23 @@ fn unit_or_none(unit: &str) -> &str {
     if unit.is_empty() { NO_UNIT } else { unit }
 }
 
+/// Everything computed for one featurised signal of a case, kept until the walk emits it.
+#[derive(Debug, Clone, Default)]
+struct SignalRecord {
+    time: Option<TimeStats>,
+    peaks: Vec<Peak>,
+    centroid_hz: f64,
+    bands: Vec<f64>,
+    meshes: Vec<MeshLines>,
+    tsa: Option<TsaResult>,
+}
+
 /// Computes the features of cases, reusing FFT plans, filters and buffers from call to call.
 #[derive(Debug)]
 pub struct FeatureExtractor {
     settings: FeatureSettings,
     spectrum: SpectrumAnalyzer,
     spec: Spectrum,
-    peaks: Vec<Peak>,
     peak_candidates: Vec<usize>,
     orders: OrderAnalyzer,
     resampler: Option<Resampler>,
@@ -211,9 +277,10 @@ pub struct FeatureExtractor {
     grids: Vec<(AngleGrid, Option<bool>)>,
     /// Per featurised signal: (index in the case, tacho used, whether `works` holds it).
     selected: Vec<(usize, Option<usize>, bool)>,
+    /// Per featurised signal: what the walk emits.
+    records: Vec<SignalRecord>,
     tsa_bufs: Vec<Vec<f64>>,
     tsa_scratch: gear::TsaScratch,
-    mesh_buf: Vec<f64>,
 }
 
 impl FeatureExtractor {
@@ -224,7 +291,6 @@ impl FeatureExtractor {
             settings,
             spectrum: SpectrumAnalyzer::new(),
             spec: Spectrum::default(),
-            peaks: Vec::new(),
             peak_candidates: Vec::new(),
             orders: OrderAnalyzer::new(),
             resampler: None,
@@ -232,9 +298,9 @@ impl FeatureExtractor {
             tacho_work: Vec::new(),
             grids: Vec::new(),
             selected: Vec::new(),
+            records: Vec::new(),
             tsa_bufs: Vec::new(),
             tsa_scratch: gear::TsaScratch::default(),
-            mesh_buf: Vec::new(),
         })
     }
 
@@ -254,6 +320,12 @@ impl FeatureExtractor {
             + TSA_FEATURES.len()
     }
 
+    /// The names `(signal, unit)` of the featurised signals among `signals`, in order: what
+    /// decides the feature columns (with the meshes).
+    pub fn selected_signals<'a>(&self, signals: &[(&'a str, &'a str)]) -> Vec<(&'a str, &'a str)> {
+        signals.iter().copied().filter(|(n, _)| self.settings.selects(n)).collect()
+    }
+
     /// The `(name, unit)` of every feature, in output order, for a case with these signals
     /// `(name, unit)` and meshes. Depends on nothing else.
     pub fn feature_names(
@@ -261,47 +333,11 @@ impl FeatureExtractor {
         signal_names_units: &[(&str, &str)],
         meshes: &[MeshRef],
     ) -> Vec<(String, String)> {
-        let s = &self.settings;
-        let selected = signal_names_units.iter().filter(|(n, _)| s.selects(n)).count();
-        let mut out = Vec::with_capacity(selected * self.features_per_signal(meshes.len()));
-        for &(sig, unit) in signal_names_units.iter().filter(|(n, _)| s.selects(n)) {
-            let unit = unit_or_none(unit);
-            let mut push = |f: &str, u: &str| out.push((format!("{sig}__{f}"), u.to_string()));
-            for (f, has_unit) in TIME_FEATURES {
-                push(f, if has_unit { unit } else { NO_UNIT });
-            }
-            for k in 1..=s.peaks {
-                push(&format!("peak{k}_hz"), "Hz");
-                push(&format!("peak{k}_amp"), unit);
-            }
-            push("centroid_hz", "Hz");
-            let sq = squared(unit);
-            for b in &s.bands {
-                push(&format!("band_{}", b.name), &sq);
-            }
-            for m in meshes {
-                for h in 1..=s.mesh_harmonics {
-                    push(&format!("{}_h{h}_amp", m.name), unit);
-                    for shaft in ["driving", "driven"] {
-                        push(&format!("{}_h{h}_lsb_{shaft}", m.name), unit);
-                        push(&format!("{}_h{h}_usb_{shaft}", m.name), unit);
-                    }
-                }
-                push(&format!("{}_slf_driving", m.name), NO_UNIT);
-                push(&format!("{}_slf_driven", m.name), NO_UNIT);
-                push(&format!("{}_si_driving", m.name), unit);
-                push(&format!("{}_si_driven", m.name), unit);
-            }
-            for f in TSA_FEATURES {
-                let u = match f {
-                    "tsa_revolutions" => "rev",
-                    "tsa_rms" => unit,
-                    _ => NO_UNIT,
-                };
-                push(f, u);
-            }
+        let mut sink = NameSink(Vec::new());
+        for (sig, unit) in self.selected_signals(signal_names_units) {
+            emit_signal(&self.settings, meshes, sig, unit, None, &mut sink);
         }
-        out
+        sink.0
     }
 
     /// The features of `case`, named.
@@ -309,9 +345,8 @@ impl FeatureExtractor {
         let mut values = Vec::new();
         self.extract_values(case, &mut values)?;
         let su: Vec<(&str, &str)> = case.signals.iter().map(|s| (s.name, s.unit)).collect();
-        let names = self.feature_names(&su, case.meshes);
-        debug_assert_eq!(names.len(), values.len());
-        Ok(names
+        Ok(self
+            .feature_names(&su, case.meshes)
             .into_iter()
             .zip(values)
             .map(|((name, unit), value)| Feature { name, unit, value })
@@ -319,44 +354,73 @@ impl FeatureExtractor {
     }
 
     /// The feature values of `case` into `out` (cleared first), in the order of
-    /// [`Self::feature_names`]. Allocates nothing per sample; buffers grow to the case size
-    /// once and are reused.
-    ///
-    /// Two passes: every signal's time-domain, spectrum and mesh features first, then the TSA
-    /// of all signals that share a tacho together ([`gear::tsa_many`]).
+    /// [`Self::feature_names`]. Buffers grow to the case size once and are reused.
     pub fn extract_values(
         &mut self,
         case: &CaseSignals,
         out: &mut Vec<f64>,
     ) -> Result<(), FeatureError> {
         out.clear();
+        self.emit(case, &mut ValueSink(out))
+    }
+
+    /// Computes the features of `case` and hands each to `sink`, in output order.
+    ///
+    /// Two passes: every signal's time-domain, spectrum and mesh features first, then the TSA
+    /// of all signals that share a tacho together ([`gear::tsa_many`]); then the walk.
+    pub fn emit(
+        &mut self,
+        case: &CaseSignals,
+        sink: &mut dyn FeatureSink,
+    ) -> Result<(), FeatureError> {
         let (start, len) = self.check_case(case)?;
         let fs = self.prepare_resampler(case.sample_rate_hz)?;
-        let per_signal = self.features_per_signal(case.meshes.len());
-        let tsa_offset = per_signal - TSA_FEATURES.len();
+        self.spectral_pass(case, start, len, fs)?;
+        self.tsa_pass(case, start, len);
+        for (slot, &(index, _, _)) in self.selected.iter().enumerate() {
+            let sig = &case.signals[index];
+            emit_signal(
+                &self.settings,
+                case.meshes,
+                sig.name,
+                sig.unit,
+                Some(&self.records[slot]),
+                sink,
+            );
+        }
+        Ok(())
+    }
+
+    /// Pass 1: per selected signal, condition it (resample, noise) and compute its
+    /// time-domain, spectrum and mesh features into its record; choose its tacho.
+    fn spectral_pass(
+        &mut self,
+        case: &CaseSignals,
+        start: usize,
+        len: usize,
+        fs: f64,
+    ) -> Result<(), FeatureError> {
         self.grids.resize_with(case.tachos.len(), Default::default);
         self.grids.iter_mut().for_each(|g| g.1 = None);
         let Self {
             settings: s,
             spectrum,
             spec,
-            peaks,
             peak_candidates,
-            orders,
             resampler,
             works,
             tacho_work,
             grids,
             selected,
-            tsa_bufs,
-            tsa_scratch,
-            mesh_buf,
+            records,
+            ..
         } = self;
         selected.clear();
         for (index, sig) in case.signals.iter().enumerate().filter(|(_, sig)| s.selects(sig.name)) {
             let slot = selected.len();
             if works.len() <= slot {
                 works.push(Vec::new());
+                records.push(SignalRecord::default());
             }
             let raw = &sig.samples[start..start + len];
             let modified =
@@ -369,45 +433,26 @@ impl FeatureExtractor {
                     min: MIN_SAMPLES,
                 });
             }
+            let rec = &mut records[slot];
             let t = time_stats(x);
-            out.extend_from_slice(&[
-                t.mean,
-                t.std,
-                t.rms,
-                t.peak,
-                t.peak_to_peak,
-                t.crest_factor,
-                t.kurtosis,
-                t.skewness,
-                t.shape_factor,
-                t.impulse_factor,
-            ]);
+            rec.time = Some(t);
             spectrum.amplitude_spectrum(x, fs, s.window, s.welch_segment, s.welch_overlap, spec)?;
-            find_peaks(spec, s.peaks, s.peak_min_separation_hz, peak_candidates, peaks);
-            for k in 0..s.peaks {
-                match peaks.get(k) {
-                    Some(p) => out.extend_from_slice(&[p.freq_hz, p.amplitude]),
-                    None => out.extend_from_slice(&[f64::NAN, f64::NAN]),
-                }
-            }
-            out.push(spectrum::spectral_centroid(spec));
-            for b in &s.bands {
-                out.push(spectrum::band_power(spec, b.lo_hz, b.hi_hz));
-            }
-            for m in case.meshes {
-                mesh_buf.clear();
+            find_peaks(spec, s.peaks, s.peak_min_separation_hz, peak_candidates, &mut rec.peaks);
+            rec.centroid_hz = spectrum::spectral_centroid(spec);
+            rec.bands.clear();
+            rec.bands.extend(s.bands.iter().map(|b| spectrum::band_power(spec, b.lo_hz, b.hi_hz)));
+            rec.meshes.resize_with(case.meshes.len(), MeshLines::default);
+            for (m, lines) in case.meshes.iter().zip(&mut rec.meshes) {
                 gear::mesh_spectrum_features(
                     spec,
                     m,
                     s.mesh_harmonics,
                     s.mesh_tolerance,
                     t.std,
-                    mesh_buf,
+                    lines,
                 );
-                out.extend_from_slice(mesh_buf);
             }
-            // Filled by the TSA pass below when a tacho applies.
-            out.extend_from_slice(&[f64::NAN; TSA_FEATURES.len()]);
+            rec.tsa = None;
             let tacho = tacho_for(case.tachos, sig.name).filter(|&i| {
                 let (grid, state) = &mut grids[i];
                 *state.get_or_insert_with(|| {
@@ -417,6 +462,23 @@ impl FeatureExtractor {
             });
             selected.push((index, tacho, modified));
         }
+        Ok(())
+    }
+
+    /// Pass 2: the TSA of all signals that share a tacho, averaged together, and their
+    /// condition indicators.
+    fn tsa_pass(&mut self, case: &CaseSignals, start: usize, len: usize) {
+        let Self {
+            settings: s,
+            orders,
+            works,
+            grids,
+            selected,
+            records,
+            tsa_bufs,
+            tsa_scratch,
+            ..
+        } = self;
         for (i, tacho) in case.tachos.iter().enumerate() {
             let members = || selected.iter().enumerate().filter(move |(_, sel)| sel.1 == Some(i));
             let count = members().count();
@@ -441,22 +503,12 @@ impl FeatureExtractor {
                 shaft_orders: s.tsa_shaft_orders,
                 sidebands: s.tsa_sidebands,
             };
-            for ((slot, _), tsa) in members().zip(tsa_bufs.iter()) {
-                let c = orders.analyze(tsa, sets);
-                let at = slot * per_signal + tsa_offset;
-                out[at..at + TSA_FEATURES.len()].copy_from_slice(&[
-                    grid.revolutions as f64,
-                    c.tsa_rms,
-                    c.fm0,
-                    c.fm4,
-                    c.m6a,
-                    c.m8a,
-                    c.na4,
-                    c.er,
-                ]);
+            let slots: Vec<usize> = members().map(|(slot, _)| slot).collect();
+            for (slot, tsa) in slots.into_iter().zip(tsa_bufs.iter()) {
+                let ci = orders.analyze(tsa, sets);
+                records[slot].tsa = Some(TsaResult { revolutions: grid.revolutions as f64, ci });
             }
         }
-        Ok(())
     }
 
     /// The sensor version of one signal of `case` (steady-state cut, resampled, noise added),
@@ -596,6 +648,47 @@ impl FeatureExtractor {
                 Ok(fs_out)
             }
         }
+    }
+}
+
+/// The walk over one signal's features, in output order: time domain, spectral peaks,
+/// centroid, bands, each mesh's lines, the TSA indicators. `rec = None` emits the names with
+/// NaN values (the schema of a case known before running it).
+fn emit_signal(
+    s: &FeatureSettings,
+    meshes: &[MeshRef],
+    sig: &str,
+    unit: &str,
+    rec: Option<&SignalRecord>,
+    sink: &mut dyn FeatureSink,
+) {
+    let unit = unit_or_none(unit);
+    let unit_of = |u: UnitOf| match u {
+        UnitOf::Signal => unit,
+        UnitOf::None => NO_UNIT,
+    };
+    let time = rec.and_then(|r| r.time).unwrap_or(TimeStats::NAN);
+    for (f, u, value) in TIME_FEATURES {
+        sink.put(sig, format_args!("{f}"), unit_of(u), value(&time));
+    }
+    for k in 1..=s.peaks {
+        let p = rec.and_then(|r| r.peaks.get(k - 1));
+        sink.put(sig, format_args!("peak{k}_hz"), "Hz", p.map_or(f64::NAN, |p| p.freq_hz));
+        sink.put(sig, format_args!("peak{k}_amp"), unit, p.map_or(f64::NAN, |p| p.amplitude));
+    }
+    sink.put(sig, format_args!("centroid_hz"), "Hz", rec.map_or(f64::NAN, |r| r.centroid_hz));
+    let sq = squared(unit);
+    for (i, b) in s.bands.iter().enumerate() {
+        let v = rec.and_then(|r| r.bands.get(i).copied()).unwrap_or(f64::NAN);
+        sink.put(sig, format_args!("band_{}", b.name), &sq, v);
+    }
+    for (i, m) in meshes.iter().enumerate() {
+        let lines = rec.and_then(|r| r.meshes.get(i));
+        MeshLines::emit(lines, sig, &m.name, s.mesh_harmonics, unit, sink);
+    }
+    let tsa = rec.and_then(|r| r.tsa).unwrap_or(TsaResult::NAN);
+    for (f, u, value) in TSA_FEATURES {
+        sink.put(sig, format_args!("{f}"), u.map_or("rev", unit_of), value(&tsa));
     }
 }
 
