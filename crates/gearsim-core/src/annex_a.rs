@@ -1,7 +1,7 @@
 //! Annex A of the paper: a tooth's bending stiffness from its involute geometry.
 //!
 //! The tooth is one Euler-Bernoulli beam element (Hermite cubic shape functions, DOFs
-//! `[q1, theta1, q2, theta2]`) from the root circle (node 1, clamped) to the load point
+//! `\[q1, theta1, q2, theta2\]`) from the root circle (node 1, clamped) to the load point
 //! (node 2). Its half-thickness `y` along the height is interpolated quadratically through
 //! three points (root, middle, load point) with the Annex's `P1 = 2z^2 - 3z + 1`,
 //! `P2 = 4z(1 - z)`, `P3 = z(2z - 1)`; the element stiffness
@@ -33,17 +33,17 @@ pub enum LoadPoint {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ToothGeometry {
-    /// Module m [m] (pitch diameter / teeth).
+    /// Module m \[m\] (pitch diameter / teeth).
     pub module_m: f64,
-    /// Pressure angle [deg].
+    /// Pressure angle \[deg\].
     pub pressure_angle_deg: f64,
-    /// Addendum factor h_a* [-] (1.0 standard): tip radius `r + h_a* m`.
+    /// Addendum factor h_a* \[-\] (1.0 standard): tip radius `r + h_a* m`.
     pub addendum_factor: f64,
-    /// Dedendum factor h_f* [-] (1.25 standard): root radius `r - h_f* m`.
+    /// Dedendum factor h_f* \[-\] (1.25 standard): root radius `r - h_f* m`.
     pub dedendum_factor: f64,
-    /// Face width b [m].
+    /// Face width b \[m\].
     pub face_width_m: f64,
-    /// Young's modulus of the tooth E [Pa].
+    /// Young's modulus of the tooth E \[Pa\].
     pub youngs_modulus_pa: f64,
     /// Load point.
     #[serde(default)]
@@ -123,7 +123,7 @@ fn involute(alpha: f64) -> f64 {
     alpha.tan() - alpha
 }
 
-/// Half chordal thickness of the tooth at radius `r` [m]. Below the base circle the flank is
+/// Half chordal thickness of the tooth at radius `r` \[m\]. Below the base circle the flank is
 /// taken radial (the thickness angle of the base circle is kept): no trochoidal fillet.
 pub fn half_thickness(g: &ToothGeometry, teeth: u32, r: f64) -> f64 {
     let alpha = g.pressure_angle_deg.to_radians();
@@ -135,7 +135,7 @@ pub fn half_thickness(g: &ToothGeometry, teeth: u32, r: f64) -> f64 {
     r * psi.sin()
 }
 
-/// Condensed bending stiffness [N/m] of a beam of length `len_m`, modulus `e`, face width `b`,
+/// Condensed bending stiffness \[N/m\] of a beam of length `len_m`, modulus `e`, face width `b`,
 /// with half-thickness `y(z) = P1 y1 + P2 y2 + P3 y3` along `z = x / len_m`.
 pub fn beam_stiffness(len_m: f64, e: f64, b: f64, y: [f64; 3]) -> f64 {
     // 8-point Gauss-Legendre on [0, 1]: exact for the degree-8 integrand (y^3 times N''N'').
@@ -170,7 +170,7 @@ pub fn beam_stiffness(len_m: f64, e: f64, b: f64, y: [f64; 3]) -> f64 {
     k33 - k34 * k34 / k44
 }
 
-/// Bending stiffness k0 [N/m] of one tooth of a gear with `teeth` teeth.
+/// Bending stiffness k0 \[N/m\] of one tooth of a gear with `teeth` teeth.
 pub fn tooth_stiffness(g: &ToothGeometry, teeth: u32) -> f64 {
     let r_root = g.root_radius(teeth);
     let r_load = match g.load_at {

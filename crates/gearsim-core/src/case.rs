@@ -109,7 +109,7 @@ pub fn feature_key(model: &Model, extractor: &FeatureExtractor) -> FeatureKey {
     }
 }
 
-/// Feature values of a finished run over `[steady_start_s, end]`, in [`feature_columns`]
+/// Feature values of a finished run over `\[steady_start_s, end\]`, in [`feature_columns`]
 /// order.
 pub fn case_features(
     model: &Model,

@@ -39,17 +39,17 @@ pub struct ModelConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MotorConfig {
-    /// Rotor moment of inertia I1 [kg m^2].
+    /// Rotor moment of inertia I1 \[kg m^2\].
     pub inertia_kg_m2: f64,
-    /// Synchronous (idle) angular velocity w0 [rad/s].
+    /// Synchronous (idle) angular velocity w0 \[rad/s\].
     pub synchronous_omega_rad_s: f64,
-    /// Breakdown (pull-out) torque M_v [N m].
+    /// Breakdown (pull-out) torque M_v \[N m\].
     pub breakdown_torque_n_m: f64,
-    /// Critical (breakdown) slip S_v [-], 0 < S_v < 1.
+    /// Critical (breakdown) slip S_v \[-\], 0 < S_v < 1.
     pub critical_slip: f64,
-    /// Electrical angular frequency of the supply w_e [rad/s] (2 pi 50 Hz).
+    /// Electrical angular frequency of the supply w_e \[rad/s\] (2 pi 50 Hz).
     pub supply_omega_rad_s: f64,
-    /// Initial angular velocity of the motor [rad/s]; the rest of the train starts at the speeds
+    /// Initial angular velocity of the motor \[rad/s\]; the rest of the train starts at the speeds
     /// the base-radius ratios give, and the torque starts at its steady value for this speed.
     #[serde(default)]
     pub initial_omega_rad_s: f64,
@@ -82,17 +82,18 @@ pub struct GearConfig {
     pub name: String,
     /// Number of teeth z.
     pub teeth: u32,
-    /// Base radius R [m]: the lever arm of the line of action.
+    /// Base radius R \[m\]: the lever arm of the line of action.
     pub base_radius_m: f64,
-    /// Hub moment of inertia I [kg m^2] (teeth masses are separate bodies).
+    /// Hub moment of inertia I \[kg m^2\] (teeth masses are separate bodies).
     pub inertia_kg_m2: f64,
-    /// Mass of one tooth m [kg].
+    /// Mass of one tooth m \[kg\].
     pub tooth_mass_kg: f64,
-    /// Bending stiffness of a sound tooth k0 [N/m].
+    /// Bending stiffness of a sound tooth k0 \[N/m\].
     pub tooth_stiffness_n_m: f64,
-    /// Tooth damping c [N s/m].
+    /// Tooth damping c \[N s/m\].
     pub tooth_damping_n_s_m: f64,
-    /// Where k0 comes from.
+    /// Where k0 comes from: `"fixed"` (`tooth_stiffness_n_m`) or `"annex-a"` (computed from
+    /// `tooth_geometry` with the paper's Annex A beam).
     #[serde(default)]
     pub tooth_stiffness: ToothStiffnessSource,
     /// Involute tooth geometry, required by `tooth_stiffness = "annex-a"`.
@@ -109,19 +110,19 @@ pub struct ShaftConfig {
     pub from: String,
     /// Node at the end of the shaft.
     pub to: String,
-    /// Length [m].
+    /// Length of the shaft \[m\].
     pub length_m: f64,
-    /// Diameter of the solid round section [m].
+    /// Diameter of the solid round section \[m\].
     pub diameter_m: f64,
-    /// Shear modulus G [Pa].
+    /// Shear modulus G \[Pa\].
     pub shear_modulus_pa: f64,
-    /// Density rho [kg/m^3].
+    /// Density rho \[kg/m^3\].
     pub density_kg_m3: f64,
     /// Number of finite elements.
     pub elements: u32,
-    /// Rayleigh mass-proportional coefficient alpha [1/s].
+    /// Rayleigh mass-proportional coefficient alpha \[1/s\].
     pub rayleigh_alpha: f64,
-    /// Rayleigh stiffness-proportional coefficient beta [s].
+    /// Rayleigh stiffness-proportional coefficient beta \[s\].
     pub rayleigh_beta: f64,
 }
 
@@ -134,27 +135,27 @@ pub struct MeshConfig {
     pub driving: String,
     /// Driven gear name.
     pub driven: String,
-    /// Hertz contact stiffness K [N/m^n]; absent: derived from E, nu and the flank curvature
+    /// Hertz contact stiffness K \[N/m^n\]; absent: derived from E, nu and the flank curvature
     /// radii at the pitch point (`K = 4/3 E* sqrt(R*)`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hertz_k: Option<f64>,
-    /// Young's modulus of both gears E [Pa] (for the derived K).
+    /// Young's modulus of both gears E \[Pa\] (for the derived K).
     pub youngs_modulus_pa: f64,
-    /// Poisson's ratio nu [-] (for the derived K).
+    /// Poisson's ratio nu \[-\] (for the derived K).
     pub poisson: f64,
-    /// Pressure angle [deg]: the flank curvature radius at the pitch point is `R tan(angle)`.
+    /// Pressure angle \[deg\]: the flank curvature radius at the pitch point is `R tan(angle)`.
     pub pressure_angle_deg: f64,
-    /// Contact exponent n [-].
+    /// Contact exponent n \[-\].
     pub exponent: f64,
-    /// Coefficient of restitution e [-], 0 < e <= 1.
+    /// Coefficient of restitution e \[-\], 0 < e <= 1.
     pub restitution: f64,
-    /// Floor on the approach velocity of the Lankarani-Nikravesh damping term [m/s].
+    /// Floor on the approach velocity of the Lankarani-Nikravesh damping term \[m/s\].
     pub approach_velocity_floor_m_s: f64,
-    /// Contact ratio [-]: how many base pitches a tooth pair stays in the contact zone.
+    /// Contact ratio \[-\]: how many base pitches a tooth pair stays in the contact zone.
     pub contact_ratio: f64,
-    /// Drive-flank backlash gap Delta [m] (the paper's 50 um).
+    /// Drive-flank backlash gap Delta \[m\] (the paper's 50 um).
     pub gap_m: f64,
-    /// Coast-flank gap [m].
+    /// Coast-flank gap \[m\].
     pub coast_gap_m: f64,
     /// `false`: the paper's one-sided law, no coast-flank contact.
     #[serde(default = "yes")]
@@ -165,11 +166,11 @@ pub struct MeshConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DefectConfig {
-    /// Gear name.
+    /// Gear of the damaged tooth.
     pub gear: String,
     /// Tooth number, 1-based as in the paper (`tooth = 1` is the paper's tooth 1).
     pub tooth: u32,
-    /// Defect size D [-], 0 <= D < 1. Give either this or the pair `modulus_ratio`,
+    /// Defect size D \[-\], 0 <= D < 1. Give either this or the pair `modulus_ratio`,
     /// `depth_ratio`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub size: Option<f64>,
@@ -188,13 +189,13 @@ pub struct LoadConfig {
     /// Node the load acts on (empty: the last gear).
     #[serde(default)]
     pub node: String,
-    /// Constant resisting torque [N m].
+    /// Constant resisting torque \[N m\].
     #[serde(default)]
     pub torque_n_m: f64,
-    /// Amplitude of the alternating part [N m].
+    /// Amplitude of the alternating part \[N m\].
     #[serde(default)]
     pub amplitude_n_m: f64,
-    /// Frequency of the alternating part [Hz].
+    /// Frequency of the alternating part \[Hz\].
     #[serde(default)]
     pub frequency_hz: f64,
 }
@@ -222,16 +223,16 @@ pub enum IntegratorKind {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SimConfig {
-    /// Integration time step [s].
+    /// Integration time step \[s\].
     pub dt_s: f64,
-    /// Simulated duration [s].
+    /// Simulated duration \[s\].
     pub t_end_s: f64,
-    /// Integrator.
+    /// Integrator: `"exact-split"` (default) or `"rk4"` (a cross-check; needs a small dt).
     #[serde(default)]
     pub integrator: IntegratorKind,
-    /// Output sample rate [Hz]; `1 / (dt_s * rate)` must be a whole number of steps.
+    /// Output sample rate \[Hz\]; `1 / (dt_s * rate)` must be a whole number of steps.
     pub output_rate_hz: f64,
-    /// Start of the steady-state window used by summaries and features [s].
+    /// Start of the steady-state window used by summaries and features \[s\].
     pub steady_start_s: f64,
     /// Keep each mesh's tooth pairs fixed (no pairs entering or leaving the contact zone);
     /// for conservation checks.
@@ -330,85 +331,110 @@ pub fn set_path(
     Ok(())
 }
 
-/// One-line documentation of each field by `table.key` (tables without index), used to
-/// comment generated TOML. Mirrors the doc comments above.
-pub fn field_doc(path: &str) -> Option<&'static str> {
-    FIELD_DOCS.iter().find(|(p, _)| *p == path).map(|(_, d)| *d)
+/// The documentation of field `path` (`table.key`, tables without index, e.g.
+/// `gears.tooth_geometry.module_m`), as written in the doc comment of that field of these
+/// types: the one source of field documentation, used to comment generated TOML.
+pub fn field_doc(path: &str) -> Option<String> {
+    let docs = field_docs();
+    let mut ty = "ModelConfig";
+    let mut parts = path.split('.').peekable();
+    while let Some(part) = parts.next() {
+        let field = docs.get(&(ty, part))?;
+        if parts.peek().is_none() {
+            return Some(field.doc.clone());
+        }
+        ty = field.ty;
+    }
+    None
 }
 
-const FIELD_DOCS: &[(&str, &str)] = &[
-    ("motor.inertia_kg_m2", "rotor inertia I1 [kg m^2] (not in the paper: a ~15 kW 2-pole motor)"),
-    ("motor.synchronous_omega_rad_s", "idle (synchronous) speed w0 [rad/s]; 2-pole, 50 Hz"),
-    (
-        "motor.breakdown_torque_n_m",
-        "breakdown torque M_v [N m] (not in the paper; start-up settles by ~0.5 s)",
-    ),
-    ("motor.critical_slip", "critical slip S_v [-], in (0, 1)"),
-    ("motor.supply_omega_rad_s", "supply electrical angular frequency w_e [rad/s]"),
-    (
-        "motor.initial_omega_rad_s",
-        "motor speed at t = 0 [rad/s]; the train starts at the base-radius ratios",
-    ),
-    ("motor.enabled", "false: no motor torque (free train, for conservation checks)"),
-    ("gears.name", "gear name, used by shafts, meshes, defects and signal names"),
-    ("gears.teeth", "number of teeth z"),
-    ("gears.base_radius_m", "base radius R [m] (Table 1)"),
-    ("gears.inertia_kg_m2", "hub inertia I [kg m^2] (Table 1); teeth are separate bodies"),
-    ("gears.tooth_mass_kg", "mass of one tooth m [kg] (Table 1)"),
-    ("gears.tooth_stiffness_n_m", "bending stiffness of a sound tooth k0 [N/m] (Table 1)"),
-    ("gears.tooth_damping_n_s_m", "tooth damping c [N s/m] (Table 1)"),
-    (
-        "gears.tooth_stiffness",
-        "where k0 comes from: \"fixed\" (tooth_stiffness_n_m) or \"annex-a\" (tooth_geometry)",
-    ),
-    ("gears.tooth_geometry.module_m", "module m [m]"),
-    ("gears.tooth_geometry.pressure_angle_deg", "pressure angle [deg]"),
-    ("gears.tooth_geometry.addendum_factor", "addendum factor h_a* (standard 1.0)"),
-    ("gears.tooth_geometry.dedendum_factor", "dedendum factor h_f* (standard 1.25)"),
-    ("gears.tooth_geometry.face_width_m", "face width b [m]"),
-    ("gears.tooth_geometry.youngs_modulus_pa", "Young's modulus E [Pa]"),
-    ("gears.tooth_geometry.load_at", "\"pitch\" or \"tip\": where the tooth is loaded"),
-    ("shafts.from", "node at the start: \"motor\" or a gear name"),
-    ("shafts.to", "node at the end"),
-    ("shafts.length_m", "length [m] (not in the paper: 0.3 m)"),
-    ("shafts.diameter_m", "solid section diameter [m] (Table 1)"),
-    ("shafts.shear_modulus_pa", "shear modulus G [Pa] (Table 1)"),
-    ("shafts.density_kg_m3", "density rho [kg/m^3] (Table 1)"),
-    ("shafts.elements", "number of 2-node torsion finite elements"),
-    ("shafts.rayleigh_alpha", "Rayleigh mass-proportional damping alpha [1/s] (Table 1)"),
-    ("shafts.rayleigh_beta", "Rayleigh stiffness-proportional damping beta [s] (Table 1)"),
-    ("meshes.driving", "driving gear"),
-    ("meshes.driven", "driven gear"),
-    (
-        "meshes.hertz_k",
-        "Hertz stiffness K [N/m^n]; omit to derive 4/3 E* sqrt(R*) at the pitch point",
-    ),
-    ("meshes.youngs_modulus_pa", "Young's modulus E [Pa] (Table 1)"),
-    ("meshes.poisson", "Poisson's ratio (Table 1)"),
-    ("meshes.pressure_angle_deg", "pressure angle [deg] (not in the paper: 20)"),
-    ("meshes.exponent", "contact exponent n (Table 1: 3/2)"),
-    ("meshes.restitution", "coefficient of restitution e (Table 1), in (0, 1]"),
-    (
-        "meshes.approach_velocity_floor_m_s",
-        "floor on the Lankarani-Nikravesh approach velocity [m/s]",
-    ),
-    ("meshes.contact_ratio", "contact ratio: pitches a pair stays in mesh (not in the paper: 1.6)"),
-    ("meshes.gap_m", "drive-flank backlash gap [m] (the paper's 50 um)"),
-    ("meshes.coast_gap_m", "coast-flank gap [m]"),
-    ("meshes.coast_flank", "false: the paper's one-sided contact, no coast flank"),
-    ("defects.gear", "gear of the damaged tooth"),
-    ("defects.tooth", "tooth number, 1-based as in the paper"),
-    ("defects.size", "defect size D in [0, 1): k = (1 - D) k0 (eq. 8)"),
-    ("defects.modulus_ratio", "E_D / E, with depth_ratio instead of size (eq. 9)"),
-    ("defects.depth_ratio", "L_D / L, with modulus_ratio instead of size (eq. 9)"),
-    ("load.node", "node the resisting torque acts on (empty: the last gear)"),
-    ("load.torque_n_m", "constant resisting torque [N m] (the paper: idle, 0)"),
-    ("load.amplitude_n_m", "amplitude of the alternating resisting torque [N m]"),
-    ("load.frequency_hz", "frequency of the alternating part [Hz]"),
-    ("sim.dt_s", "time step [s] (the paper: 10 us)"),
-    ("sim.t_end_s", "simulated duration [s] (the paper: 5 s)"),
-    ("sim.integrator", "\"exact-split\" (default) or \"rk4\" (cross-check; needs a small dt)"),
-    ("sim.output_rate_hz", "output sample rate [Hz]; a whole number of steps per sample"),
-    ("sim.steady_start_s", "start of the steady-state window for summaries and features [s]"),
-    ("sim.freeze_pairs", "true: keep the tooth pairs of t = 0 in mesh (conservation checks)"),
-];
+/// A field's doc comment (lines joined) and the name of its type (without `Vec`/`Option`).
+struct FieldDoc {
+    doc: String,
+    ty: &'static str,
+}
+
+/// Doc comments of every `pub` field of the config structs, keyed by (struct, field), parsed
+/// once from this crate's own source.
+fn field_docs() -> &'static std::collections::HashMap<(&'static str, &'static str), FieldDoc> {
+    static DOCS: std::sync::OnceLock<
+        std::collections::HashMap<(&'static str, &'static str), FieldDoc>,
+    > = std::sync::OnceLock::new();
+    DOCS.get_or_init(|| {
+        let mut map = std::collections::HashMap::new();
+        for src in [include_str!("config.rs"), include_str!("annex_a.rs")] {
+            parse_field_docs(src, &mut map);
+        }
+        map
+    })
+}
+
+fn parse_field_docs(
+    src: &'static str,
+    map: &mut std::collections::HashMap<(&'static str, &'static str), FieldDoc>,
+) {
+    let mut current: Option<&'static str> = None;
+    let mut doc: Vec<&str> = Vec::new();
+    for line in src.lines().map(str::trim) {
+        if let Some(rest) = line.strip_prefix("pub struct ") {
+            current = rest.split([' ', '{', '(']).next();
+            doc.clear();
+        } else if line == "}" {
+            current = None;
+        } else if let Some(d) = line.strip_prefix("///") {
+            doc.push(d.trim());
+        } else if let (Some(st), Some(rest)) = (current, line.strip_prefix("pub ")) {
+            if let Some((name, ty)) = rest.split_once(':') {
+                let ty = ty.trim().trim_end_matches(',');
+                let inner = ty
+                    .trim_start_matches("Vec<")
+                    .trim_start_matches("Option<")
+                    .trim_end_matches('>')
+                    .rsplit("::")
+                    .next()
+                    .unwrap_or(ty);
+                let text = doc.join(" ").replace("\\[", "[").replace("\\]", "]");
+                map.insert((st, name.trim()), FieldDoc { doc: text, ty: inner });
+            }
+            doc.clear();
+        } else if !line.starts_with("#[") {
+            doc.clear();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every field of the paper preset's TOML has documentation, found through the types.
+    #[test]
+    fn every_field_is_documented() {
+        let v = serde_json::to_value(crate::presets::paper()).unwrap();
+        fn walk(v: &serde_json::Value, path: &str, out: &mut Vec<String>) {
+            match v {
+                serde_json::Value::Object(m) => {
+                    for (k, x) in m {
+                        let p = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                        if !x.is_object() && !x.is_array() {
+                            out.push(p.clone());
+                        }
+                        walk(x, &p, out);
+                    }
+                }
+                serde_json::Value::Array(items) => items.iter().for_each(|x| walk(x, path, out)),
+                _ => {}
+            }
+        }
+        let mut paths = Vec::new();
+        walk(&v, "", &mut paths);
+        assert!(paths.len() > 40, "{paths:?}");
+        for p in &paths {
+            let d = field_doc(p).unwrap_or_else(|| panic!("no doc for `{p}`"));
+            assert!(d.len() > 5, "`{p}`: {d}");
+        }
+        assert_eq!(field_doc("sim.dt_s").unwrap(), "Integration time step [s].");
+        assert!(field_doc("gears.tooth_geometry.module_m").unwrap().starts_with("Module m"));
+        assert!(field_doc("sim.nope").is_none() && field_doc("nope").is_none());
+    }
+}

@@ -56,7 +56,7 @@ pub enum SimError {
     /// The state became NaN or infinite, or grew beyond any physical size.
     #[error("diverged at t = {time_s:.6} s (step {step}): {location}: {detail}")]
     Diverged {
-        /// Simulated time [s].
+        /// Simulated time \[s\].
         time_s: f64,
         /// Step number.
         step: u64,
@@ -68,13 +68,13 @@ pub enum SimError {
     /// The caller asked to stop (time limit, Ctrl-C).
     #[error("stopped by the caller at t = {time_s:.6} s")]
     Cancelled {
-        /// Simulated time reached [s].
+        /// Simulated time reached \[s\].
         time_s: f64,
     },
 }
 
 impl SimError {
-    /// Time [s], step and location of a divergence; `None` for a cancelled run.
+    /// Time \[s\], step and location of a divergence; `None` for a cancelled run.
     pub fn place(&self) -> Option<(f64, u64, &str)> {
         match self {
             SimError::Diverged { time_s, step, location, .. } => Some((*time_s, *step, location)),

@@ -1,7 +1,7 @@
 //! Torsion finite elements (eq. 2-7): 2-node linear elements with shape functions
-//! `[1 - zeta, zeta]`, consistent mass, and Rayleigh damping.
+//! `\[1 - zeta, zeta\]`, consistent mass, and Rayleigh damping.
 
-/// Polar second moment of area of a solid round section [m^4].
+/// Polar second moment of area of a solid round section \[m^4\].
 pub fn polar_moment_m4(diameter_m: f64) -> f64 {
     std::f64::consts::PI * diameter_m.powi(4) / 32.0
 }
@@ -9,9 +9,9 @@ pub fn polar_moment_m4(diameter_m: f64) -> f64 {
 /// One element's matrices, 2x2, row-major.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ElementMatrices {
-    /// Consistent mass `rho Ip Le [[1/3, 1/6], [1/6, 1/3]]` [kg m^2] (eq. 5 integrated).
+    /// Consistent mass `rho Ip Le [\[1/3, 1/6\], \[1/6, 1/3\]]` \[kg m^2\] (eq. 5 integrated).
     pub mass: [[f64; 2]; 2],
-    /// Stiffness `G Ip / Le [[1, -1], [-1, 1]]` [N m/rad] (eq. 6 integrated).
+    /// Stiffness `G Ip / Le [\[1, -1\], \[-1, 1\]]` \[N m/rad\] (eq. 6 integrated).
     pub stiffness: [[f64; 2]; 2],
 }
 
@@ -58,7 +58,7 @@ impl ShaftAssembly<'_> {
     }
 }
 
-/// Natural frequencies [rad/s] of the undamped system `M x'' + K x = 0`, ascending, via the
+/// Natural frequencies \[rad/s\] of the undamped system `M x'' + K x = 0`, ascending, via the
 /// Cholesky factor of M (symmetric positive definite). Zero (rigid) modes come out as ~0.
 pub fn natural_frequencies(
     mass: &nalgebra::DMatrix<f64>,

@@ -14,7 +14,7 @@ pub fn by_name(name: &str) -> Option<ModelConfig> {
     }
 }
 
-/// Synchronous speed of a 2-pole motor on a 50 Hz supply [rad/s].
+/// Synchronous speed of a 2-pole motor on a 50 Hz supply \[rad/s\].
 pub const W0_2POLE_50HZ: f64 = 2.0 * std::f64::consts::PI * 50.0;
 
 fn gear(name: &str, teeth: u32, base_radius_m: f64, inertia_kg_m2: f64) -> GearConfig {

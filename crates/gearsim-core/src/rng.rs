@@ -86,7 +86,7 @@ impl Xoshiro256StarStar {
     }
 
     /// A generator with an explicit state (for reference test vectors). The all-zero state is
-    /// replaced by `[1, 0, 0, 0]`.
+    /// replaced by `\[1, 0, 0, 0\]`.
     pub fn from_state(mut s: [u64; 4]) -> Self {
         if s == [0; 4] {
             s[0] = 1;

@@ -20,7 +20,7 @@ pub trait Observer {
 pub struct SignalBuffer {
     /// Signal names and units.
     pub signals: Vec<SignalSpec>,
-    /// Sample times [s].
+    /// Sample times \[s\].
     pub t_s: Vec<f64>,
     /// One column per signal.
     pub columns: Vec<Vec<f64>>,

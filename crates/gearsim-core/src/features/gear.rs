@@ -336,20 +336,20 @@ impl OrderSets {
 /// The regular, difference and residual signals of a TSA and the gear condition indicators.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConditionIndicators {
-    /// RMS of the TSA [signal unit].
+    /// RMS of the TSA \[signal unit\].
     pub tsa_rms: f64,
-    /// FM0 = peak-to-peak of the TSA / sum of the mesh-harmonic amplitudes [-].
+    /// FM0 = peak-to-peak of the TSA / sum of the mesh-harmonic amplitudes \[-\].
     pub fm0: f64,
-    /// FM4 = normalised 4th moment (kurtosis) of the difference signal [-].
+    /// FM4 = normalised 4th moment (kurtosis) of the difference signal \[-\].
     pub fm4: f64,
-    /// M6A = normalised 6th moment of the difference signal [-].
+    /// M6A = normalised 6th moment of the difference signal \[-\].
     pub m6a: f64,
-    /// M8A = normalised 8th moment of the difference signal [-].
+    /// M8A = normalised 8th moment of the difference signal \[-\].
     pub m8a: f64,
     /// NA4 = 4th moment of the residual over its squared variance, with the variance of this
-    /// record only (a run ensemble of one) [-].
+    /// record only (a run ensemble of one) \[-\].
     pub na4: f64,
-    /// ER = RMS of the difference signal / RMS of the regular signal [-].
+    /// ER = RMS of the difference signal / RMS of the regular signal \[-\].
     pub er: f64,
 }
 
@@ -382,7 +382,7 @@ pub struct OrderAnalyzer {
     pub difference: Vec<f64>,
     /// Residual signal: TSA minus its mean, shaft orders 1..=S and mesh harmonics.
     pub residual: Vec<f64>,
-    /// Amplitudes of mesh harmonics 1..=H in the TSA [signal unit].
+    /// Amplitudes of mesh harmonics 1..=H in the TSA \[signal unit\].
     pub mesh_amplitudes: Vec<f64>,
 }
 

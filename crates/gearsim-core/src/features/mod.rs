@@ -111,9 +111,9 @@ pub struct MeshRef {
     pub driving_teeth: u32,
     /// Teeth of the driven gear.
     pub driven_teeth: u32,
-    /// Mean rotation frequency of the driving gear [Hz]; GMF = driving_teeth x this.
+    /// Mean rotation frequency of the driving gear \[Hz\]; GMF = driving_teeth x this.
     pub driving_shaft_hz: f64,
-    /// Mean rotation frequency of the driven gear [Hz].
+    /// Mean rotation frequency of the driven gear \[Hz\].
     pub driven_shaft_hz: f64,
 }
 
@@ -122,7 +122,7 @@ pub struct MeshRef {
 pub struct TachoRef<'a> {
     /// Gear name (`gear1`). Signals named `<name>_...` use this tacho; others use the first.
     pub name: &'a str,
-    /// Unwrapped angle [rad], sampled like the signals.
+    /// Unwrapped angle \[rad\], sampled like the signals.
     pub angle_rad: &'a [f64],
     /// Teeth of this gear: its mesh harmonics sit at shaft orders h x teeth in its TSA.
     pub teeth: u32,
@@ -131,7 +131,7 @@ pub struct TachoRef<'a> {
 /// Everything the features need from one case.
 #[derive(Debug, Clone, Copy)]
 pub struct CaseSignals<'a> {
-    /// Sample rate of every signal [Hz].
+    /// Sample rate of every signal \[Hz\].
     pub sample_rate_hz: f64,
     /// The case's signals, in the solver's order.
     pub signals: &'a [SignalRef<'a>],
@@ -512,7 +512,7 @@ impl FeatureExtractor {
     }
 
     /// The sensor version of one signal of `case` (steady-state cut, resampled, noise added),
-    /// exactly as the features see it, into `out`. Returns its sample rate [Hz].
+    /// exactly as the features see it, into `out`. Returns its sample rate \[Hz\].
     pub fn sensor_signal(
         &mut self,
         case: &CaseSignals,
@@ -534,7 +534,7 @@ impl FeatureExtractor {
 
     /// A tachometer pulse signal ([`sensor::tacho_pulses`], `tacho_pulses_per_rev` per
     /// revolution) from an angle sampled at `sample_rate_hz`, cut and resampled like the
-    /// signals so that it lines up with [`Self::sensor_signal`]. Returns its sample rate [Hz].
+    /// signals so that it lines up with [`Self::sensor_signal`]. Returns its sample rate \[Hz\].
     pub fn tacho_signal(
         &mut self,
         sample_rate_hz: f64,

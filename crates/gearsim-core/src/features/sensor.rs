@@ -13,7 +13,7 @@ use super::FeatureError;
 use super::time_domain::time_stats;
 use crate::rng::GaussianRng;
 
-/// Attenuation of the anti-alias filter from the lower Nyquist frequency up [dB]. 80 dB keeps
+/// Attenuation of the anti-alias filter from the lower Nyquist frequency up \[dB\]. 80 dB keeps
 /// aliases below a 16-bit acquisition's quantisation floor (~96 dB full scale for a full-scale
 /// signal, here relative to the tone) with margin over the 60 dB the features need.
 pub const RESAMPLE_STOPBAND_DB: f64 = 80.0;
@@ -98,12 +98,12 @@ impl Resampler {
         Ok(Self { fs_in: fs_in_hz, fs_out: fs_out_hz, step: fs_in_hz / fs_out_hz, half, table })
     }
 
-    /// Input rate [Hz].
+    /// Input rate \[Hz\].
     pub fn fs_in(&self) -> f64 {
         self.fs_in
     }
 
-    /// Output rate [Hz].
+    /// Output rate \[Hz\].
     pub fn fs_out(&self) -> f64 {
         self.fs_out
     }

@@ -14,9 +14,9 @@ use crate::signals::glob_match;
 pub struct Band {
     /// Name used in the feature name: lower-case letters, digits and `_`.
     pub name: String,
-    /// Lower edge, inclusive [Hz].
+    /// Lower edge, inclusive \[Hz\].
     pub lo_hz: f64,
-    /// Upper edge, exclusive [Hz]; a band reaching above the Nyquist frequency is cut there.
+    /// Upper edge, exclusive \[Hz\]; a band reaching above the Nyquist frequency is cut there.
     pub hi_hz: f64,
 }
 
@@ -36,24 +36,24 @@ pub struct FeatureSettings {
     /// order. Default: `motor_torque`, `gear*_alpha`, `mesh*_force`, `defect_tooth_accel`
     /// (angles are ramps and speeds are near-constant: poor features).
     pub signals: Vec<String>,
-    /// Extra time dropped from the start of the signals passed in [s], on top of the solver's
+    /// Extra time dropped from the start of the signals passed in \[s\], on top of the solver's
     /// steady-state cut. Default 0.
     pub skip_s: f64,
-    /// Longest span analysed after `skip_s` [s]; `None`: all that remains. Default `None`.
+    /// Longest span analysed after `skip_s` \[s\]; `None`: all that remains. Default `None`.
     /// Fixing it makes spectra of cases with different run lengths comparable bin for bin.
     pub duration_s: Option<f64>,
     /// Spectrum window. Default `hann`.
     pub window: WindowKind,
-    /// Welch segment length [samples]; `None`: one full-length periodogram (cut to the largest
+    /// Welch segment length \[samples\]; `None`: one full-length periodogram (cut to the largest
     /// 2^a 3^b 5^c length, c <= 2, that fits). Default `None`: the finest resolution, needed to resolve
     /// sidebands one shaft frequency from the mesh harmonic. Allowed 16 to 2^24.
     pub welch_segment: Option<usize>,
-    /// Overlap of Welch segments [fraction]. Default 0.5, allowed 0 to 0.95.
+    /// Overlap of Welch segments \[fraction\]. Default 0.5, allowed 0 to 0.95.
     pub welch_overlap: f64,
     /// Number of spectral peaks K reported (`peak1_hz`, `peak1_amp`, ...). Default 5, allowed
     /// 1 to 64.
     pub peaks: usize,
-    /// Minimum distance between reported peaks [Hz] (never less than 3 bins). Default 5 Hz,
+    /// Minimum distance between reported peaks \[Hz\] (never less than 3 bins). Default 5 Hz,
     /// allowed 0 to 1e6.
     pub peak_min_separation_hz: f64,
     /// Bands whose power is reported. Default `0_1khz` 0-1 kHz, `1_5khz` 1-5 kHz, `5_20khz`
@@ -79,11 +79,11 @@ pub struct FeatureSettings {
     /// Sideband orders either side of each mesh harmonic counted as regular (removed from the
     /// difference signal only). Default 1 (first-order sidebands, Lebold et al.). Allowed 0 to 10.
     pub tsa_sidebands: u32,
-    /// Additive white Gaussian noise at this signal-to-noise ratio [dB] (signal variance over
+    /// Additive white Gaussian noise at this signal-to-noise ratio \[dB\] (signal variance over
     /// noise variance), seeded by (case seed, signal name); `None`: no noise. Default `None`.
     /// Allowed -20 to 200.
     pub noise_snr_db: Option<f64>,
-    /// Resample every signal to this rate [Hz] through an anti-alias filter before computing
+    /// Resample every signal to this rate \[Hz\] through an anti-alias filter before computing
     /// features (e.g. 20000 or 66666.67 as in the PHM 2009 data); `None`: keep the simulation
     /// rate. Default `None`. Allowed 100 to 1e7.
     pub resample_hz: Option<f64>,
@@ -123,7 +123,7 @@ impl Default for FeatureSettings {
     }
 }
 
-/// `Ok` when `v` is finite and in `[lo, hi]`, else the range error for `field`.
+/// `Ok` when `v` is finite and in `\[lo, hi\]`, else the range error for `field`.
 fn check(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), FeatureError> {
     if v.is_finite() && v >= lo && v <= hi {
         Ok(())

@@ -18,7 +18,7 @@ use super::FeatureError;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum WindowKind {
-    /// Periodic ("DFT-even") Hann, `w[n] = 0.5 - 0.5 cos(2 pi n / L)`: -31 dB first side lobe,
+    /// Periodic ("DFT-even") Hann, `w\[n\] = 0.5 - 0.5 cos(2 pi n / L)`: -31 dB first side lobe,
     /// side lobes falling 18 dB/octave, 1.5 bins of noise bandwidth (default).
     #[default]
     Hann,
@@ -41,7 +41,7 @@ impl WindowKind {
     }
 
     /// Magnitude of the window's spectral kernel at `delta` bins from a tone, relative to its
-    /// value at the tone, for long windows (`delta` in [-1, 1]).
+    /// value at the tone, for long windows (`delta` in \[-1, 1\]).
     fn kernel(self, delta: f64) -> f64 {
         let d = delta.abs();
         let sinc = if d < 1e-12 {
@@ -62,7 +62,7 @@ impl WindowKind {
         }
     }
 
-    /// Offset in bins, in [0, 0.5], of a tone from its highest bin towards the higher
+    /// Offset in bins, in \[0, 0.5\], of a tone from its highest bin towards the higher
     /// neighbour, from `alpha` = neighbour / peak amplitude. Closed forms of the ratio of the
     /// window kernel at `1 - d` and `d`: `(1 + d) / (2 - d)` for Hann (Grandke 1983), `d / (1 - d)`
     /// for the rectangular window.
@@ -80,15 +80,15 @@ impl WindowKind {
 /// about A at its bin (exactly A after [`interpolate_peak`]).
 #[derive(Debug, Clone, Default)]
 pub struct Spectrum {
-    /// Amplitude per bin [signal unit].
+    /// Amplitude per bin \[signal unit\].
     pub amplitude: Vec<f64>,
-    /// Bin spacing [Hz].
+    /// Bin spacing \[Hz\].
     pub df_hz: f64,
-    /// Sample rate of the analysed signal [Hz].
+    /// Sample rate of the analysed signal \[Hz\].
     pub sample_rate_hz: f64,
     /// Window used.
     pub window: WindowKind,
-    /// Equivalent noise bandwidth of the window [bins]: 1.5 for Hann, 1 for rectangular.
+    /// Equivalent noise bandwidth of the window \[bins\]: 1.5 for Hann, 1 for rectangular.
     pub enbw_bins: f64,
     /// Number of averaged segments (1 for the full-length periodogram).
     pub segments: usize,
@@ -97,17 +97,17 @@ pub struct Spectrum {
 }
 
 impl Spectrum {
-    /// Frequency of bin `k` [Hz].
+    /// Frequency of bin `k` \[Hz\].
     pub fn freq(&self, k: usize) -> f64 {
         k as f64 * self.df_hz
     }
 
-    /// The Nyquist frequency [Hz].
+    /// The Nyquist frequency \[Hz\].
     pub fn nyquist_hz(&self) -> f64 {
         0.5 * self.sample_rate_hz
     }
 
-    /// Power (mean square) carried by bin `k` [unit^2]: the amplitude scaling undone and the
+    /// Power (mean square) carried by bin `k` \[unit^2\]: the amplitude scaling undone and the
     /// window's noise bandwidth divided out, so that summing all bins gives the variance of
     /// the (mean-removed) signal.
     pub fn bin_power(&self, k: usize) -> f64 {
@@ -121,9 +121,9 @@ impl Spectrum {
 /// A spectral peak.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Peak {
-    /// Interpolated frequency [Hz].
+    /// Interpolated frequency \[Hz\].
     pub freq_hz: f64,
-    /// Interpolated amplitude [signal unit].
+    /// Interpolated amplitude \[signal unit\].
     pub amplitude: f64,
     /// The highest bin of the peak.
     pub bin: usize,
@@ -335,7 +335,7 @@ impl SpectrumAnalyzer {
     }
 }
 
-/// Interpolated (frequency [Hz], amplitude) of the peak whose highest bin is `k`, from the
+/// Interpolated (frequency \[Hz\], amplitude) of the peak whose highest bin is `k`, from the
 /// ratio of the higher neighbour to the peak bin (exact for one tone, for long windows).
 pub fn interpolate_peak(spec: &Spectrum, k: usize) -> (f64, f64) {
     let a = &spec.amplitude;
@@ -413,7 +413,7 @@ pub fn find_peaks(
     }
 }
 
-/// Spectral centroid `sum(f_k a_k) / sum(a_k)` over bins 1.. (DC excluded) [Hz]; NaN for a
+/// Spectral centroid `sum(f_k a_k) / sum(a_k)` over bins 1.. (DC excluded) \[Hz\]; NaN for a
 /// spectrum of zeros.
 pub fn spectral_centroid(spec: &Spectrum) -> f64 {
     let (mut num, mut den, mut k) = (0.0, 0.0, 1.0);
@@ -426,7 +426,7 @@ pub fn spectral_centroid(spec: &Spectrum) -> f64 {
 }
 
 /// Power (mean square) of the signal between `lo_hz` (inclusive) and `hi_hz` (exclusive)
-/// [unit^2], the band cut at the Nyquist frequency; NaN when the band lies wholly above it.
+/// \[unit^2\], the band cut at the Nyquist frequency; NaN when the band lies wholly above it.
 pub fn band_power(spec: &Spectrum, lo_hz: f64, hi_hz: f64) -> f64 {
     if lo_hz >= spec.nyquist_hz() || spec.amplitude.is_empty() {
         return f64::NAN;

@@ -18,21 +18,21 @@ pub const TEETH: [u32; 4] = [30, 47, 19, 61];
 /// A generated case: named signals, the meshes and the angles of gears 1 and 3.
 #[derive(Debug, Clone)]
 pub struct SyntheticCase {
-    /// Sample rate [Hz].
+    /// Sample rate \[Hz\].
     pub sample_rate_hz: f64,
     /// `(name, unit)` of each signal.
     pub names: Vec<(String, String)>,
     /// Samples of each signal.
     pub data: Vec<Vec<f64>>,
-    /// Unwrapped angle of gear 1 [rad].
+    /// Unwrapped angle of gear 1 \[rad\].
     pub gear1_angle: Vec<f64>,
-    /// Unwrapped angle of gear 3 [rad].
+    /// Unwrapped angle of gear 3 \[rad\].
     pub gear3_angle: Vec<f64>,
     /// The two meshes.
     pub meshes: Vec<MeshRef>,
 }
 
-/// Mean rotation frequency of gear 1 [Hz] (a 4-pole motor at about 1480 rpm).
+/// Mean rotation frequency of gear 1 \[Hz\] (a 4-pole motor at about 1480 rpm).
 pub const GEAR1_HZ: f64 = 24.7;
 
 impl SyntheticCase {

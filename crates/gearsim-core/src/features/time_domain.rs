@@ -18,25 +18,25 @@ pub const DEGENERATE_STD_RATIO: f64 = 1e-10;
 /// numpy's defaults; dimensionless ratios of a zero denominator are NaN.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TimeStats {
-    /// Arithmetic mean [signal unit].
+    /// Arithmetic mean \[signal unit\].
     pub mean: f64,
-    /// Population standard deviation, `sqrt(mean((x - mean)^2))` [signal unit].
+    /// Population standard deviation, `sqrt(mean((x - mean)^2))` \[signal unit\].
     pub std: f64,
-    /// Root mean square `sqrt(mean(x^2))` [signal unit].
+    /// Root mean square `sqrt(mean(x^2))` \[signal unit\].
     pub rms: f64,
-    /// Peak `max |x|` [signal unit].
+    /// Peak `max |x|` \[signal unit\].
     pub peak: f64,
-    /// Peak-to-peak `max x - min x` [signal unit].
+    /// Peak-to-peak `max x - min x` \[signal unit\].
     pub peak_to_peak: f64,
-    /// Crest factor `peak / rms` [-].
+    /// Crest factor `peak / rms` \[-\].
     pub crest_factor: f64,
-    /// Kurtosis `m4 / m2^2` (not the excess: a Gaussian reads 3) [-].
+    /// Kurtosis `m4 / m2^2` (not the excess: a Gaussian reads 3) \[-\].
     pub kurtosis: f64,
-    /// Skewness `m3 / m2^1.5` [-].
+    /// Skewness `m3 / m2^1.5` \[-\].
     pub skewness: f64,
-    /// Shape factor `rms / mean(|x|)` [-].
+    /// Shape factor `rms / mean(|x|)` \[-\].
     pub shape_factor: f64,
-    /// Impulse factor `peak / mean(|x|)` [-].
+    /// Impulse factor `peak / mean(|x|)` \[-\].
     pub impulse_factor: f64,
 }
 

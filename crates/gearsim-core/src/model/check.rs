@@ -3,7 +3,7 @@
 
 use crate::error::ConfigError;
 
-/// `Ok` when `v` is finite and in `(lo, hi]` (`lo_open`) or `[lo, hi]`.
+/// `Ok` when `v` is finite and in `(lo, hi]` (`lo_open`) or `\[lo, hi\]`.
 pub(crate) fn finite_in(
     field: &str,
     v: f64,

@@ -47,7 +47,7 @@ pub fn defect_size_from_ratios(modulus_ratio: f64, depth_ratio: f64) -> f64 {
     1.0 - modulus_ratio * (1.0 - depth_ratio).powi(3)
 }
 
-/// Checks every `[[gears]]` table on its own (names unique and not `motor`, counts, positive
+/// Checks every `[\[gears\]]` table on its own (names unique and not `motor`, counts, positive
 /// physical values, Annex A geometry when asked for).
 pub fn check_gears(cfg: &ModelConfig) -> Result<(), ConfigError> {
     if cfg.gears.is_empty() {

@@ -1,4 +1,4 @@
-//! Meshes: validation of the `[[meshes]]` tables and their contact constants (Hertz K given or
+//! Meshes: validation of the `[\[meshes\]]` tables and their contact constants (Hertz K given or
 //! derived, Lankarani-Nikravesh factor, gaps, base pitch of the pair counter).
 
 use super::Warning;

@@ -224,7 +224,7 @@ fn initial_speeds(
     }
 }
 
-/// Checks the `[sim]` table; returns the number of steps and the steps per output sample.
+/// Checks the `\[sim\]` table; returns the number of steps and the steps per output sample.
 fn check_sim(s: &SimConfig) -> Result<(u64, u64), ConfigError> {
     finite_in("sim.dt_s", s.dt_s, 0.0, 1e-3, true, "must be in (0, 1e-3] s")?;
     positive("sim.t_end_s", s.t_end_s)?;

@@ -97,7 +97,7 @@ pub fn for_each_flank(
     }
 }
 
-/// Range `lo..=hi` of pair numbers in the contact zone at mesh position `s` [pitches].
+/// Range `lo..=hi` of pair numbers in the contact zone at mesh position `s` \[pitches\].
 pub fn zone(s: f64, contact_ratio: f64) -> (i64, i64) {
     let hi = s.floor() as i64;
     // m > s - contact_ratio
@@ -122,7 +122,7 @@ pub fn hertz(mesh: &Mesh, delta: f64) -> f64 {
     }
 }
 
-/// Contact potential `K delta^(n+1) / (n+1)` [J].
+/// Contact potential `K delta^(n+1) / (n+1)` \[J\].
 pub fn potential(mesh: &Mesh, delta: f64) -> f64 {
     if delta <= 0.0 {
         0.0

@@ -18,7 +18,7 @@
 //! Contact impulses change tooth velocities only (`w_i'` and `W'`), never a hub, so the
 //! coupling is exact and momentum is conserved. The Lankarani-Nikravesh damping term is taken at
 //! the mean of the pair's approach rates before and after the step's impulse (Crank-Nicolson,
-//! [`impulse_force`]). A tooth ringing freely is reproduced to rounding: no numerical damping,
+//! `impulse_force`). A tooth ringing freely is reproduced to rounding: no numerical damping,
 //! no period error. The splitting is second order where contacts are smooth.
 
 use nalgebra::DMatrix;

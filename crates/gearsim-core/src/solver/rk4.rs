@@ -30,9 +30,9 @@ struct MeshContacts {
 pub struct Rk4<'m> {
     model: &'m Model,
     chains: Vec<ChainIx>,
-    /// State: chains `[phi, omega]`, motor torque, teeth `q`, teeth `q'`.
+    /// State: chains `\[phi, omega\]`, motor torque, teeth `q`, teeth `q'`.
     y: Vec<f64>,
-    /// Stage derivatives; `k[0]` is always the right-hand side at the current state.
+    /// Stage derivatives; `k\[0\]` is always the right-hand side at the current state.
     k: [Vec<f64>; 4],
     stage: Vec<f64>,
     /// Per-tooth contact force of the latest right-hand side \[N\].
