@@ -14,6 +14,18 @@
 //!    [`signals::Observer`] such as [`signals::SignalBuffer`].
 //! 4. [`features`]: diagnostic features of the signals.
 //!
+//! ```
+//! use gearsim_core::{presets, signals::SignalBuffer, solver};
+//!
+//! let config = presets::paper().with_overrides(&["sim.t_end_s=0.01", "sim.steady_start_s=0"])?;
+//! let (model, warnings) = gearsim_core::validate(&config)?;
+//! let mut samples = SignalBuffer::default();
+//! let stats = solver::simulate(&model, &mut samples)?;
+//! assert_eq!(stats.steps, 1000);
+//! assert!(samples.get("gear1_omega").is_some() && warnings.iter().all(|w| w.code != "dt-contact"));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
 //! Architecture invariant: this crate does no I/O. No files, no terminal, no clocks other than
 //! the wall time it reports; callers at the edges (the `sweep` crate, the `gearsim` binary) do
 //! that.

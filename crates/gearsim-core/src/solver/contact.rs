@@ -98,11 +98,17 @@ pub fn for_each_flank(
 }
 
 /// Range `lo..=hi` of pair numbers in the contact zone at mesh position `s` \[pitches\].
+/// The range never holds more than `ceil(contact_ratio)` pairs (at most 3, as validated), so a
+/// state that has run away (a huge or non-finite position) cannot overflow the contact lists:
+/// a non-finite position gives an empty range and the run's divergence check reports it.
 pub fn zone(s: f64, contact_ratio: f64) -> (i64, i64) {
+    if !s.is_finite() {
+        return (1, 0);
+    }
     let hi = s.floor() as i64;
     // m > s - contact_ratio
     let lo = (s - contact_ratio).floor() as i64 + 1;
-    (lo, hi)
+    (lo.max(hi.saturating_sub(contact_ratio.ceil() as i64 - 1)), hi)
 }
 
 /// Tooth index (0-based) of pair `m` on a gear with `z` teeth.
@@ -128,6 +134,40 @@ pub fn potential(mesh: &Mesh, delta: f64) -> f64 {
         0.0
     } else {
         mesh.hertz_k * delta.powf(mesh.exponent + 1.0) / (mesh.exponent + 1.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The zone holds exactly the pairs with `0 <= s - m < contact_ratio`.
+        #[test]
+        fn zone_is_the_pairs_in_the_contact_zone(s in -1e6f64..1e6, eps in 1.0f64..2.99) {
+            let (lo, hi) = zone(s, eps);
+            for m in lo - 2..=hi + 2 {
+                let inside = (0.0..eps).contains(&(s - m as f64));
+                prop_assert_eq!(inside, (lo..=hi).contains(&m), "m {} s {} eps {}", m, s, eps);
+            }
+            prop_assert!(hi - lo < eps.ceil() as i64);
+        }
+
+        /// Any position, however wild, gives at most ceil(contact_ratio) pairs.
+        #[test]
+        fn zone_is_bounded(s in proptest::num::f64::ANY, eps in 1.0f64..2.99) {
+            let (lo, hi) = zone(s, eps);
+            prop_assert!(hi < lo || hi - lo < eps.ceil() as i64);
+        }
+
+        /// Pair numbers map onto each gear's teeth in its direction of rotation.
+        #[test]
+        fn tooth_of_is_the_pair_number_modulo_the_teeth(m in any::<i64>(), z in 1usize..10_000) {
+            let t = tooth_of(m, z);
+            prop_assert!(t < z);
+            prop_assert_eq!(tooth_of(m.wrapping_add(z as i64), z), t);
+        }
     }
 }
 

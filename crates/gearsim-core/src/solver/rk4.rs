@@ -43,6 +43,8 @@ pub struct Rk4<'m> {
     frozen: Vec<Option<(i64, i64)>>,
     /// Contacts of the right-hand side at the current state (what samples read).
     contacts: Vec<MeshContacts>,
+    /// The same for the right-hand side being evaluated.
+    contacts_scratch: Vec<MeshContacts>,
     first_tooth: Vec<usize>,
     motor_ix: usize,
     teeth: usize,
@@ -120,6 +122,7 @@ impl<'m> Rk4<'m> {
             memory: vec![PairMemory::default(); model.meshes.len()],
             frozen: vec![None; model.meshes.len()],
             contacts: vec![empty; model.meshes.len()],
+            contacts_scratch: vec![empty; model.meshes.len()],
             first_tooth,
             motor_ix,
             teeth,
@@ -192,7 +195,7 @@ impl<'m> Rk4<'m> {
         let model = self.model;
         self.tooth_force.iter_mut().for_each(|f| *f = 0.0);
         let mut forces = std::mem::take(&mut self.tooth_force);
-        let mut contacts = self.contacts.clone();
+        let mut contacts = std::mem::take(&mut self.contacts_scratch);
         contacts.iter_mut().for_each(|c| c.n = 0);
         self.for_each_flank(&y, |mi, fl| {
             if fl.delta <= 0.0 {
@@ -214,8 +217,9 @@ impl<'m> Rk4<'m> {
         self.tooth_force = forces;
         if matches!(src, Source::State) {
             self.stats.contact_evaluations += contacts.iter().map(|c| c.n as u64).sum::<u64>();
-            self.contacts = contacts;
+            std::mem::swap(&mut self.contacts, &mut contacts);
         }
+        self.contacts_scratch = contacts;
 
         let base = self.motor_ix + 1;
         for (gi, g) in model.gears.iter().enumerate() {

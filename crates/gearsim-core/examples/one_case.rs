@@ -1,0 +1,34 @@
+//! One case end to end with the library alone: the paper gearbox under a 20 N m load with a
+//! half-broken tooth, simulated for 0.5 s, and a few of its diagnostic features.
+//!
+//! ```text
+//! cargo run --release -p gearsim-core --example one_case
+//! ```
+
+use gearsim_core::case::run_case_with;
+use gearsim_core::features::{FeatureExtractor, FeatureSettings};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let config = gearsim_core::presets::paper().with_overrides(&[
+        "defects.0.size=0.5",
+        "load.torque_n_m=20",
+        "sim.t_end_s=0.5",
+        "sim.steady_start_s=0.25",
+    ])?;
+    let mut extractor = FeatureExtractor::new(FeatureSettings::default())?;
+    let out = run_case_with(&config, &mut extractor, 0, &|| false)?;
+    for w in &out.warnings {
+        eprintln!("{w}");
+    }
+    println!(
+        "{} steps in {:.3} s ({:.2e} steps/s)",
+        out.stats.steps, out.stats.wall_s, out.stats.steps_per_s
+    );
+    for f in out.named_features(&extractor) {
+        if ["gear1_alpha__rms", "mesh1_force__mean", "gear1_alpha__fm4"].contains(&f.name.as_str())
+        {
+            println!("{:<24} {:>12.4} {}", f.name, f.value, f.unit);
+        }
+    }
+    Ok(())
+}

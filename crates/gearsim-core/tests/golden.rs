@@ -1,0 +1,93 @@
+//! Pinned behaviour: a bit-exact hash of every signal sample of short reference runs, and a
+//! snapshot of the solver's statistics (steps, sub-steps, contact evaluations, deepest
+//! sub-cycling level). Any change that moves a single bit of the output fails here, so a
+//! change of numbers is always a decision, never an accident.
+//!
+//! To accept an intended change (say why in the commit message), rewrite the snapshot with
+//!
+//! ```text
+//! GEARSIM_BLESS=1 cargo test --release -p gearsim-core --test golden
+//! ```
+//!
+//! and commit `tests/golden/solver.txt`. The hashes assume IEEE-754 double arithmetic without
+//! fused multiply-adds (the default x86_64 and aarch64 targets; not `-C target-cpu=native`).
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use gearsim_core::config::IntegratorKind;
+use gearsim_core::signals::SignalBuffer;
+use gearsim_core::{ModelConfig, presets, rng, solver};
+
+/// The reference runs: name and config. Short (tens of milliseconds of simulated time), every
+/// step sampled, covering start-up impacts, sub-cycling, a load and both integrators.
+fn cases() -> Vec<(&'static str, ModelConfig)> {
+    let every_step = |mut c: ModelConfig, t_end: f64| {
+        c.sim.t_end_s = t_end;
+        c.sim.steady_start_s = 0.0;
+        c.sim.output_rate_hz = 1.0 / c.sim.dt_s;
+        c
+    };
+    let paper = presets::paper();
+    let mut soft = presets::paper();
+    soft.defects[0].size = Some(0.8);
+    soft.load.torque_n_m = 30.0;
+    soft.load.amplitude_n_m = 5.0;
+    soft.load.frequency_hz = 40.0;
+    let mut rk4 = presets::paper();
+    rk4.sim.integrator = IntegratorKind::Rk4;
+    rk4.sim.dt_s = 0.5e-6;
+    rk4.shafts.iter_mut().for_each(|s| s.elements = 2);
+    vec![
+        ("paper-startup", every_step(paper, 0.05)),
+        ("paper-d08-loaded", every_step(soft, 0.05)),
+        ("paper-rk4", every_step(rk4, 0.002)),
+    ]
+}
+
+/// `name hash steps substeps contact_evaluations max_level` for one run.
+fn snapshot_line(name: &str, cfg: &ModelConfig) -> String {
+    let (model, _) = gearsim_core::validate(cfg).expect("reference config is valid");
+    let mut buf = SignalBuffer::default();
+    let stats = solver::simulate(&model, &mut buf).expect("reference run completes");
+    let mut bytes = Vec::with_capacity(8 * buf.t_s.len() * (buf.columns.len() + 1));
+    for col in std::iter::once(&buf.t_s).chain(&buf.columns) {
+        for v in col {
+            bytes.extend_from_slice(&v.to_bits().to_le_bytes());
+        }
+    }
+    let s = stats.solver;
+    format!(
+        "{name} {:016x} {} {} {} {}",
+        rng::fnv1a64(&bytes),
+        s.steps,
+        s.substeps,
+        s.contact_evaluations,
+        s.max_level
+    )
+}
+
+#[test]
+fn reference_runs_match_their_snapshot() {
+    let path: PathBuf =
+        [env!("CARGO_MANIFEST_DIR"), "tests", "golden", "solver.txt"].iter().collect();
+    let mut now = String::from(
+        "# name signal-hash steps substeps contact-evaluations max-level (tests/golden.rs)\n",
+    );
+    for (name, cfg) in cases() {
+        writeln!(now, "{}", snapshot_line(name, &cfg)).unwrap();
+    }
+    if std::env::var_os("GEARSIM_BLESS").is_some() {
+        std::fs::write(&path, &now).expect("write the snapshot");
+        println!("wrote {}:\n{now}", path.display());
+        return;
+    }
+    let pinned = std::fs::read_to_string(&path).expect("tests/golden/solver.txt exists");
+    for (want, got) in pinned.lines().zip(now.lines()) {
+        assert_eq!(
+            got, want,
+            "the output changed; if intended, rerun with GEARSIM_BLESS=1 and commit the snapshot"
+        );
+    }
+    assert_eq!(pinned.lines().count(), now.lines().count(), "snapshot has other cases:\n{now}");
+}
