@@ -10,7 +10,7 @@
 mod common;
 
 use gearsim_core::config::IntegratorKind;
-use gearsim_core::solver::{self, Integrator, IntegratorExt};
+use gearsim_core::solver::{self, IntegratorExt};
 use gearsim_core::{Model, ModelConfig, presets};
 
 /// An integrator with the time step and tolerances it is held to on each problem.
