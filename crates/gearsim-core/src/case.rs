@@ -33,7 +33,7 @@ pub enum CaseError {
 pub struct CaseOutput {
     /// The validated model.
     pub model: Model,
-    /// Validation warnings.
+    /// Validation warnings, then the run's own (`RunStats::warnings`).
     pub warnings: Vec<Warning>,
     /// Every signal, every sample from t = 0.
     pub signals: SignalBuffer,
@@ -176,9 +176,10 @@ pub fn run_case_with(
     seed: u64,
     cancel: &dyn Fn() -> bool,
 ) -> Result<CaseOutput, CaseError> {
-    let (model, warnings) = crate::validate(cfg)?;
+    let (model, mut warnings) = crate::validate(cfg)?;
     let mut obs = Collect { buf: SignalBuffer::default(), cancel };
     let stats = solver::simulate(&model, &mut obs)?;
+    warnings.extend(stats.warnings.iter().cloned());
     let signals = obs.buf;
     let features = case_features(&model, &signals, extractor, seed)?;
     Ok(CaseOutput { model, warnings, signals, stats, features })

@@ -18,7 +18,11 @@ pub struct ModelConfig {
     /// Gears, each a lumped inertia carrying its own teeth. Names are referenced by shafts,
     /// meshes, defects and the load; signals are named after them (`gear1_omega`).
     pub gears: Vec<GearConfig>,
-    /// Finite-element torsion shafts joining the motor and gears.
+    /// Plain rotors without teeth (a brake or dynamometer on an output shaft): nodes that
+    /// shafts and the load may refer to by name.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub rotors: Vec<RotorConfig>,
+    /// Finite-element torsion shafts joining the motor, gears and rotors.
     #[serde(default)]
     pub shafts: Vec<ShaftConfig>,
     /// Tooth-pair contacts between a driving and a driven gear.
@@ -34,11 +38,29 @@ pub struct ModelConfig {
     pub sim: SimConfig,
 }
 
-/// The motor: eq. (1) as a first-order torque lag `M + d_v dM/dt = c_v (w0 - w)` with
-/// `c_v = 2 M_v / (w0 S_v)` and `d_v = 1 / (w_e S_v)` (linearised Kloss characteristic).
+/// The motor's steady torque-slip characteristic `M_s(s)`, `s = (w0 - w) / w0`, inside the
+/// first-order lag `M + d_v dM/dt = M_s(s)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum MotorLaw {
+    /// The paper's eq. (1): `M_s = c_v (w0 - w)`, the Kloss curve linearised at synchronous
+    /// speed (valid for small slip only; it never stalls).
+    #[default]
+    Linear,
+    /// The full Kloss curve `M_s = 2 M_v / (s / S_v + S_v / s)`: breakdown torque M_v at slip
+    /// S_v, starting torque `2 M_v / (1 / S_v + S_v)`; a load beyond M_v stalls the motor.
+    Kloss,
+}
+
+/// The motor: eq. (1) as a first-order torque lag `M + d_v dM/dt = M_s(s)` with
+/// `d_v = 1 / (w_e S_v)`; `M_s` is the linearised Kloss characteristic
+/// `c_v (w0 - w)`, `c_v = 2 M_v / (w0 S_v)` (the paper's) or the full Kloss curve.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MotorConfig {
+    /// Torque-slip characteristic: `"linear"` (the paper's eq. 1, default) or `"kloss"`.
+    #[serde(default)]
+    pub law: MotorLaw,
     /// Rotor moment of inertia I1 \[kg m^2\].
     pub inertia_kg_m2: f64,
     /// Synchronous (idle) angular velocity w0 \[rad/s\].
@@ -56,6 +78,12 @@ pub struct MotorConfig {
     /// `false` switches the motor torque off (free train): used by conservation checks.
     #[serde(default = "yes")]
     pub enabled: bool,
+    /// Start every chain at the steady operating point of the mean load instead of
+    /// `initial_omega_rad_s`: the motor at the slip where its characteristic gives the load
+    /// torque reflected through the base-radius ratios, the train at the ratios' speeds, the
+    /// torque at that value. Saves the start-up transient of a loaded case. Default `false`.
+    #[serde(default)]
+    pub start_at_operating_point: bool,
 }
 
 fn yes() -> bool {
@@ -90,8 +118,13 @@ pub struct GearConfig {
     pub tooth_mass_kg: f64,
     /// Bending stiffness of a sound tooth k0 \[N/m\].
     pub tooth_stiffness_n_m: f64,
-    /// Tooth damping c \[N s/m\].
-    pub tooth_damping_n_s_m: f64,
+    /// Tooth damping c \[N s/m\] (give this or `tooth_damping_ratio`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tooth_damping_n_s_m: Option<f64>,
+    /// Tooth damping as a ratio of critical damping of a sound tooth, `c = 2 zeta sqrt(k0 m)`
+    /// \[-\] (give this or `tooth_damping_n_s_m`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tooth_damping_ratio: Option<f64>,
     /// Where k0 comes from: `"fixed"` (`tooth_stiffness_n_m`) or `"annex-a"` (computed from
     /// `tooth_geometry` with the paper's Annex A beam).
     #[serde(default)]
@@ -99,6 +132,17 @@ pub struct GearConfig {
     /// Involute tooth geometry, required by `tooth_stiffness = "annex-a"`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tooth_geometry: Option<crate::annex_a::ToothGeometry>,
+}
+
+/// A rotor without teeth: a lumped inertia on the shaft line (a brake, a coupling, a
+/// dynamometer).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RotorConfig {
+    /// Name used by shafts, the load and signals (`brake`).
+    pub name: String,
+    /// Moment of inertia \[kg m^2\].
+    pub inertia_kg_m2: f64,
 }
 
 /// A torsion shaft between two named nodes (`motor` or a gear), cut into `elements` 2-node
@@ -152,7 +196,10 @@ pub struct MeshConfig {
     /// Floor on the approach velocity of the Lankarani-Nikravesh damping term \[m/s\].
     pub approach_velocity_floor_m_s: f64,
     /// Contact ratio \[-\]: how many base pitches a tooth pair stays in the contact zone.
-    pub contact_ratio: f64,
+    /// Absent: derived from the involute geometry (base radii, pressure angle,
+    /// `addendum_factor`), which needs gears whose base pitches agree.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact_ratio: Option<f64>,
     /// Drive-flank backlash gap Delta \[m\] (the paper's 50 um).
     pub gap_m: f64,
     /// Coast-flank gap \[m\].
@@ -160,6 +207,60 @@ pub struct MeshConfig {
     /// `false`: the paper's one-sided law, no coast-flank contact.
     #[serde(default = "yes")]
     pub coast_flank: bool,
+    /// Only contacts that start with an approach speed of at least this much are impacts and
+    /// get the Lankarani-Nikravesh damping term \[m/s\]; slower (rolling) engagement is
+    /// damped by `mesh_damping_ratio` alone. Absent: every contact gets it (the paper's law).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub impact_threshold_m_s: Option<f64>,
+    /// Damping ratio of the mesh \[-\]: a viscous damper on the line of action between the two
+    /// hubs, `c = 2 zeta sqrt(k_mesh m_e)` with `k_mesh` the stiffness of the pairs in contact
+    /// and `m_e` the gears' equivalent mass on the line of action, shared among the pairs in
+    /// contact by stiffness. 0 (default): none (the paper).
+    #[serde(default)]
+    pub mesh_damping_ratio: f64,
+    /// Coulomb coefficient of sliding friction on the drive flanks \[-\]; the friction force
+    /// reverses at the pitch point. Needs gears whose base pitches agree. 0 (default): none.
+    #[serde(default)]
+    pub friction_coefficient: f64,
+    /// Tip relief: the flanks' profile modification that lets a pair enter and leave the
+    /// contact zone at zero overlap. Absent: unmodified flanks (the paper).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tip_relief: Option<TipReliefConfig>,
+    /// Addendum factor h_a* of both gears \[-\] (1.0 standard): with the base radii and the
+    /// pressure angle it fixes the path of contact (friction lever arms, pitch point).
+    #[serde(default = "one")]
+    pub addendum_factor: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// Shape of a tip relief along the path of contact.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReliefShape {
+    /// Straight (linear) relief, ISO 21771 type.
+    #[default]
+    Linear,
+    /// Parabolic relief: the separation grows with the square of the roll distance.
+    Parabolic,
+}
+
+/// Tip relief on the driving and the driven gear: the pair's separation is `amount_m` at the
+/// ends of the path of contact and falls to 0 over `length_pitches` base pitches of roll.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TipReliefConfig {
+    /// Relief at the tip C_a \[m\].
+    pub amount_m: f64,
+    /// Roll length over which the relief acts, from each end of the path of contact
+    /// \[base pitches\], at most half the contact ratio; `contact_ratio - 1` is the long relief
+    /// (the whole double-contact zone).
+    pub length_pitches: f64,
+    /// `"linear"` (default) or `"parabolic"`.
+    #[serde(default)]
+    pub shape: ReliefShape,
 }
 
 /// A damaged tooth: `k = (1 - D) k0` (eq. 8).

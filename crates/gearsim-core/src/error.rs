@@ -65,6 +65,15 @@ pub enum SimError {
         /// What was seen.
         detail: String,
     },
+    /// The motor could not carry the load: its speed fell to zero (the load exceeds what its
+    /// characteristic can give, e.g. the Kloss breakdown torque).
+    #[error("motor stalled at t = {time_s:.6} s: {detail}")]
+    Stalled {
+        /// Simulated time \[s\].
+        time_s: f64,
+        /// What was seen.
+        detail: String,
+    },
     /// The caller asked to stop (time limit, Ctrl-C).
     #[error("stopped by the caller at t = {time_s:.6} s")]
     Cancelled {
@@ -74,11 +83,11 @@ pub enum SimError {
 }
 
 impl SimError {
-    /// Time \[s\], step and location of a divergence; `None` for a cancelled run.
+    /// Time \[s\], step and location of a divergence; `None` for a stall or a cancelled run.
     pub fn place(&self) -> Option<(f64, u64, &str)> {
         match self {
             SimError::Diverged { time_s, step, location, .. } => Some((*time_s, *step, location)),
-            SimError::Cancelled { .. } => None,
+            SimError::Cancelled { .. } | SimError::Stalled { .. } => None,
         }
     }
 }

@@ -1,20 +1,22 @@
 //! Built-in models. `paper` is the two-stage gearbox of the paper (Table 1), with the values the
-//! paper does not give chosen as documented here and in `docs/model.md`.
+//! paper does not give chosen as documented here and in `docs/model.md`. `rig` is the same
+//! gearbox made physically consistent for diagnostics (docs/model.md, "The `rig` preset").
 
 use crate::config::*;
 
 /// Names of the built-in presets.
-pub const PRESETS: &[&str] = &["paper"];
+pub const PRESETS: &[&str] = &["paper", "rig"];
 
 /// Looks a preset up by name.
 pub fn by_name(name: &str) -> Option<ModelConfig> {
     match name {
         "paper" => Some(paper()),
+        "rig" => Some(rig()),
         _ => None,
     }
 }
 
-/// Synchronous speed of a 2-pole motor on a 50 Hz supply \[rad/s\].
+/// Synchronous speed of a 2-pole motor on a 50 Hz supply [rad/s].
 pub const W0_2POLE_50HZ: f64 = 2.0 * std::f64::consts::PI * 50.0;
 
 fn gear(name: &str, teeth: u32, base_radius_m: f64, inertia_kg_m2: f64) -> GearConfig {
@@ -26,7 +28,8 @@ fn gear(name: &str, teeth: u32, base_radius_m: f64, inertia_kg_m2: f64) -> GearC
         // Table 1: m = 50 g, k_i = 150e6 N/m, c_i = 1.0e-2 N s/m.
         tooth_mass_kg: 50e-3,
         tooth_stiffness_n_m: 150e6,
-        tooth_damping_n_s_m: 1.0e-2,
+        tooth_damping_n_s_m: Some(1.0e-2),
+        tooth_damping_ratio: None,
         tooth_stiffness: ToothStiffnessSource::Fixed,
         tooth_geometry: None,
     }
@@ -63,12 +66,17 @@ fn mesh(driving: &str, driven: &str) -> MeshConfig {
         // Not in the paper: the Lankarani-Nikravesh damping needs a floor for teeth that stay in
         // contact; 0.1 m/s is the order of the mesh-in impact velocities seen at start-up.
         approach_velocity_floor_m_s: 0.1,
+        impact_threshold_m_s: None,
         // Not in the paper: 1.6 is typical of 20-30 tooth, 20 degree spur pairs.
-        contact_ratio: 1.6,
+        contact_ratio: Some(1.6),
         // The paper's 50 um gap on the drive flank, and (our choice) the same on the coast flank.
         gap_m: 50e-6,
         coast_gap_m: 50e-6,
         coast_flank: true,
+        mesh_damping_ratio: 0.0,
+        friction_coefficient: 0.0,
+        tip_relief: None,
+        addendum_factor: 1.0,
     }
 }
 
@@ -78,6 +86,7 @@ fn mesh(driving: &str, driven: &str) -> MeshConfig {
 pub fn paper() -> ModelConfig {
     ModelConfig {
         motor: MotorConfig {
+            law: MotorLaw::Linear,
             // Not in the paper: a 2-pole 50 Hz motor of about 15 kW whose start-up settles by
             // 0.5 s, as the paper reports (rotor inertia, breakdown torque 3x rated, slip 0.2).
             inertia_kg_m2: 0.05,
@@ -87,6 +96,7 @@ pub fn paper() -> ModelConfig {
             supply_omega_rad_s: W0_2POLE_50HZ,
             initial_omega_rad_s: 0.0,
             enabled: true,
+            start_at_operating_point: false,
         },
         // Table 1: R2..R5 and I2..I5; the paper's "gear 1" has I2.
         gears: vec![
@@ -95,6 +105,7 @@ pub fn paper() -> ModelConfig {
             gear("gear3", 30, 65.5e-3, 50e-3),
             gear("gear4", 20, 45.5e-3, 40e-3),
         ],
+        rotors: Vec::new(),
         shafts: vec![shaft("motor", "gear1"), shaft("gear2", "gear3")],
         meshes: vec![mesh("gear1", "gear2"), mesh("gear3", "gear4")],
         defects: vec![DefectConfig {
@@ -115,4 +126,49 @@ pub fn paper() -> ModelConfig {
             freeze_pairs: false,
         },
     }
+}
+
+/// Module of the `rig` gears [m]: 4.5 mm (ISO 54 series II) puts the 30-tooth gear's pitch
+/// diameter at 135 mm, next to the paper's 131 mm.
+pub const RIG_MODULE_M: f64 = 4.5e-3;
+
+/// Base radius of a standard 20 degree gear of `teeth` teeth and module [`RIG_MODULE_M`]:
+/// `m z cos(20 deg) / 2`, so meshing gears have equal base pitch `pi m cos(20 deg)`.
+pub fn rig_base_radius_m(teeth: u32) -> f64 {
+    RIG_MODULE_M * f64::from(teeth) * 20f64.to_radians().cos() / 2.0
+}
+
+/// The paper's gearbox made physically consistent for diagnostics, every change documented
+/// in docs/model.md with its source: module-consistent radii (equal base pitch, so a defect
+/// on any gear recurs at its own rotation), tooth damping 1 % of critical, a mesh damper of
+/// 7 % for sustained contact and the Lankarani-Nikravesh law for impacts only, long linear tip
+/// relief (pairs enter and leave at zero overlap), flank friction 0.05, the full Kloss motor, a
+/// brake of 0.1 kg m^2 on an output shaft carrying a 30 N m load, starting at the operating
+/// point.
+pub fn rig() -> ModelConfig {
+    let mut c = paper();
+    c.motor.law = MotorLaw::Kloss;
+    c.motor.start_at_operating_point = true;
+    for g in &mut c.gears {
+        g.base_radius_m = rig_base_radius_m(g.teeth);
+        g.tooth_damping_n_s_m = None;
+        g.tooth_damping_ratio = Some(0.01);
+    }
+    c.rotors = vec![RotorConfig { name: "brake".into(), inertia_kg_m2: 0.1 }];
+    c.shafts.push(shaft("gear4", "brake"));
+    for m in &mut c.meshes {
+        m.contact_ratio = None;
+        m.impact_threshold_m_s = Some(0.2);
+        m.mesh_damping_ratio = 0.07;
+        m.friction_coefficient = 0.05;
+        m.tip_relief = Some(TipReliefConfig {
+            amount_m: 60e-6,
+            length_pitches: 0.6,
+            shape: ReliefShape::Linear,
+        });
+    }
+    c.load = LoadConfig { node: "brake".into(), torque_n_m: 30.0, ..LoadConfig::default() };
+    c.sim.t_end_s = 2.0;
+    c.sim.steady_start_s = 0.5;
+    c
 }

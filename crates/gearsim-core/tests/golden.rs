@@ -38,10 +38,20 @@ fn cases() -> Vec<(&'static str, ModelConfig)> {
     rk4.sim.integrator = IntegratorKind::Rk4;
     rk4.sim.dt_s = 0.5e-6;
     rk4.shafts.iter_mut().for_each(|s| s.elements = 2);
+    let mut rig = presets::rig();
+    rig.load.torque_n_m = 50.0;
+    rig.defects[0].size = Some(0.5);
+    let mut rig_d2 = presets::rig();
+    rig_d2.defects[0].gear = "gear2".into();
+    rig_d2.defects[0].size = Some(0.8);
+    rig_d2.load.amplitude_n_m = 10.0;
+    rig_d2.load.frequency_hz = 30.0;
     vec![
         ("paper-startup", every_step(paper, 0.05)),
         ("paper-d08-loaded", every_step(soft, 0.05)),
         ("paper-rk4", every_step(rk4, 0.002)),
+        ("rig-loaded-d05", every_step(rig, 0.05)),
+        ("rig-gear2-d08", every_step(rig_d2, 0.05)),
     ]
 }
 

@@ -165,14 +165,14 @@ fn simulated_restitution(kind: IntegratorKind, e: f64) -> f64 {
         g.teeth = 3;
         g.inertia_kg_m2 = 1e12;
         g.tooth_stiffness_n_m = 1.0;
-        g.tooth_damping_n_s_m = 0.0;
+        g.tooth_damping_n_s_m = Some(0.0);
     }
     c.shafts.clear();
     c.meshes.truncate(1);
     c.meshes[0].gap_m = 0.0;
     c.meshes[0].coast_flank = false;
     c.meshes[0].restitution = e;
-    c.meshes[0].contact_ratio = 1.5;
+    c.meshes[0].contact_ratio = Some(1.5);
     c.defects.clear();
     c.motor.enabled = false;
     let c = with_integrator(c, kind, 0.05e-6);

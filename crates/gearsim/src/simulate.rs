@@ -83,7 +83,10 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode> {
     if let Some(dir) = &args.out {
         write_case(dir, &out, &out.named_features(&extractor), args.plot)?;
     }
-    let CaseOutput { model, signals: buf, stats, .. } = out;
+    for w in &out.warnings[warnings.len()..] {
+        eprintln!("{w}");
+    }
+    let CaseOutput { model, signals: buf, stats, warnings, .. } = out;
     let from = buf.index_at(cfg.sim.steady_start_s);
     let summaries: Vec<(String, Summary)> = buf
         .signals
@@ -98,6 +101,8 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode> {
             .collect();
         let out = json!({
             "signals": signals,
+            "power": stats.power,
+            "solver": stats.solver,
             "steps": stats.steps,
             "samples": stats.samples,
             "wall_s": stats.wall_s,
@@ -141,6 +146,20 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode> {
             1.0 - model.gears[wg].tooth_stiffness_n_m[wt]
                 / gearsim_core::model::sound_tooth_stiffness(&cfg.gears[wg]),
             peak
+        );
+    }
+    if let Some(p) = &stats.power {
+        let d = &p.dissipated_w;
+        println!(
+            "  power: input {:.1} W, output {:.1} W (efficiency {:.2} %), residual {:.3} W",
+            p.input_w,
+            p.output_w,
+            100.0 * p.efficiency(),
+            p.residual_w
+        );
+        println!(
+            "  dissipated: friction {:.1}, mesh {:.2}, contact {:.2}, tooth {:.2}, shaft {:.2}, motor {:.1} W",
+            d.friction, d.mesh, d.contact, d.tooth, d.shaft, d.motor
         );
     }
     println!("wall time {:.3} s, {:.0} steps/s", stats.wall_s, stats.steps_per_s);

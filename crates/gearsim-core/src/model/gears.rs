@@ -62,7 +62,9 @@ pub fn check_gears(cfg: &ModelConfig) -> Result<(), ConfigError> {
             return Err(ConfigError::BadReference {
                 field: f("name"),
                 value: g.name.clone(),
-                reason: "gear names must be non-empty, unique and not `motor`".into(),
+                reason:
+                    "gear names must be non-empty, unique (among gears and rotors) and not `motor`"
+                        .into(),
             });
         }
         if g.teeth == 0 || g.teeth > 10_000 {
@@ -90,9 +92,35 @@ pub fn check_gears(cfg: &ModelConfig) -> Result<(), ConfigError> {
                 }
             }
         }
-        non_negative(&f("tooth_damping_n_s_m"), g.tooth_damping_n_s_m)?;
+        match (g.tooth_damping_n_s_m, g.tooth_damping_ratio) {
+            (Some(c), None) => non_negative(&f("tooth_damping_n_s_m"), c)?,
+            (None, Some(z)) => {
+                finite_below(&f("tooth_damping_ratio"), z, 0.0, 1.0, "must be in [0, 1)")?
+            }
+            _ => {
+                return Err(ConfigError::BadReference {
+                    field: f("tooth_damping_n_s_m"),
+                    value: format!(
+                        "{:?} and ratio {:?}",
+                        g.tooth_damping_n_s_m, g.tooth_damping_ratio
+                    ),
+                    reason: "give exactly one of `tooth_damping_n_s_m` and `tooth_damping_ratio`"
+                        .into(),
+                });
+            }
+        }
     }
     Ok(())
+}
+
+/// Tooth damping c \[N s/m\] of a validated gear: as given, or `2 zeta sqrt(k0 m)` of its sound
+/// tooth (a defect leaves the damping of the tooth's material as it is).
+pub fn tooth_damping_n_s_m(g: &GearConfig) -> f64 {
+    match (g.tooth_damping_n_s_m, g.tooth_damping_ratio) {
+        (Some(c), _) => c,
+        (None, Some(z)) => 2.0 * z * (sound_tooth_stiffness(g) * g.tooth_mass_kg).sqrt(),
+        (None, None) => 0.0,
+    }
 }
 
 /// The gears with every tooth's stiffness (defects applied) and the watched tooth
@@ -111,7 +139,7 @@ pub fn build_gears(
             dof: topo.node_dof[i + 1],
             base_radius_m: g.base_radius_m,
             tooth_mass_kg: g.tooth_mass_kg,
-            tooth_damping_n_s_m: g.tooth_damping_n_s_m,
+            tooth_damping_n_s_m: tooth_damping_n_s_m(g),
             tooth_stiffness_n_m: vec![sound_tooth_stiffness(g); g.teeth as usize],
         })
         .collect();

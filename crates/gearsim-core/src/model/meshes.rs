@@ -1,11 +1,17 @@
-//! Meshes: validation of the `[\[meshes\]]` tables and their contact constants (Hertz K given or
-//! derived, Lankarani-Nikravesh factor, gaps, base pitch of the pair counter).
+//! Meshes: validation of the `[[meshes]]` tables and their contact constants (Hertz K given or
+//! derived, Lankarani-Nikravesh factor, gaps, base pitch of the pair counter), and, for gears
+//! whose base pitches agree, the involute geometry of the path of contact (pitch point,
+//! friction lever arms, contact ratio), the tip relief and the mesh damper.
 
 use super::Warning;
 use super::check::{finite_below, finite_in, non_negative, positive};
 use super::topology::Topology;
-use crate::config::{MeshConfig, ModelConfig};
+use crate::config::{MeshConfig, ModelConfig, ReliefShape};
 use crate::error::ConfigError;
+
+/// Base pitches of two meshing gears may differ by this fraction and still count as equal
+/// (manufacturing rounding of radii given in millimetres).
+const PITCH_MATCH: f64 = 1e-3;
 
 /// A mesh with its contact constants.
 #[derive(Debug, Clone)]
@@ -22,6 +28,9 @@ pub struct Mesh {
     pub ln_factor: f64,
     /// Floor on the approach velocity \[m/s\].
     pub approach_velocity_floor_m_s: f64,
+    /// Onset approach speed below which a contact gets no Lankarani-Nikravesh term \[m/s\];
+    /// `None`: every contact gets it.
+    pub impact_threshold_m_s: Option<f64>,
     /// Contact ratio.
     pub contact_ratio: f64,
     /// Drive-flank gap \[m\].
@@ -30,6 +39,100 @@ pub struct Mesh {
     pub coast_gap_m: Option<f64>,
     /// Base pitch of the driving gear `2 pi R / z` \[m\]: the pair counter's unit.
     pub base_pitch_m: f64,
+    /// The path of contact, when the gears' base pitches agree.
+    pub path: Option<PathOfContact>,
+    /// Tip relief, if any.
+    pub relief: Option<Relief>,
+    /// The mesh damper, if any.
+    pub damping: Option<MeshDamping>,
+    /// Coulomb friction coefficient on the drive flanks \[-\].
+    pub friction: f64,
+}
+
+/// The involute path of contact of two gears with equal base pitch, measured along the line
+/// of action from the driving gear's base tangent point T_a.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathOfContact {
+    /// Distance T_a to the start of contact A (where the driven gear's tip circle cuts the
+    /// line of action) \[m\].
+    pub start_m: f64,
+    /// Distance T_a to T_b, `a sin(alpha)` \[m\].
+    pub tangents_m: f64,
+    /// Position of the pitch point from A \[base pitches\].
+    pub pitch_point_pitches: f64,
+    /// Length A to E over the base pitch: the contact ratio \[-\].
+    pub contact_ratio: f64,
+}
+
+impl PathOfContact {
+    /// The geometry of standard gears (pitch radius `r_b / cos(alpha)`, tip radius
+    /// `r_p + h_a* m`, module `2 r_p / z`) at the standard centre distance `r_pa + r_pb`.
+    pub fn involute(
+        (ra, za): (f64, u32),
+        (rb, zb): (f64, u32),
+        pressure_angle_deg: f64,
+        addendum_factor: f64,
+    ) -> Self {
+        let alpha = pressure_angle_deg.to_radians();
+        let (rpa, rpb) = (ra / alpha.cos(), rb / alpha.cos());
+        let (ma, mb) = (2.0 * rpa / f64::from(za), 2.0 * rpb / f64::from(zb));
+        let (rta, rtb) = (rpa + addendum_factor * ma, rpb + addendum_factor * mb);
+        let tangents_m = (rpa + rpb) * alpha.sin();
+        let start_m = tangents_m - (rtb * rtb - rb * rb).sqrt();
+        let end_m = (rta * rta - ra * ra).sqrt();
+        let pitch = base_pitch_m(ra, za);
+        Self {
+            start_m,
+            tangents_m,
+            pitch_point_pitches: (ra * alpha.tan() - start_m) / pitch,
+            contact_ratio: (end_m - start_m) / pitch,
+        }
+    }
+}
+
+/// Tip relief on both gears: the separation of a pair at roll position `sigma` (base pitches
+/// from the start of its contact zone).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Relief {
+    /// Relief at the tip C_a \[m\].
+    pub amount_m: f64,
+    /// Roll length of the relief from each end of the zone \[base pitches\].
+    pub length_pitches: f64,
+    /// Parabolic (`true`) or linear relief.
+    pub parabolic: bool,
+}
+
+impl Relief {
+    /// Separation \[m\] and its derivative by roll \[m per base pitch\] at `sigma` in a zone of
+    /// `contact_ratio` pitches: the driven gear's tip relief near the entry, the driving
+    /// gear's near the exit.
+    #[inline]
+    pub fn at(&self, sigma: f64, contact_ratio: f64) -> (f64, f64) {
+        let l = self.length_pitches;
+        // Roll distance into the relieved zone, in units of its length, and d/dsigma of it.
+        let (x, dx) = if sigma < l {
+            ((l - sigma) / l, -1.0 / l)
+        } else if sigma > contact_ratio - l {
+            ((sigma - (contact_ratio - l)) / l, 1.0 / l)
+        } else {
+            return (0.0, 0.0);
+        };
+        if self.parabolic {
+            (self.amount_m * x * x, self.amount_m * 2.0 * x * dx)
+        } else {
+            (self.amount_m * x, self.amount_m * dx)
+        }
+    }
+}
+
+/// A viscous damper on the line of action between the two hubs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeshDamping {
+    /// Damping ratio zeta \[-\].
+    pub ratio: f64,
+    /// Equivalent mass of the two hubs on the line of action
+    /// `1 / (R_a^2 / I_a + R_b^2 / I_b)` \[kg\].
+    pub equivalent_mass_kg: f64,
 }
 
 /// Hertz stiffness of two steel cylinders touching at the pitch point, in the point-contact
@@ -67,24 +170,11 @@ pub fn build_meshes(
             });
         }
         check_contact_law(&f, ms)?;
-        let (za, zb) = (cfg.gears[a].teeth, cfg.gears[b].teeth);
-        finite_in(&f("contact_ratio"), ms.contact_ratio, 1.0, 3.0, false, "must be in [1, 3]")?;
-        let fewest = f64::from(za.min(zb));
-        if ms.contact_ratio + 1.0 > fewest {
-            return Err(ConfigError::range(
-                f("contact_ratio"),
-                ms.contact_ratio,
-                format!(
-                    "must be below (fewest teeth - 1) = {} so a tooth is in one pair at a time",
-                    fewest - 1.0
-                ),
-            ));
-        }
-        non_negative(&f("gap_m"), ms.gap_m)?;
-        non_negative(&f("coast_gap_m"), ms.coast_gap_m)?;
-        let (ra, rb) = (cfg.gears[a].base_radius_m, cfg.gears[b].base_radius_m);
-        let (pa, pb) = (base_pitch_m(ra, za), base_pitch_m(rb, zb));
-        if ((pa - pb) / pa).abs() > 0.01 {
+        let (ga, gb) = (&cfg.gears[a], &cfg.gears[b]);
+        let (pa, pb) =
+            (base_pitch_m(ga.base_radius_m, ga.teeth), base_pitch_m(gb.base_radius_m, gb.teeth));
+        let consistent = ((pa - pb) / pa).abs() <= PITCH_MATCH;
+        if !consistent {
             warnings.push(Warning {
                 code: "base-pitch-mismatch",
                 field: format!("meshes.{i}"),
@@ -98,8 +188,72 @@ pub fn build_meshes(
                 ),
             });
         }
+        positive(&f("addendum_factor"), ms.addendum_factor)?;
+        let path = consistent.then(|| {
+            PathOfContact::involute(
+                (ga.base_radius_m, ga.teeth),
+                (gb.base_radius_m, gb.teeth),
+                ms.pressure_angle_deg,
+                ms.addendum_factor,
+            )
+        });
+        let needs_path = |field: &str, what: &str| ConfigError::BadReference {
+            field: f(field),
+            value: what.to_string(),
+            reason: format!(
+                "needs the path of contact, so gears `{}` and `{}` must have equal base pitches ({:.3} vs {:.3} mm): make the base radii proportional to the teeth counts",
+                ms.driving,
+                ms.driven,
+                pa * 1e3,
+                pb * 1e3
+            ),
+        };
+        let contact_ratio = match (ms.contact_ratio, path) {
+            (Some(c), _) => c,
+            (None, Some(p)) => p.contact_ratio,
+            (None, None) => return Err(needs_path("contact_ratio", "(absent)")),
+        };
+        check_contact_ratio(&f("contact_ratio"), contact_ratio, ga.teeth.min(gb.teeth))?;
+        if let Some(p) = path.filter(|p| !(p.start_m > 0.0 && p.contact_ratio >= 1.0)) {
+            return Err(ConfigError::range(
+                f("addendum_factor"),
+                ms.addendum_factor,
+                format!(
+                    "gives a path of contact that starts at {:.3} mm from the base tangent point with contact ratio {:.3}: the tips must fit inside the other gear's base circle and the contact ratio reach 1",
+                    p.start_m * 1e3,
+                    p.contact_ratio
+                ),
+            ));
+        }
+        non_negative(&f("gap_m"), ms.gap_m)?;
+        non_negative(&f("coast_gap_m"), ms.coast_gap_m)?;
+        finite_below(
+            &f("friction_coefficient"),
+            ms.friction_coefficient,
+            0.0,
+            1.0,
+            "must be in [0, 1)",
+        )?;
+        if ms.friction_coefficient > 0.0 && path.is_none() {
+            return Err(needs_path("friction_coefficient", &ms.friction_coefficient.to_string()));
+        }
+        finite_below(
+            &f("mesh_damping_ratio"),
+            ms.mesh_damping_ratio,
+            0.0,
+            2.0,
+            "must be in [0, 2)",
+        )?;
+        let relief = relief(&f, ms, contact_ratio)?;
+        let (ia, ib) = (ga.inertia_kg_m2, gb.inertia_kg_m2);
         let k = ms.hertz_k.unwrap_or_else(|| {
-            derived_hertz_k(ms.youngs_modulus_pa, ms.poisson, ms.pressure_angle_deg, ra, rb)
+            derived_hertz_k(
+                ms.youngs_modulus_pa,
+                ms.poisson,
+                ms.pressure_angle_deg,
+                ga.base_radius_m,
+                gb.base_radius_m,
+            )
         });
         meshes.push(Mesh {
             driving: a,
@@ -108,13 +262,61 @@ pub fn build_meshes(
             exponent: ms.exponent,
             ln_factor: 0.75 * (1.0 - ms.restitution * ms.restitution),
             approach_velocity_floor_m_s: ms.approach_velocity_floor_m_s,
-            contact_ratio: ms.contact_ratio,
+            impact_threshold_m_s: ms.impact_threshold_m_s,
+            contact_ratio,
             gap_m: ms.gap_m,
             coast_gap_m: ms.coast_flank.then_some(ms.coast_gap_m),
             base_pitch_m: pa,
+            path,
+            relief,
+            damping: (ms.mesh_damping_ratio > 0.0).then(|| MeshDamping {
+                ratio: ms.mesh_damping_ratio,
+                equivalent_mass_kg: 1.0
+                    / (ga.base_radius_m.powi(2) / ia + gb.base_radius_m.powi(2) / ib),
+            }),
+            friction: ms.friction_coefficient,
         });
     }
     Ok(meshes)
+}
+
+fn check_contact_ratio(field: &str, eps: f64, fewest_teeth: u32) -> Result<(), ConfigError> {
+    finite_in(field, eps, 1.0, 3.0, false, "must be in [1, 3]")?;
+    let fewest = f64::from(fewest_teeth);
+    if eps + 1.0 > fewest {
+        return Err(ConfigError::range(
+            field,
+            eps,
+            format!(
+                "must be below (fewest teeth - 1) = {} so a tooth is in one pair at a time",
+                fewest - 1.0
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The tip relief of a mesh, checked against its contact ratio.
+fn relief(
+    f: &dyn Fn(&str) -> String,
+    ms: &MeshConfig,
+    contact_ratio: f64,
+) -> Result<Option<Relief>, ConfigError> {
+    let Some(r) = &ms.tip_relief else { return Ok(None) };
+    positive(&f("tip_relief.amount_m"), r.amount_m)?;
+    finite_in(
+        &f("tip_relief.length_pitches"),
+        r.length_pitches,
+        0.0,
+        0.5 * contact_ratio,
+        true,
+        &format!("must be in (0, contact_ratio / 2 = {:.4}] base pitches", 0.5 * contact_ratio),
+    )?;
+    Ok(Some(Relief {
+        amount_m: r.amount_m,
+        length_pitches: r.length_pitches,
+        parabolic: r.shape == ReliefShape::Parabolic,
+    }))
 }
 
 /// The contact-law values of one mesh.
@@ -134,5 +336,54 @@ fn check_contact_law(f: &dyn Fn(&str) -> String, ms: &MeshConfig) -> Result<(), 
     )?;
     finite_in(&f("exponent"), ms.exponent, 1.0, 3.0, false, "must be in [1, 3]")?;
     finite_in(&f("restitution"), ms.restitution, 0.0, 1.0, true, "must be in (0, 1]")?;
-    positive(&f("approach_velocity_floor_m_s"), ms.approach_velocity_floor_m_s)
+    positive(&f("approach_velocity_floor_m_s"), ms.approach_velocity_floor_m_s)?;
+    if let Some(v) = ms.impact_threshold_m_s {
+        non_negative(&f("impact_threshold_m_s"), v)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A textbook pair (z 30/20, module 4.5 mm, 20 deg, h_a* = 1): contact ratio from the
+    /// closed form `(sqrt(ra_t^2 - ra_b^2) + sqrt(rb_t^2 - rb_b^2) - a sin(alpha)) / p_b`.
+    #[test]
+    fn involute_path_of_contact_matches_the_textbook_contact_ratio() {
+        let alpha = 20f64.to_radians();
+        let m = 4.5e-3;
+        let (rpa, rpb) = (m * 30.0 / 2.0, m * 20.0 / 2.0);
+        let (ra, rb) = (rpa * alpha.cos(), rpb * alpha.cos());
+        let p = PathOfContact::involute((ra, 30), (rb, 20), 20.0, 1.0);
+        let (rta, rtb) = (rpa + m, rpb + m);
+        let pb = std::f64::consts::PI * m * alpha.cos();
+        let eps = ((rta * rta - ra * ra).sqrt() + (rtb * rtb - rb * rb).sqrt()
+            - (rpa + rpb) * alpha.sin())
+            / pb;
+        assert!((p.contact_ratio - eps).abs() < 1e-12, "{} vs {eps}", p.contact_ratio);
+        assert!((p.contact_ratio - 1.605).abs() < 1e-3, "{}", p.contact_ratio);
+        // The pitch point lies inside the path, nearer its middle than its ends.
+        assert!(p.pitch_point_pitches > 0.5 && p.pitch_point_pitches < p.contact_ratio - 0.5);
+        // At the pitch point the lever arms are in the ratio of the base radii (pure rolling).
+        let rho_a = p.start_m + p.pitch_point_pitches * pb;
+        assert!((rho_a / (p.tangents_m - rho_a) - ra / rb).abs() < 1e-12);
+    }
+
+    #[test]
+    fn relief_starts_at_its_amount_and_vanishes_after_its_length() {
+        for parabolic in [false, true] {
+            let r = Relief { amount_m: 60e-6, length_pitches: 0.6, parabolic };
+            assert_eq!(r.at(0.0, 1.6).0, 60e-6);
+            assert_eq!(r.at(0.6, 1.6), (0.0, 0.0));
+            assert_eq!(r.at(0.8, 1.6), (0.0, 0.0));
+            assert!((r.at(1.6, 1.6).0 - 60e-6).abs() < 1e-18);
+            // The derivative is the slope of the separation (central difference).
+            for sigma in [0.1, 0.3, 1.2, 1.5] {
+                let h = 1e-7;
+                let num = (r.at(sigma + h, 1.6).0 - r.at(sigma - h, 1.6).0) / (2.0 * h);
+                assert!((num - r.at(sigma, 1.6).1).abs() < 1e-9 * 60e-6 / h.sqrt(), "{sigma}");
+            }
+        }
+    }
 }

@@ -16,15 +16,16 @@ pub mod topology;
 
 use check::{finite_below, finite_in, non_negative, positive};
 pub use gears::{Gear, defect_size_from_ratios, sound_tooth_stiffness};
-pub use meshes::{Mesh, derived_hertz_k};
+pub use meshes::{Mesh, MeshDamping, PathOfContact, Relief, derived_hertz_k};
 pub use signal_list::{SignalSpec, Source, mesh_name};
 pub use topology::{Chain, MOTOR_NODE};
 
 use crate::config::*;
+
 use crate::error::ConfigError;
 
 /// A legal but suspicious setting.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Warning {
     /// Stable name of the kind of warning (`base-pitch-mismatch`), by which a user silences
     /// it ([`WARNING_CODES`] lists them all).
@@ -47,7 +48,19 @@ pub const WARNING_CODES: &[(&str, &str)] = &[
         "base-pitch-mismatch",
         "the meshing gears' base pitches differ (their radii do not fit their teeth counts)",
     ),
+    (
+        "driven-defect-drift",
+        "a defect sits on a driven gear of a mesh whose base pitches differ: it does not recur at its own gear's rotation",
+    ),
     ("dt-contact", "the time step is too coarse for the stiffest tooth contact"),
+    (
+        "damper-capped",
+        "a contact damper was capped at the dead-beat value the time step can resolve",
+    ),
+    (
+        "hard-engagement",
+        "pairs entered the contact zone already loaded: the tip relief is too small for the load",
+    ),
     ("dt-rk4", "the rk4 integrator will be unstable at this time step"),
 ];
 
@@ -56,6 +69,12 @@ pub const WARNING_CODES: &[(&str, &str)] = &[
 pub struct Motor {
     /// Chain holding the motor DOF.
     pub chain: usize,
+    /// The steady torque-slip characteristic.
+    pub law: MotorLaw,
+    /// Breakdown torque M_v \[N m\].
+    pub breakdown_torque_n_m: f64,
+    /// Critical slip S_v \[-\].
+    pub critical_slip: f64,
     /// `c_v = 2 M_v / (w0 S_v)` \[N m s/rad\].
     pub c_v: f64,
     /// `d_v = 1 / (w_e S_v)` \[s\].
@@ -64,6 +83,54 @@ pub struct Motor {
     pub w0_rad_s: f64,
     /// Whether the torque acts at all.
     pub enabled: bool,
+}
+
+impl Motor {
+    /// The steady torque `M_s` at motor speed `omega_rad_s` \[N m\]: what the lag
+    /// `M + d_v dM/dt = M_s` relaxes to.
+    pub fn steady_torque_n_m(&self, omega_rad_s: f64) -> f64 {
+        match self.law {
+            MotorLaw::Linear => self.c_v * (self.w0_rad_s - omega_rad_s),
+            MotorLaw::Kloss => {
+                let s = (self.w0_rad_s - omega_rad_s) / self.w0_rad_s;
+                let sk = self.critical_slip;
+                // 2 M_v / (s / s_k + s_k / s), written to be exact (0) at s = 0.
+                2.0 * self.breakdown_torque_n_m * s * sk / (s * s + sk * sk)
+            }
+        }
+    }
+}
+
+impl Motor {
+    /// The steady motor speed at which the characteristic gives `torque_n_m` \[rad/s\]: on
+    /// the stable branch of the Kloss curve (slip below S_v), or the linear law's. A torque
+    /// beyond the breakdown torque has no operating point: standstill, and the run stalls.
+    pub fn operating_speed_rad_s(&self, torque_n_m: f64) -> f64 {
+        let slip = match self.law {
+            MotorLaw::Linear => torque_n_m / (self.c_v * self.w0_rad_s),
+            MotorLaw::Kloss if torque_n_m == 0.0 => 0.0,
+            MotorLaw::Kloss => {
+                let (mv, t) = (self.breakdown_torque_n_m, torque_n_m.abs());
+                if t > mv {
+                    return 0.0;
+                }
+                // T (s^2 + s_k^2) = 2 M_v s s_k, the root below s_k.
+                (self.critical_slip * (mv - (mv * mv - t * t).sqrt()) / t).copysign(torque_n_m)
+            }
+        };
+        self.w0_rad_s * (1.0 - slip)
+    }
+}
+
+/// A rotor without teeth (a brake): its place in the chains.
+#[derive(Debug, Clone)]
+pub struct Rotor {
+    /// Name (signal prefix).
+    pub name: String,
+    /// Chain index.
+    pub chain: usize,
+    /// DOF within the chain.
+    pub dof: usize,
 }
 
 /// A validated model, ready to simulate.
@@ -75,6 +142,8 @@ pub struct Model {
     pub chains: Vec<Chain>,
     /// Gears, in configuration order.
     pub gears: Vec<Gear>,
+    /// Rotors without teeth, in configuration order.
+    pub rotors: Vec<Rotor>,
     /// Meshes, in configuration order.
     pub meshes: Vec<Mesh>,
     /// Motor constants.
@@ -103,29 +172,30 @@ impl Model {
         let meshes = meshes::build_meshes(config, &topo, &mut warnings)?;
         let load_node = check_load(config, &topo)?;
         topo.chains[topo.node_chain[load_node]].load_dof = Some(topo.node_dof[load_node]);
-        let motor_chain = topo.node_chain[0];
-        initial_speeds(
-            &mut topo.chains,
-            &gears,
-            &meshes,
-            motor_chain,
-            config.motor.initial_omega_rad_s,
-        );
+        let motor = motor_and_initial_speeds(config, &mut topo, &gears, &meshes, load_node)?;
         let (steps, decimation) = check_sim(&config.sim)?;
-        let m = &config.motor;
-        let signals = signal_list::signal_list(&gears, &meshes, watched_tooth);
+        let rotors: Vec<Rotor> = config
+            .rotors
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let node = 1 + config.gears.len() + i;
+                Rotor {
+                    name: r.name.clone(),
+                    chain: topo.node_chain[node],
+                    dof: topo.node_dof[node],
+                }
+            })
+            .collect();
+        drifting_defects(config, &topo, &meshes, &mut warnings);
+        let signals = signal_list::signal_list(&gears, &rotors, &meshes, watched_tooth);
         let model = Model {
             config: config.clone(),
             chains: topo.chains,
             gears,
+            rotors,
             meshes,
-            motor: Motor {
-                chain: motor_chain,
-                c_v: 2.0 * m.breakdown_torque_n_m / (m.synchronous_omega_rad_s * m.critical_slip),
-                d_v: 1.0 / (m.supply_omega_rad_s * m.critical_slip),
-                w0_rad_s: m.synchronous_omega_rad_s,
-                enabled: m.enabled,
-            },
+            motor,
             watched_tooth,
             steps,
             decimation,
@@ -157,6 +227,35 @@ impl Model {
     /// Total number of teeth.
     pub fn teeth(&self) -> usize {
         self.gears.iter().map(Gear::teeth).sum()
+    }
+}
+
+/// Warns for every defect on a driven gear of a mesh whose base pitches differ: the pair
+/// counter follows the driving gear, so such a defect recurs at the driving gear's tooth
+/// frequency over the driven gear's teeth, not at its own gear's rotation.
+fn drifting_defects(
+    cfg: &ModelConfig,
+    topo: &topology::Topology,
+    meshes: &[Mesh],
+    warnings: &mut Vec<Warning>,
+) {
+    for (i, d) in cfg.defects.iter().enumerate() {
+        let Ok(g) = topo.gear("", &d.gear) else { continue };
+        for (mi, m) in meshes.iter().enumerate().filter(|(_, m)| m.driven == g && m.path.is_none())
+        {
+            warnings.push(Warning {
+                code: "driven-defect-drift",
+                field: format!("defects.{i}.gear"),
+                message: format!(
+                    "`{}` is driven by mesh {} whose base pitches differ, so its defect recurs at {:.4} x its own rotation, not once per revolution: a TSA on `{}` will not see it. Make the base radii proportional to the teeth counts (e.g. the `rig` preset)",
+                    d.gear,
+                    mi + 1,
+                    meshes::base_pitch_m(cfg.gears[g].base_radius_m, cfg.gears[g].teeth)
+                        / m.base_pitch_m,
+                    d.gear
+                ),
+            });
+        }
     }
 }
 
@@ -201,27 +300,66 @@ fn check_load(cfg: &ModelConfig, topo: &topology::Topology) -> Result<usize, Con
     Ok(node)
 }
 
-/// Initial speeds: the motor's, carried across meshes by base-radius ratios.
-fn initial_speeds(
-    chains: &mut [Chain],
+/// The motor's constants, and every chain's initial speed: the configured motor speed or the
+/// operating point of the mean load, carried across the meshes by base-radius ratios.
+fn motor_and_initial_speeds(
+    config: &ModelConfig,
+    topo: &mut topology::Topology,
+    gears: &[Gear],
+    meshes: &[Mesh],
+    load_node: usize,
+) -> Result<Motor, ConfigError> {
+    let m = &config.motor;
+    let motor_chain = topo.node_chain[0];
+    let ratios = speed_ratios(topo.chains.len(), gears, meshes, motor_chain);
+    let motor = Motor {
+        chain: motor_chain,
+        law: m.law,
+        breakdown_torque_n_m: m.breakdown_torque_n_m,
+        critical_slip: m.critical_slip,
+        c_v: 2.0 * m.breakdown_torque_n_m / (m.synchronous_omega_rad_s * m.critical_slip),
+        d_v: 1.0 / (m.supply_omega_rad_s * m.critical_slip),
+        w0_rad_s: m.synchronous_omega_rad_s,
+        enabled: m.enabled,
+    };
+    let omega0 = if m.start_at_operating_point {
+        if m.initial_omega_rad_s != 0.0 {
+            return Err(ConfigError::range(
+                "motor.initial_omega_rad_s",
+                m.initial_omega_rad_s,
+                "must be 0 (absent) when start_at_operating_point = true: the operating point sets it",
+            ));
+        }
+        let load_chain = topo.node_chain[load_node];
+        motor.operating_speed_rad_s(config.load.torque_n_m * ratios[load_chain].unwrap_or(0.0))
+    } else {
+        m.initial_omega_rad_s
+    };
+    for (c, r) in topo.chains.iter_mut().zip(&ratios) {
+        c.initial_omega_rad_s = r.map_or(0.0, |r| r * omega0);
+    }
+    Ok(motor)
+}
+
+/// Each chain's speed per unit motor speed, carried across meshes by base-radius ratios;
+/// `None` for chains no mesh path reaches from the motor.
+fn speed_ratios(
+    chains: usize,
     gears: &[Gear],
     meshes: &[Mesh],
     motor_chain: usize,
-    motor_omega_rad_s: f64,
-) {
-    let mut omega: Vec<Option<f64>> = vec![None; chains.len()];
-    omega[motor_chain] = Some(motor_omega_rad_s);
-    for _ in 0..chains.len() {
+) -> Vec<Option<f64>> {
+    let mut ratio: Vec<Option<f64>> = vec![None; chains];
+    ratio[motor_chain] = Some(1.0);
+    for _ in 0..chains {
         for ms in meshes {
             let (ga, gb) = (&gears[ms.driving], &gears[ms.driven]);
-            if let (Some(w), None) = (omega[ga.chain], omega[gb.chain]) {
-                omega[gb.chain] = Some(w * ga.base_radius_m / gb.base_radius_m);
+            if let (Some(w), None) = (ratio[ga.chain], ratio[gb.chain]) {
+                ratio[gb.chain] = Some(w * ga.base_radius_m / gb.base_radius_m);
             }
         }
     }
-    for (c, w) in chains.iter_mut().zip(&omega) {
-        c.initial_omega_rad_s = w.unwrap_or(0.0);
-    }
+    ratio
 }
 
 /// Checks the `\[sim\]` table; returns the number of steps and the steps per output sample.

@@ -2,7 +2,7 @@
 //! this list; integrators only answer the questions in [`crate::solver::StateView`], and one
 //! generic writer ([`crate::solver::write_sample`]) turns the answers into a row in this order.
 
-use super::{Gear, Mesh};
+use super::{Gear, Mesh, Rotor};
 
 /// What a signal measures, in terms an integrator can answer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -17,6 +17,8 @@ pub enum Source {
     GearOmega(usize),
     /// Hub angular acceleration of a gear \[rad/s^2\].
     GearAlpha(usize),
+    /// Speed of a rotor without teeth \[rad/s\].
+    RotorOmega(usize),
     /// Sum of a mesh's contact forces \[N\], drive flank positive.
     MeshForce(usize),
     /// Transmission error of a mesh `R_a phi_a - R_b phi_b` \[m\].
@@ -57,7 +59,12 @@ pub fn mesh_name(index: usize) -> String {
 type Family = (&'static str, &'static str, fn(usize) -> Source);
 
 /// The signal list of a model, in output order.
-pub fn signal_list(gears: &[Gear], meshes: &[Mesh], watched: (usize, usize)) -> Vec<SignalSpec> {
+pub fn signal_list(
+    gears: &[Gear],
+    rotors: &[Rotor],
+    meshes: &[Mesh],
+    watched: (usize, usize),
+) -> Vec<SignalSpec> {
     let sig = |name: String, unit, source| SignalSpec { name, unit, source };
     let mut s = vec![
         sig("motor_torque".into(), "N m", Source::MotorTorque),
@@ -76,6 +83,12 @@ pub fn signal_list(gears: &[Gear], meshes: &[Mesh], watched: (usize, usize)) -> 
                 .map(|(g, gear)| sig(format!("{}_{suffix}", gear.name), unit, source(g))),
         );
     }
+    s.extend(
+        rotors
+            .iter()
+            .enumerate()
+            .map(|(r, rotor)| sig(format!("{}_omega", rotor.name), "rad/s", Source::RotorOmega(r))),
+    );
     let per_mesh: [Family; 2] = [("force", "N", Source::MeshForce), ("te", "m", Source::MeshTe)];
     for (suffix, unit, source) in per_mesh {
         s.extend(

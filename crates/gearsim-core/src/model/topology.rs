@@ -1,7 +1,7 @@
 //! Nodes, shafts and rotor chains: which degrees of freedom exist and how shafts join them.
 //!
-//! Nodes are the motor (node 0) and the gears (nodes 1..). Shafts join nodes into *rotor
-//! chains*, the connected components of the shaft graph (which must be a forest): each chain
+//! Nodes are the motor (node 0), the gears (nodes 1..=G) and the plain rotors (after the
+//! gears). Shafts join nodes into *rotor chains*, the connected components of the shaft graph (which must be a forest): each chain
 //! is one linear finite-element system with its own DOF numbering, node DOFs first (in node
 //! order) and shaft-interior DOFs after.
 
@@ -56,8 +56,10 @@ impl Chain {
 /// The resolved node graph: names, and where each node sits in which chain.
 #[derive(Debug, Clone)]
 pub struct Topology {
-    /// Node names: `motor`, then the gears in configuration order.
+    /// Node names: `motor`, then the gears, then the rotors, in configuration order.
     pub names: Vec<String>,
+    /// Number of gears (nodes `1..=gears`).
+    pub gears: usize,
     /// Chain of each node.
     pub node_chain: Vec<usize>,
     /// DOF of each node within its chain.
@@ -76,15 +78,15 @@ impl Topology {
         })
     }
 
-    /// Index into the gears of gear `name` (a node that is not the motor).
+    /// Index into the gears of gear `name` (a node that is neither the motor nor a rotor).
     pub fn gear(&self, field: &str, name: &str) -> Result<usize, ConfigError> {
         match self.node(field, name)? {
-            0 => Err(ConfigError::BadReference {
+            n if n >= 1 && n <= self.gears => Ok(n - 1),
+            _ => Err(ConfigError::BadReference {
                 field: field.to_string(),
                 value: name.into(),
-                reason: "must name a gear, not the motor".into(),
+                reason: "must name a gear, not the motor or a rotor".into(),
             }),
-            n => Ok(n - 1),
         }
     }
 
@@ -93,8 +95,24 @@ impl Topology {
     pub fn build(cfg: &ModelConfig) -> Result<Self, ConfigError> {
         let mut names = vec![MOTOR_NODE.to_string()];
         names.extend(cfg.gears.iter().map(|g| g.name.clone()));
-        let mut topo =
-            Topology { names, node_chain: Vec::new(), node_dof: Vec::new(), chains: Vec::new() };
+        for (i, r) in cfg.rotors.iter().enumerate() {
+            if r.name.is_empty() || names.contains(&r.name) {
+                return Err(ConfigError::BadReference {
+                    field: format!("rotors.{i}.name"),
+                    value: r.name.clone(),
+                    reason: "rotor names must be non-empty, unique (among gears and rotors) and not `motor`".into(),
+                });
+            }
+            positive(&format!("rotors.{i}.inertia_kg_m2"), r.inertia_kg_m2)?;
+            names.push(r.name.clone());
+        }
+        let mut topo = Topology {
+            names,
+            gears: cfg.gears.len(),
+            node_chain: Vec::new(),
+            node_dof: Vec::new(),
+            chains: Vec::new(),
+        };
         let shaft_nodes = topo.shaft_nodes(&cfg.shafts)?;
         topo.number_dofs(&cfg.shafts, &shaft_nodes);
         topo.assemble(&cfg.shafts, &shaft_nodes);
@@ -105,6 +123,11 @@ impl Topology {
             let (c, d) = (topo.node_chain[i + 1], topo.node_dof[i + 1]);
             topo.chains[c].mass[(d, d)] += g.inertia_kg_m2;
             topo.chains[c].gears.push(i);
+        }
+        for (i, r) in cfg.rotors.iter().enumerate() {
+            let node = 1 + cfg.gears.len() + i;
+            let (c, d) = (topo.node_chain[node], topo.node_dof[node]);
+            topo.chains[c].mass[(d, d)] += r.inertia_kg_m2;
         }
         Ok(topo)
     }

@@ -1,7 +1,10 @@
 //! Tooth-pair contact shared by the integrators: which pairs are in the contact zone (the
-//! `s_mesh` rule) and their penetration ([`for_each_flank`]), the Hertz / Lankarani-Nikravesh
-//! law (eq. 10), the per-pair memory of the approach velocity at contact onset, and the record
-//! of a flank in contact ([`ContactState`]) that the sample writer and the energy read.
+//! `s_mesh` rule) and their penetration ([`for_each_flank`], tip relief included), the Hertz /
+//! Lankarani-Nikravesh law (eq. 10), the per-pair memory of the approach velocity at contact
+//! onset, the hub torques a contact exerts besides the tooth forces ([`hub_torques`]: the
+//! relief's reaction on the driving hub and Coulomb flank friction), the mesh damper's
+//! coefficient ([`mesh_damper`]), and the record of a flank in contact ([`ContactState`]) that
+//! the sample writer and the energy read.
 //!
 //! Conventions (stated once, tested in `tests/`): every gear's angle and every tooth's
 //! displacement `q` are measured along the line of action in that gear's own direction of
@@ -13,6 +16,13 @@
 //! driving gear; pair `m` (an integer) is in the zone while `0 <= s - m < contact_ratio`, and
 //! uses tooth `m mod z` on each gear (teeth numbered from 0 in the direction of rotation, so
 //! the paper's tooth 1 is index 0 and is in mesh at t = 0).
+//!
+//! Tip relief: a pair at roll position `sigma = s - m` is separated by the relief `e(sigma)`
+//! ([`crate::model::Relief`]), so `delta = q_a - q_b - gap - e(sigma)`. Because `e` depends
+//! on the driving hub's angle, the contact force also acts on that hub: the generalised force
+//! `F de/dsigma R_a / p_b` of the potential `V(delta)` (Oh, Grosh and Barber 2005: without
+//! it a varying engagement creates or destroys energy). The coast flank shares the drive
+//! flank's pair numbering and relief (symmetric teeth).
 
 use crate::model::{Mesh, Model};
 
@@ -39,8 +49,12 @@ pub struct ContactState {
     pub sign: f64,
     /// Penetration \[m\], > 0.
     pub delta: f64,
-    /// Contact force \[N\], never negative.
+    /// Contact force on the teeth \[N\], never negative.
     pub force: f64,
+    /// The mesh damper's share along the line of action acting on the hubs \[N\], drive
+    /// direction positive (0 without a damper); `sign force + hub_n` is the flank's load on
+    /// the gears, never pulling.
+    pub hub_n: f64,
 }
 
 /// One flank of a pair in the contact zone, touching or not.
@@ -56,10 +70,14 @@ pub struct FlankState {
     pub b: usize,
     /// +1 drive flank, -1 coast.
     pub sign: f64,
-    /// Penetration \[m\]: positive when the flanks overlap.
+    /// Penetration \[m\]: positive when the flanks overlap (tip relief included).
     pub delta: f64,
     /// Approach rate `d delta / dt` \[m/s\].
     pub rate: f64,
+    /// Roll position of the pair in its zone, `s - m` \[base pitches\].
+    pub sigma: f64,
+    /// Slope of the relief there, `de / dsigma` \[m per base pitch\].
+    pub relief_slope_m: f64,
 }
 
 /// Position of mesh `mesh` \[base pitches\] for the driving gear's hub angle `phi_driving_rad`.
@@ -68,33 +86,116 @@ pub fn position(model: &Model, mesh: &Mesh, phi_driving_rad: f64) -> f64 {
     model.gears[mesh.driving].base_radius_m * phi_driving_rad / mesh.base_pitch_m
 }
 
-/// Calls `f` for both flanks (the coast flank only when the mesh has one) of every pair
-/// `m` in `lo..=hi` of mesh `mesh`. `first` gives the first global tooth of the driving and
-/// driven gears; `tooth(g, t)` the absolute displacement \[m\] and velocity \[m/s\] of global
-/// tooth `t` of gear `g` along the line of action.
+/// Where a mesh stands: its position `s` \[base pitches\], its rate `ds/dt` \[pitches/s\],
+/// and the pairs to visit.
+#[derive(Debug, Clone, Copy)]
+pub struct MeshPosition {
+    /// Mesh position \[base pitches\].
+    pub s: f64,
+    /// Its rate \[base pitches / s\].
+    pub s_rate: f64,
+    /// Pairs `lo..=hi` in the contact zone (or the frozen pairs).
+    pub zone: (i64, i64),
+}
+
+/// Calls `f` for both flanks (the coast flank only when the mesh has one) of every pair of
+/// mesh `mesh` in `pos.zone`. `first` gives the first global tooth of the driving and driven
+/// gears; `tooth(g, t)` the absolute displacement \[m\] and velocity \[m/s\] of global tooth
+/// `t` of gear `g` along the line of action.
 #[inline]
 pub fn for_each_flank(
     model: &Model,
     mesh: &Mesh,
-    (lo, hi): (i64, i64),
+    pos: MeshPosition,
     first: (usize, usize),
     tooth: impl Fn(usize, usize) -> (f64, f64),
     mut f: impl FnMut(FlankState),
 ) {
     let (za, zb) = (model.gears[mesh.driving].teeth(), model.gears[mesh.driven].teeth());
+    let (lo, hi) = pos.zone;
     for m in lo..=hi {
         let a = first.0 + tooth_of(m, za);
         let b = first.1 + tooth_of(m, zb);
         let ((qa, va), (qb, vb)) = (tooth(mesh.driving, a), tooth(mesh.driven, b));
+        let sigma = pos.s - m as f64;
+        let (relief, relief_slope_m) =
+            mesh.relief.map_or((0.0, 0.0), |r| r.at(sigma, mesh.contact_ratio));
         for (flank, sign, gap) in
             [(Flank::Drive, 1.0, Some(mesh.gap_m)), (Flank::Coast, -1.0, mesh.coast_gap_m)]
         {
             let Some(gap) = gap else { continue };
-            let delta = sign * (qa - qb) - gap;
-            let rate = sign * (va - vb);
-            f(FlankState { m, flank, a, b, sign, delta, rate });
+            let delta = sign * (qa - qb) - gap - relief;
+            let rate = sign * (va - vb) - relief_slope_m * pos.s_rate;
+            f(FlankState { m, flank, a, b, sign, delta, rate, sigma, relief_slope_m });
         }
     }
+}
+
+/// Hub torques \[N m\] (driving, driven; each in its gear's direction of rotation) of a flank
+/// in contact whose teeth carry `contact_n` \[N\] and whose total normal load, mesh damper
+/// share included, is `normal_n`: the relief's reaction `F de/dsigma R_a / p_b` on the
+/// driving hub, and on the drive flank the Coulomb friction `mu F` at lever arms `rho_a`,
+/// `rho_b` from the base tangent points, reversing at the pitch point. `omega_a` is the
+/// driving hub's speed (its sign fixes the direction of sliding).
+#[inline]
+pub fn hub_torques(
+    model: &Model,
+    mesh: &Mesh,
+    fl: &FlankState,
+    contact_n: f64,
+    normal_n: f64,
+    omega_a: f64,
+) -> (f64, f64) {
+    let r_a = model.gears[mesh.driving].base_radius_m;
+    let mut t_a = contact_n * fl.relief_slope_m * r_a / mesh.base_pitch_m;
+    let mut t_b = 0.0;
+    if let (Flank::Drive, Some(p)) = (fl.flank, mesh.path.filter(|_| mesh.friction > 0.0)) {
+        let rho_a = p.start_m + fl.sigma * mesh.base_pitch_m;
+        let rho_b = p.tangents_m - rho_a;
+        let slide = (fl.sigma - p.pitch_point_pitches).signum() * omega_a.signum();
+        let f = mesh.friction * normal_n * slide;
+        t_a -= f * rho_a;
+        t_b += f * rho_b;
+    }
+    (t_a, t_b)
+}
+
+/// Linearised stiffness of a pair in contact \[N/m\]: the two teeth's bending springs in
+/// series with the Hertz contact at penetration `delta` (`n K delta^(n-1) = n F / delta`).
+#[inline]
+pub fn pair_stiffness(k_a: f64, k_b: f64, mesh: &Mesh, delta: f64, hertz_n: f64) -> f64 {
+    let kc = mesh.exponent * hertz_n / delta;
+    1.0 / (1.0 / k_a + 1.0 / k_b + 1.0 / kc)
+}
+
+/// The mesh damper's coefficient \[N s/m\] when the pairs in contact have stiffness
+/// `k_mesh_n_m` in all: `2 zeta sqrt(k_mesh m_e)`; 0 without a damper.
+#[inline]
+pub fn mesh_damper(mesh: &Mesh, k_mesh_n_m: f64) -> f64 {
+    mesh.damping.map_or(0.0, |d| 2.0 * d.ratio * (k_mesh_n_m * d.equivalent_mass_kg).sqrt())
+}
+
+/// The Lankarani-Nikravesh damping coefficient \[N s/m\] of a flank whose Hertz force is
+/// `hertz_n`, given the approach speed remembered from its onset: `chi F / v_minus`, or 0 for
+/// a contact that began too gently to be an impact.
+#[inline]
+pub fn ln_coefficient(mesh: &Mesh, hertz_n: f64, onset: Onset) -> f64 {
+    match mesh.impact_threshold_m_s {
+        Some(th) if onset.approach_m_s < th => 0.0,
+        _ => hertz_n * mesh.ln_factor / onset.approach_m_s.max(mesh.approach_velocity_floor_m_s),
+    }
+}
+
+/// What [`PairMemory`] remembers of a contact's onset.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Onset {
+    /// Approach speed at onset \[m/s\].
+    pub approach_m_s: f64,
+    /// Whether the pair was in contact at its very first evaluation in the zone (it entered
+    /// already loaded: a hard engagement).
+    pub on_entry: bool,
+    /// Whether this evaluation is the contact's first.
+    pub fresh: bool,
 }
 
 /// Range `lo..=hi` of pair numbers in the contact zone at mesh position `s` \[pitches\].
@@ -174,11 +275,13 @@ mod tests {
 #[derive(Debug, Clone, Copy)]
 struct Slot {
     m: i64,
-    /// Approach velocity at onset while the flank is in contact.
-    v_minus: [Option<f64>; 2],
+    /// Onset of each flank while it is in contact.
+    onset: [Option<Onset>; 2],
+    /// Whether this pair has been evaluated since it entered the zone.
+    seen: bool,
 }
 
-/// Per-mesh memory of which pair flanks are in contact and their approach velocity at onset.
+/// Per-mesh memory of which pair flanks are in contact and how each contact began.
 #[derive(Debug, Clone)]
 pub struct PairMemory {
     slots: [Slot; 8],
@@ -186,37 +289,52 @@ pub struct PairMemory {
 
 impl Default for PairMemory {
     fn default() -> Self {
-        Self { slots: [Slot { m: i64::MIN, v_minus: [None; 2] }; 8] }
+        Self { slots: [Slot { m: i64::MIN, onset: [None; 2], seen: false }; 8] }
     }
 }
 
 impl PairMemory {
-    /// Records the state of pair `m`'s `flank` at a new position and returns the approach
-    /// velocity to use in the damping term while it is in contact: the value at onset, never
-    /// below the floor.
+    /// Records the state of pair `m`'s `flank` at a new position and, while it is in contact,
+    /// returns its onset: the approach speed when it began, and whether it was already
+    /// touching at the pair's first evaluation in the zone (call [`Self::seen`] after each
+    /// evaluation of the pair).
     pub fn update(
         &mut self,
         m: i64,
         flank: Flank,
         in_contact: bool,
         approach_m_s: f64,
-        floor_m_s: f64,
-    ) -> f64 {
+    ) -> Option<Onset> {
         let slot = &mut self.slots[m.rem_euclid(8) as usize];
         if slot.m != m {
-            *slot = Slot { m, v_minus: [None; 2] };
+            *slot = Slot { m, onset: [None; 2], seen: false };
         }
         let f = flank as usize;
         if !in_contact {
-            slot.v_minus[f] = None;
-            return floor_m_s;
+            slot.onset[f] = None;
+            return None;
         }
-        *slot.v_minus[f].get_or_insert(approach_m_s.max(floor_m_s))
+        match slot.onset[f] {
+            Some(o) => Some(o),
+            None => {
+                let o = Onset { approach_m_s, on_entry: !slot.seen, fresh: false };
+                slot.onset[f] = Some(o);
+                Some(Onset { fresh: true, ..o })
+            }
+        }
     }
 
-    /// The approach velocity remembered for a flank in contact, if any.
-    pub fn v_minus(&self, m: i64, flank: Flank) -> Option<f64> {
+    /// Marks pair `m` as evaluated (call after its flanks have been updated).
+    pub fn seen(&mut self, m: i64) {
+        let slot = &mut self.slots[m.rem_euclid(8) as usize];
+        if slot.m == m {
+            slot.seen = true;
+        }
+    }
+
+    /// The onset remembered for a flank in contact, if any.
+    pub fn onset(&self, m: i64, flank: Flank) -> Option<Onset> {
         let slot = &self.slots[m.rem_euclid(8) as usize];
-        if slot.m == m { slot.v_minus[flank as usize] } else { None }
+        if slot.m == m { slot.onset[flank as usize] } else { None }
     }
 }

@@ -15,18 +15,34 @@
 //!   impulses, advanced by an exact 2x2 propagator. The gear sees `sum_i (k u_i + c u_i')`
 //!   through `y` and `W = sum_i w_i`, which is also carried in the chain system.
 //!
-//! Contact impulses change tooth velocities only (`w_i'` and `W'`), never a hub, so the
-//! coupling is exact and momentum is conserved. The Lankarani-Nikravesh damping term is taken at
-//! the mean of the pair's approach rates before and after the step's impulse (Crank-Nicolson,
-//! `impulse_force`). A tooth ringing freely is reproduced to rounding: no numerical damping,
-//! no period error. The splitting is second order where contacts are smooth.
+//! Contact impulses change tooth velocities (`w_i'` and `W'`); the forces a contact exerts on
+//! hubs (the tip relief's reaction, flank friction, the mesh damper) and the Kloss motor law
+//! are kicks on the chain state through precomputed columns of `M^-1`. The Lankarani-Nikravesh
+//! and mesh dampers are taken at the mean of the rates before and after the step's impulse
+//! (Crank-Nicolson, `impulse_force`, `damper_force`). A tooth ringing freely is reproduced to
+//! rounding: no numerical damping, no period error. The splitting is second order where
+//! contacts are smooth.
+//!
+//! **Samples of stiff quantities are step means.** Between kicks a loaded tooth rings about
+//! its load (the impulses are applied at the step's ends), so its deflection at a step
+//! boundary is not its mean: under a constant force `F` it sits at `F/k (x cot x)`,
+//! `x = w h / 2`, 2.5 % short for the paper's tooth at 10 us, and a hub acceleration read from
+//! the boundary state carries that bias times the transmitted torque. What the scheme gets
+//! exactly is the momentum: over a step a hub's speed changes by exactly the integral of its
+//! torque, a tooth's velocity by its impulses less the integral of its spring force. So the
+//! hub and tooth accelerations are sampled as the mean over the step that ends at the sample,
+//! `(v(t_n) - v(t_n - h)) / h`, and the watched teeth's deflections as their step mean from
+//! the momentum balance `int k u dt = J - m dv - c du`: means that are right whatever the load
+//! (they telescope), at the price of the step's boxcar (`sinc(pi f h)`: -0.1 dB at 8.7 kHz,
+//! -0.6 dB at 20 kHz at 10 us) and a half-step delay.
 
 use nalgebra::DMatrix;
 
-use super::contact::{self, ContactState, MAX_CONTACTS, PairMemory};
-use super::{Integrator, SolverStats, StateView};
+use super::contact::{self, ContactState, FlankState, MAX_CONTACTS, MeshPosition, PairMemory};
+use super::{EnergyLedger, Integrator, SolverStats, StateView};
+use crate::config::MotorLaw;
 use crate::error::SimError;
-use crate::model::{Model, Warning};
+use crate::model::{Model, Source, Warning};
 
 /// Chain state layout and exact propagator.
 struct ChainSys {
@@ -61,6 +77,9 @@ struct GearIx {
     r: f64,
     first_tooth: usize,
     m: f64,
+    /// Change of the chain state per unit angular impulse on this hub \[1 / (kg m^2)\]: the
+    /// column of `M^-1` in the speeds, and `-R_g` times it in each class's `y'`.
+    kick: Vec<f64>,
 }
 
 /// The contact force for one step of impulses at a pair whose approach rate (after the drift,
@@ -68,12 +87,24 @@ struct GearIx {
 /// the damper taken at the mean of the rates before and after the step's impulse
 /// (Crank-Nicolson, so a pair resting in contact transmits exactly `fe`), and capped at the
 /// dead-beat value `2 mu / dt` (a damper that would reverse the relative velocity within one
-/// step cannot be resolved at this dt and would ring at the Nyquist rate).
+/// step cannot be resolved at this dt and would ring at the Nyquist rate). Returns the force,
+/// the mean rate over the step and whether the cap applied.
 #[inline]
-fn impulse_force(fe: f64, cd: f64, rate: f64, inv_mu: f64, dt: f64) -> f64 {
-    let x = (0.5 * dt * cd * inv_mu).min(1.0);
+fn impulse_force(fe: f64, cd: f64, rate: f64, inv_mu: f64, dt: f64) -> (f64, f64, bool) {
+    let raw = 0.5 * dt * cd * inv_mu;
+    let x = raw.min(1.0);
     let after = (rate * (1.0 - x) - dt * inv_mu * fe) / (1.0 + x);
-    ((rate - after) / (dt * inv_mu)).max(0.0)
+    let force = ((rate - after) / (dt * inv_mu)).max(0.0);
+    let after = rate - dt * inv_mu * force;
+    (force, 0.5 * (rate + after), raw > 1.0)
+}
+
+/// A signed viscous force `c v` with the rate taken at the mean of before and after the
+/// step's impulse (Crank-Nicolson): `c v / (1 + c h inv_m / 2)`, and that mean rate.
+#[inline]
+fn damper_force(c: f64, rate: f64, inv_m: f64, h: f64) -> (f64, f64) {
+    let f = c * rate / (1.0 + 0.5 * c * h * inv_m);
+    (f, rate - 0.5 * h * inv_m * f)
 }
 
 /// Sub-cycling levels: a step may be cut into up to `2^(LEVELS-1)` = 32 sub-steps.
@@ -83,11 +114,58 @@ pub const LEVELS: usize = 6;
 /// impulses are stable below 2; 0.7 keeps the contact period resolved by about 9 sub-steps.
 pub const THETA_MAX: f64 = 0.7;
 
+/// The work a contact does over a step besides the tooth impulse, kept for the ledger.
+#[derive(Clone, Copy, Default)]
+struct ContactWork {
+    /// Lankarani-Nikravesh damping force and the mean approach rate over the step.
+    damping_n: f64,
+    mean_rate_m_s: f64,
+}
+
 struct MeshSys {
     memory: PairMemory,
     frozen: Option<(i64, i64)>,
     contacts: [ContactState; MAX_CONTACTS],
+    work: [ContactWork; MAX_CONTACTS],
     n: usize,
+    /// Hub torques of this mesh's contacts (relief reaction, friction, damper) \[N m\].
+    torque_a: f64,
+    torque_b: f64,
+    /// Mesh damper force along the line of action and its mean hub rate, for the ledger.
+    damper_n: f64,
+    damper_rate_m_s: f64,
+    /// Friction power \[W\] at the latest evaluation.
+    friction_w: f64,
+    /// `R_a^2 M^-1_aa + R_b^2 M^-1_bb - 2 R_a R_b M^-1_ab`: relative hub mobility on the line
+    /// of action \[1/kg\].
+    hub_mobility: f64,
+    /// Evaluations whose Lankarani-Nikravesh damper was capped, and contacts that began on
+    /// entering the zone while a relief is configured.
+    capped: u64,
+    hard_entries: u64,
+}
+
+/// A sampled tooth: its state at the previous step boundary and the contact impulse it has
+/// received since, for the step means of its deflection and acceleration.
+#[derive(Clone, Copy, Default)]
+struct Probe {
+    tooth: usize,
+    gear: usize,
+    /// Deflection \[m\] and absolute velocity \[m/s\] at the previous boundary.
+    u_prev: f64,
+    v_prev: f64,
+    /// Contact impulse since the previous boundary \[N s\].
+    impulse: f64,
+    /// Whether a step has been taken since the probe was set.
+    valid: bool,
+}
+
+/// The ledger: energy flows since it started, with the step-boundary rates of the trapezoid.
+#[derive(Clone, Copy, Default)]
+struct Ledger {
+    totals: EnergyLedger,
+    /// Input, motor loss, output, shaft, tooth \[W\] at the last step boundary.
+    rates: [f64; 5],
 }
 
 /// The exact-split integrator.
@@ -107,6 +185,19 @@ pub struct ExactSplit<'m> {
     level: usize,
     /// Largest `k_c / mu` of the contacts found by the latest evaluation \[1/s^2\].
     stiffest: f64,
+    /// `dM/dt` of the Kloss law's steady torque over the lag, `M_s(omega) / d_v` \[N m/s\], at
+    /// the latest evaluation; 0 for the linear law (inside the exact system).
+    motor_rate: f64,
+    /// Hub torque per gear, summed over meshes, at the latest evaluation \[N m\].
+    hub_torque: Vec<f64>,
+    /// Each gear's hub speed at the previous step boundary \[rad/s\] (`None` before the first
+    /// step): the step-mean accelerations of the samples.
+    omega_prev: Option<Vec<f64>>,
+    /// The teeth sampled by the model's signals, with their step-mean bookkeeping.
+    probes: Vec<Probe>,
+    /// Probe index of each global tooth.
+    probe_of: Vec<Option<usize>>,
+    ledger: Option<Ledger>,
     stats: SolverStats,
 }
 
@@ -156,25 +247,14 @@ fn tooth_classes(model: &Model) -> (Vec<Class>, Vec<usize>) {
     let mut tooth_class = Vec::new();
     for (gi, g) in model.gears.iter().enumerate() {
         for &k in &g.tooth_stiffness_n_m {
-            let ci = match classes.iter().position(|c| c.gear == gi && c.k.to_bits() == k.to_bits())
-            {
+            let same = |c: &Class| c.gear == gi && c.k.to_bits() == k.to_bits();
+            let ci = match classes.iter().position(same) {
                 Some(ci) => ci,
                 None => {
-                    classes.push(Class {
-                        gear: gi,
-                        chain: g.chain,
-                        k,
-                        count: 0,
-                        base: 0,
-                        prop: std::array::from_fn(|l| {
-                            exp_2x2(
-                                k,
-                                g.tooth_damping_n_s_m,
-                                g.tooth_mass_kg,
-                                dt / (1u64 << l) as f64,
-                            )
-                        }),
-                    });
+                    let (m, c) = (g.tooth_mass_kg, g.tooth_damping_n_s_m);
+                    let h = |l: usize| dt / (1u64 << l) as f64;
+                    let prop = std::array::from_fn(|l| exp_2x2(k, c, m, h(l)));
+                    classes.push(Class { gear: gi, chain: g.chain, k, count: 0, base: 0, prop });
                     classes.len() - 1
                 }
             };
@@ -213,13 +293,13 @@ fn chain_layout(model: &Model, ci: usize, classes: &mut [Class]) -> ChainLayout 
 }
 
 /// The generalised forces on chain `ci`'s DOFs as linear functions of its state (`dofs x dim`),
-/// and the rows of `M^-1` times them: each DOF's acceleration.
+/// and `M^-1` times them: each DOF's acceleration. Also returns `M^-1`.
 fn chain_accelerations(
     model: &Model,
     ci: usize,
     lay: &ChainLayout,
     classes: &[Class],
-) -> DMatrix<f64> {
+) -> (DMatrix<f64>, DMatrix<f64>) {
     let ch = &model.chains[ci];
     let cfg = &model.config;
     let n = ch.dofs();
@@ -250,7 +330,7 @@ fn chain_accelerations(
     }
     let minv =
         ch.mass.clone().cholesky().expect("chain mass matrix is positive definite").inverse();
-    &minv * &f
+    (&minv * &f, minv)
 }
 
 /// The state matrix `A` of chain `ci` (`x' = A x`), given its accelerations.
@@ -286,9 +366,13 @@ fn chain_matrix(
     }
     if let (Some(mi), Some(d)) = (lay.motor, model.chains[ci].motor_dof) {
         let mo = &model.motor;
-        a[(mi, lay.one)] = mo.c_v * mo.w0_rad_s / mo.d_v;
-        a[(mi, n + d)] = -mo.c_v / mo.d_v;
         a[(mi, mi)] = -1.0 / mo.d_v;
+        // The linear law is linear in the speed: inside the exact system. The Kloss law's
+        // M_s(omega) / d_v is a kick (`motor_rate`).
+        if mo.law == MotorLaw::Linear {
+            a[(mi, lay.one)] = mo.c_v * mo.w0_rad_s / mo.d_v;
+            a[(mi, n + d)] = -mo.c_v / mo.d_v;
+        }
     }
     if let Some(s) = lay.load_sine {
         let w = 2.0 * std::f64::consts::PI * model.config.load.frequency_hz;
@@ -298,10 +382,11 @@ fn chain_matrix(
     a
 }
 
-/// Chain `ci`'s exact system: propagators for every sub-cycling level and the initial state.
-fn chain_system(model: &Model, ci: usize, classes: &mut [Class]) -> ChainSys {
+/// Chain `ci`'s exact system: propagators for every sub-cycling level and the initial state,
+/// and `M^-1`.
+fn chain_system(model: &Model, ci: usize, classes: &mut [Class]) -> (ChainSys, DMatrix<f64>) {
     let lay = chain_layout(model, ci, classes);
-    let acc = chain_accelerations(model, ci, &lay, classes);
+    let (acc, minv) = chain_accelerations(model, ci, &lay, classes);
     let a = chain_matrix(model, ci, &lay, classes, &acc);
     let dt = model.dt_s();
     let phi = (0..LEVELS)
@@ -314,14 +399,13 @@ fn chain_system(model: &Model, ci: usize, classes: &mut [Class]) -> ChainSys {
         x[n + i] = ch.initial_omega_rad_s;
     }
     if let Some(mi) = lay.motor {
-        let mo = &model.motor;
-        x[mi] = mo.c_v * (mo.w0_rad_s - ch.initial_omega_rad_s);
+        x[mi] = model.motor.steady_torque_n_m(ch.initial_omega_rad_s);
     }
     if let Some(s) = lay.load_sine {
         x[s + 1] = 1.0;
     }
     x[lay.one] = 1.0;
-    ChainSys {
+    let sys = ChainSys {
         dim: lay.dim,
         phi,
         acc: acc.transpose().as_slice().to_vec(),
@@ -329,7 +413,29 @@ fn chain_system(model: &Model, ci: usize, classes: &mut [Class]) -> ChainSys {
         tmp: vec![0.0; lay.dim],
         dofs: n,
         motor: lay.motor,
+    };
+    (sys, minv)
+}
+
+/// The hub-kick column of gear `g` (see [`GearIx::kick`]).
+fn hub_kick(
+    model: &Model,
+    g: usize,
+    classes: &[Class],
+    dim: usize,
+    minv: &DMatrix<f64>,
+) -> Vec<f64> {
+    let gear = &model.gears[g];
+    let n = minv.nrows();
+    let mut kick = vec![0.0; dim];
+    for j in 0..n {
+        kick[n + j] = minv[(j, gear.dof)];
     }
+    for c in classes.iter().filter(|c| c.chain == gear.chain) {
+        let owner = &model.gears[c.gear];
+        kick[c.base + 1] = -owner.base_radius_m * minv[(owner.dof, gear.dof)];
+    }
+    kick
 }
 
 impl<'m> ExactSplit<'m> {
@@ -338,9 +444,9 @@ impl<'m> ExactSplit<'m> {
     pub fn new(model: &'m Model) -> Self {
         let dt = model.dt_s();
         let (mut classes, tooth_class) = tooth_classes(model);
-        let chains =
-            (0..model.chains.len()).map(|ci| chain_system(model, ci, &mut classes)).collect();
-        let gears = model
+        let (chains, minvs): (Vec<ChainSys>, Vec<DMatrix<f64>>) =
+            (0..model.chains.len()).map(|ci| chain_system(model, ci, &mut classes)).unzip();
+        let gears: Vec<GearIx> = model
             .gears
             .iter()
             .enumerate()
@@ -350,6 +456,7 @@ impl<'m> ExactSplit<'m> {
                 r: g.base_radius_m,
                 first_tooth: super::first_tooth(model, gi),
                 m: g.tooth_mass_kg,
+                kick: hub_kick(model, gi, &classes, chains[g.chain].dim, &minvs[g.chain]),
             })
             .collect();
         let teeth = tooth_class.len();
@@ -367,30 +474,80 @@ impl<'m> ExactSplit<'m> {
             h: dt,
             level: 0,
             stiffest: 0.0,
+            motor_rate: 0.0,
+            hub_torque: vec![0.0; model.gears.len()],
+            omega_prev: None,
+            probes: Vec::new(),
+            probe_of: vec![None; teeth],
+            ledger: None,
             stats: SolverStats::default(),
         };
         for mesh in &model.meshes {
-            let frozen = model
-                .config
-                .sim
-                .freeze_pairs
-                .then(|| contact::zone(s.mesh_position(mesh), mesh.contact_ratio));
+            let (ga, gb) = (&model.gears[mesh.driving], &model.gears[mesh.driven]);
+            let mut mobility = ga.base_radius_m.powi(2) * minvs[ga.chain][(ga.dof, ga.dof)]
+                + gb.base_radius_m.powi(2) * minvs[gb.chain][(gb.dof, gb.dof)];
+            if ga.chain == gb.chain {
+                mobility -=
+                    2.0 * ga.base_radius_m * gb.base_radius_m * minvs[ga.chain][(ga.dof, gb.dof)];
+            }
+            let frozen = model.config.sim.freeze_pairs.then(|| s.mesh_position(mesh, None).zone);
             s.meshes.push(MeshSys {
                 memory: PairMemory::default(),
                 frozen,
                 contacts: [ContactState::default(); MAX_CONTACTS],
+                work: [ContactWork::default(); MAX_CONTACTS],
                 n: 0,
+                torque_a: 0.0,
+                torque_b: 0.0,
+                damper_n: 0.0,
+                damper_rate_m_s: 0.0,
+                friction_w: 0.0,
+                hub_mobility: mobility,
+                capped: 0,
+                hard_entries: 0,
             });
+        }
+        for src in model.signals.iter().map(|sig| sig.source) {
+            if let Source::ToothDeflection { gear, tooth } | Source::ToothAccel { gear, tooth } =
+                src
+            {
+                let t = s.gears[gear].first_tooth + tooth;
+                if s.probe_of[t].is_none() {
+                    s.probe_of[t] = Some(s.probes.len());
+                    s.probes.push(Probe { tooth: t, gear, ..Probe::default() });
+                }
+            }
         }
         // Validation rejects negative gaps, so nothing overlaps at t = 0 unless the caller
         // sets teeth; a deeper overlap then surfaces at the first step.
-        let _ = s.evaluate_contacts();
+        let _ = s.evaluate();
         s
     }
 
-    fn mesh_position(&self, mesh: &crate::model::Mesh) -> f64 {
+    /// Before a step: the boundary state the step means are taken from.
+    fn remember_boundary(&mut self) {
+        let mut omega = self.omega_prev.take().unwrap_or_default();
+        omega.clear();
+        omega.extend(self.gears.iter().map(|g| self.dof(g.chain, g.dof).1));
+        self.omega_prev = Some(omega);
+        for i in 0..self.probes.len() {
+            let p = self.probes[i];
+            let (u, _) = self.tooth_deflection(p.tooth);
+            let (_, v) = self.tooth_abs(p.gear, p.tooth);
+            self.probes[i] = Probe { u_prev: u, v_prev: v, impulse: 0.0, valid: true, ..p };
+        }
+    }
+
+    /// The mesh's position, rate and zone (the frozen pairs when given).
+    fn mesh_position(&self, mesh: &crate::model::Mesh, frozen: Option<(i64, i64)>) -> MeshPosition {
         let g = &self.gears[mesh.driving];
-        contact::position(self.model, mesh, self.chains[g.chain].x[g.dof])
+        let (phi, omega) = self.dof(g.chain, g.dof);
+        let s = contact::position(self.model, mesh, phi);
+        MeshPosition {
+            s,
+            s_rate: g.r * omega / mesh.base_pitch_m,
+            zone: frozen.unwrap_or_else(|| contact::zone(s, mesh.contact_ratio)),
+        }
     }
 
     /// Absolute displacement and velocity of global tooth `t` of gear `g` along the line of
@@ -407,73 +564,160 @@ impl<'m> ExactSplit<'m> {
         )
     }
 
-    /// Positions changed: find the pairs in contact and the force each carries over the step.
-    fn evaluate_contacts(&mut self) -> Result<(), SimError> {
+    /// Positions changed: find the pairs in contact, the force each carries over the step and
+    /// the torques on the hubs, and the motor's Kloss rate.
+    fn evaluate(&mut self) -> Result<(), SimError> {
         self.stiffest = 0.0;
-        let model = self.model;
-        for (mi, mesh) in model.meshes.iter().enumerate() {
-            let zone = self.meshes[mi]
-                .frozen
-                .unwrap_or_else(|| contact::zone(self.mesh_position(mesh), mesh.contact_ratio));
-            let inv_mu = 1.0 / self.gears[mesh.driving].m + 1.0 / self.gears[mesh.driven].m;
-            let first = (self.gears[mesh.driving].first_tooth, self.gears[mesh.driven].first_tooth);
-            let (mut n, mut stiffest, mut bad) = (0, self.stiffest, None);
-            let mut contacts = self.meshes[mi].contacts;
-            let mut memory = std::mem::take(&mut self.meshes[mi].memory);
-            let h = self.h;
-            contact::for_each_flank(
-                model,
-                mesh,
-                zone,
-                first,
-                |g, t| self.tooth_abs(g, t),
-                |fl| {
-                    let touching = fl.delta > 0.0;
-                    let v_minus = memory.update(
-                        fl.m,
-                        fl.flank,
-                        touching,
-                        fl.rate,
-                        mesh.approach_velocity_floor_m_s,
-                    );
-                    if !touching || bad.is_some() {
-                        return;
-                    }
-                    // Half a base pitch deep, the teeth would have passed through each other.
-                    if !(fl.delta < 0.5 * mesh.base_pitch_m) {
-                        bad = Some(fl);
-                        return;
-                    }
-                    let fe = contact::hertz(mesh, fl.delta);
-                    let force =
-                        impulse_force(fe, fe * mesh.ln_factor / v_minus, fl.rate, inv_mu, h);
-                    // Linearised contact stiffness n K delta^(n-1) = n F / delta.
-                    stiffest = stiffest.max(mesh.exponent * fe / fl.delta * inv_mu);
-                    contacts[n] =
-                        ContactState { a: fl.a, b: fl.b, sign: fl.sign, delta: fl.delta, force };
-                    n += 1;
-                },
-            );
-            self.meshes[mi].memory = memory;
-            if let Some(fl) = bad {
-                return Err(self.diverged(
-                    format!("mesh{} pair {} ({:?} flank)", mi + 1, fl.m, fl.flank),
-                    format!(
-                        "penetration {:.3e} m exceeds half the base pitch ({:.3e} m)",
-                        fl.delta,
-                        0.5 * mesh.base_pitch_m
-                    ),
-                ));
-            }
-            self.stiffest = stiffest;
-            self.stats.contact_evaluations += n as u64;
-            self.meshes[mi].contacts = contacts;
-            self.meshes[mi].n = n;
+        self.hub_torque.iter_mut().for_each(|t| *t = 0.0);
+        for mi in 0..self.model.meshes.len() {
+            self.evaluate_mesh(mi)?;
+        }
+        let mo = &self.model.motor;
+        if mo.enabled && mo.law == MotorLaw::Kloss {
+            let c = mo.chain;
+            let d = self.model.chains[c].motor_dof.expect("motor chain has the motor DOF");
+            self.motor_rate = mo.steady_torque_n_m(self.dof(c, d).1) / mo.d_v;
         }
         Ok(())
     }
 
-    /// Applies half a step of the contact impulses found by the latest evaluation.
+    /// One mesh of [`Self::evaluate`].
+    fn evaluate_mesh(&mut self, mi: usize) -> Result<(), SimError> {
+        let model = self.model;
+        let mesh = &model.meshes[mi];
+        let pos = self.mesh_position(mesh, self.meshes[mi].frozen);
+        let inv_mu = 1.0 / self.gears[mesh.driving].m + 1.0 / self.gears[mesh.driven].m;
+        let first = (self.gears[mesh.driving].first_tooth, self.gears[mesh.driven].first_tooth);
+        let (ka, kb) = (
+            &model.gears[mesh.driving].tooth_stiffness_n_m,
+            &model.gears[mesh.driven].tooth_stiffness_n_m,
+        );
+        let h = self.h;
+        let mut flanks: [Option<FlankState>; MAX_CONTACTS] = [None; MAX_CONTACTS];
+        let mut pair_k = [0.0f64; MAX_CONTACTS];
+        let (mut n, mut stiffest, mut bad) = (0, self.stiffest, None);
+        let ms = &mut self.meshes[mi];
+        let mut contacts = ms.contacts;
+        let mut work = ms.work;
+        let mut memory = std::mem::take(&mut ms.memory);
+        let (mut capped, mut hard) = (0u64, 0u64);
+        let view = &*self;
+        contact::for_each_flank(
+            model,
+            mesh,
+            pos,
+            first,
+            |g, t| view.tooth_abs(g, t),
+            |fl| {
+                let onset = memory.update(fl.m, fl.flank, fl.delta > 0.0, fl.rate);
+                if fl.flank == contact::Flank::Coast || mesh.coast_gap_m.is_none() {
+                    memory.seen(fl.m);
+                }
+                let Some(onset) = onset.filter(|_| bad.is_none()) else { return };
+                // Half a base pitch deep, the teeth would have passed through each other.
+                if !(fl.delta < 0.5 * mesh.base_pitch_m) {
+                    bad = Some(fl);
+                    return;
+                }
+                if onset.fresh && onset.on_entry && mesh.relief.is_some() {
+                    hard += 1;
+                }
+                let fe = contact::hertz(mesh, fl.delta);
+                let cd = contact::ln_coefficient(mesh, fe, onset);
+                let (force, mean_rate, cap) = impulse_force(fe, cd, fl.rate, inv_mu, h);
+                capped += u64::from(cap);
+                // Linearised contact stiffness n K delta^(n-1) = n F / delta.
+                stiffest = stiffest.max(mesh.exponent * fe / fl.delta * inv_mu);
+                pair_k[n] = contact::pair_stiffness(
+                    ka[fl.a - first.0],
+                    kb[fl.b - first.1],
+                    mesh,
+                    fl.delta,
+                    fe,
+                );
+                contacts[n] = ContactState {
+                    a: fl.a,
+                    b: fl.b,
+                    sign: fl.sign,
+                    delta: fl.delta,
+                    force,
+                    hub_n: 0.0,
+                };
+                work[n] = ContactWork { damping_n: force - fe, mean_rate_m_s: mean_rate };
+                flanks[n] = Some(fl);
+                n += 1;
+            },
+        );
+        if let Some(fl) = bad {
+            self.meshes[mi].memory = memory;
+            return Err(self.diverged(
+                format!("mesh{} pair {} ({:?} flank)", mi + 1, fl.m, fl.flank),
+                format!(
+                    "penetration {:.3e} m exceeds half the base pitch ({:.3e} m)",
+                    fl.delta,
+                    0.5 * mesh.base_pitch_m
+                ),
+            ));
+        }
+        let steady = self.time_s() >= model.config.sim.steady_start_s;
+        let omega_a = self.dof(self.gears[mesh.driving].chain, self.gears[mesh.driving].dof).1;
+        let omega_b = self.dof(self.gears[mesh.driven].chain, self.gears[mesh.driven].dof).1;
+        // The mesh damper on the hubs' relative speed along the line of action, shared among
+        // the pairs by stiffness, never pulling a flank apart.
+        let k_mesh: f64 = pair_k[..n].iter().sum();
+        let c = contact::mesh_damper(mesh, k_mesh);
+        let v_rel = self.gears[mesh.driving].r * omega_a - self.gears[mesh.driven].r * omega_b;
+        let ms = &mut self.meshes[mi];
+        let (damper, damper_rate) = if c > 0.0 && k_mesh > 0.0 {
+            damper_force(c, v_rel, ms.hub_mobility, h)
+        } else {
+            (0.0, v_rel)
+        };
+        let (mut ta, mut tb, mut damper_sum, mut friction_w) = (0.0, 0.0, 0.0, 0.0);
+        for i in 0..n {
+            let ct = &mut contacts[i];
+            let share = if k_mesh > 0.0 { damper * pair_k[i] / k_mesh } else { 0.0 };
+            // The flank's total load along its normal may not go below zero.
+            let d = if ct.sign * (ct.sign * ct.force + share) < 0.0 {
+                -ct.sign * ct.force
+            } else {
+                share
+            };
+            ct.hub_n = d;
+            damper_sum += d;
+            let fl = flanks[i].as_ref().expect("a flank per contact");
+            let (a, b) =
+                contact::hub_torques(model, mesh, fl, ct.force, ct.force + ct.sign * d, omega_a);
+            let ra = self.gears[mesh.driving].r;
+            let rb = self.gears[mesh.driven].r;
+            let relief = ct.force * fl.relief_slope_m * ra / mesh.base_pitch_m;
+            friction_w -= (a - relief) * omega_a + b * omega_b;
+            ta += a - ra * d;
+            tb += b + rb * d;
+        }
+        ms.memory = memory;
+        ms.contacts = contacts;
+        ms.work = work;
+        ms.n = n;
+        ms.torque_a = ta;
+        ms.torque_b = tb;
+        ms.damper_n = damper_sum;
+        ms.damper_rate_m_s = damper_rate;
+        ms.friction_w = friction_w;
+        // Runtime warnings speak of the steady state, not of the start-up transient.
+        if steady {
+            ms.capped += capped;
+            ms.hard_entries += hard;
+        }
+        self.hub_torque[mesh.driving] += ta;
+        self.hub_torque[mesh.driven] += tb;
+        self.stiffest = stiffest;
+        self.stats.contact_evaluations += n as u64;
+        Ok(())
+    }
+
+    /// Applies half a step of the impulses found by the latest evaluation: tooth impulses,
+    /// hub torques, the Kloss motor rate; and books their dissipative work.
     fn half_kick(&mut self) {
         let h = 0.5 * self.h;
         for mi in 0..self.meshes.len() {
@@ -485,6 +729,31 @@ impl<'m> ExactSplit<'m> {
                 self.apply_impulse(gb, c.b, j);
             }
         }
+        for g in 0..self.gears.len() {
+            let torque = self.hub_torque[g];
+            if torque != 0.0 {
+                let gear = &self.gears[g];
+                let x = &mut self.chains[gear.chain].x;
+                for (xi, ki) in x.iter_mut().zip(&gear.kick) {
+                    *xi += torque * h * ki;
+                }
+            }
+        }
+        if self.motor_rate != 0.0 {
+            let ch = &mut self.chains[self.model.motor.chain];
+            if let Some(mi) = ch.motor {
+                ch.x[mi] += h * self.motor_rate;
+            }
+        }
+        if let Some(ledger) = &mut self.ledger {
+            for ms in &self.meshes {
+                let t = &mut ledger.totals;
+                t.contact_j +=
+                    h * ms.work[..ms.n].iter().map(|w| w.damping_n * w.mean_rate_m_s).sum::<f64>();
+                t.mesh_j += h * ms.damper_n * ms.damper_rate_m_s;
+                t.friction_j += h * ms.friction_w;
+            }
+        }
     }
 
     #[inline]
@@ -493,6 +762,9 @@ impl<'m> ExactSplit<'m> {
         self.wd[t] += dv;
         let c = &self.classes[self.tooth_class[t]];
         self.chains[c.chain].x[c.base + 3] += dv;
+        if let Some(p) = self.probe_of[t] {
+            self.probes[p].impulse += j;
+        }
     }
 
     fn drift(&mut self) {
@@ -510,6 +782,41 @@ impl<'m> ExactSplit<'m> {
             self.w[t] = p[0] * w + p[1] * v;
             self.wd[t] = p[2] * w + p[3] * v;
         }
+    }
+
+    /// The ledger's step-boundary rates: air-gap power, slip loss, load power, shaft and
+    /// tooth dissipation \[W\].
+    fn ledger_rates(&self) -> [f64; 5] {
+        let model = self.model;
+        let mo = &model.motor;
+        let mc = mo.chain;
+        let motor_omega = self.dof(mc, model.chains[mc].motor_dof.expect("motor DOF")).1;
+        let m = self.motor_torque_n_m();
+        let load = &model.config.load;
+        let t = self.time_s();
+        let tl = load.torque_n_m
+            + load.amplitude_n_m * (2.0 * std::f64::consts::PI * load.frequency_hz * t).sin();
+        let mut output = 0.0;
+        let mut shaft = 0.0;
+        for (ci, ch) in model.chains.iter().enumerate() {
+            let n = ch.dofs();
+            let om = &self.chains[ci].x[n..2 * n];
+            if let Some(d) = ch.load_dof {
+                output = tl * om[d];
+            }
+            for i in 0..n {
+                let row: f64 = (0..n).map(|j| ch.damping[(i, j)] * om[j]).sum();
+                shaft += om[i] * row;
+            }
+        }
+        let mut tooth = 0.0;
+        for (gi, g) in model.gears.iter().enumerate() {
+            let first = self.gears[gi].first_tooth;
+            let rates: f64 =
+                (0..g.teeth()).map(|t| self.tooth_deflection(first + t).1.powi(2)).sum();
+            tooth += g.tooth_damping_n_s_m * rates;
+        }
+        [m * mo.w0_rad_s, m * (mo.w0_rad_s - motor_omega), output, shaft, tooth]
     }
 
     fn diverged(&self, location: String, detail: String) -> SimError {
@@ -532,11 +839,42 @@ impl StateView for ExactSplit<'_> {
         (ch.x[dof], ch.x[ch.dofs + dof])
     }
 
+    /// The mean over the step that ended at the current state (see the module doc); at
+    /// t = 0 the instantaneous value.
     fn gear_alpha(&self, gear: usize) -> f64 {
         let g = &self.gears[gear];
-        let ch = &self.chains[g.chain];
-        let row = &ch.acc[g.dof * ch.dim..(g.dof + 1) * ch.dim];
-        row.iter().zip(&ch.x).map(|(a, b)| a * b).sum()
+        match &self.omega_prev {
+            Some(prev) => (self.dof(g.chain, g.dof).1 - prev[gear]) / self.dt,
+            None => {
+                let ch = &self.chains[g.chain];
+                let row = &ch.acc[g.dof * ch.dim..(g.dof + 1) * ch.dim];
+                let linear: f64 = row.iter().zip(&ch.x).map(|(a, b)| a * b).sum();
+                // The hub torques of the contacts (relief, friction, damper) act here too.
+                let kicks: f64 = self
+                    .hub_torque
+                    .iter()
+                    .zip(&self.gears)
+                    .filter(|(t, other)| **t != 0.0 && other.chain == g.chain)
+                    .map(|(t, other)| t * other.kick[ch.dofs + g.dof])
+                    .sum();
+                linear + kicks
+            }
+        }
+    }
+
+    fn sampled_tooth(&self, tooth: usize) -> Option<(f64, f64)> {
+        let p = self.probes[self.probe_of[tooth]?];
+        if !p.valid {
+            return None;
+        }
+        let g = &self.model.gears[p.gear];
+        let k = g.tooth_stiffness_n_m[tooth - self.gears[p.gear].first_tooth];
+        let (u, _) = self.tooth_deflection(tooth);
+        let (_, v) = self.tooth_abs(p.gear, tooth);
+        let m = g.tooth_mass_kg;
+        // int (k u + c u') dt = J - m dv over the step.
+        let spring = p.impulse - m * (v - p.v_prev) - g.tooth_damping_n_s_m * (u - p.u_prev);
+        Some((spring / (k * self.dt), (v - p.v_prev) / self.dt))
     }
 
     #[inline]
@@ -562,25 +900,39 @@ impl Integrator for ExactSplit<'_> {
     /// would make `w_c dt` exceed [`THETA_MAX`], the step is cut into 2^level equal sub-steps
     /// (decided from the state at t_n, so runs stay deterministic).
     fn step(&mut self) -> Result<(), SimError> {
+        self.remember_boundary();
         let theta = self.stiffest.sqrt() * self.dt;
         let level =
             (0..LEVELS).find(|&l| theta <= THETA_MAX * (1u64 << l) as f64).unwrap_or(LEVELS - 1);
         if level != self.level {
             self.level = level;
             self.h = self.dt / (1u64 << level) as f64;
-            // The damper's share of the impulses depends on the sub-step.
-            self.evaluate_contacts()?;
+            // The dampers' share of the impulses depends on the sub-step.
+            self.evaluate()?;
         }
         for _ in 0..1u64 << level {
             self.half_kick();
             self.drift();
-            self.evaluate_contacts()?;
+            self.evaluate()?;
             self.half_kick();
         }
         self.step += 1;
         self.stats.steps += 1;
         self.stats.substeps += 1 << level;
         self.stats.max_level = self.stats.max_level.max(level as u32);
+        let now = self.ledger.is_some().then(|| self.ledger_rates());
+        if let (Some(now), Some(ledger)) = (now, &mut self.ledger) {
+            let dt = self.dt;
+            let t = &mut ledger.totals;
+            let trap = |prev: f64, now: f64| 0.5 * dt * (prev + now);
+            t.input_j += trap(ledger.rates[0], now[0]);
+            t.motor_j += trap(ledger.rates[1], now[1]);
+            t.output_j += trap(ledger.rates[2], now[2]);
+            t.shaft_j += trap(ledger.rates[3], now[3]);
+            t.tooth_j += trap(ledger.rates[4], now[4]);
+            t.duration_s += dt;
+            ledger.rates = now;
+        }
         Ok(())
     }
 
@@ -604,7 +956,7 @@ impl Integrator for ExactSplit<'_> {
                 );
             }
         }
-        Ok(())
+        super::check_stall(self.model, self)
     }
 
     fn set_tooth(&mut self, gear: usize, tooth: usize, deflection_m: f64, rate_m_s: f64) {
@@ -617,10 +969,51 @@ impl Integrator for ExactSplit<'_> {
         let x = &mut self.chains[c.chain].x;
         x[c.base + 2] += du;
         x[c.base + 3] += dv;
-        let _ = self.evaluate_contacts();
+        self.omega_prev = None;
+        self.probes.iter_mut().for_each(|p| p.valid = false);
+        let _ = self.evaluate();
     }
 
     fn stats(&self) -> SolverStats {
         self.stats
+    }
+
+    fn start_ledger(&mut self) -> bool {
+        self.ledger = Some(Ledger { totals: EnergyLedger::default(), rates: self.ledger_rates() });
+        true
+    }
+
+    fn ledger(&self) -> Option<EnergyLedger> {
+        self.ledger.map(|l| l.totals)
+    }
+
+    fn run_warnings(&self) -> Vec<Warning> {
+        let mut out = Vec::new();
+        for (mi, ms) in self.meshes.iter().enumerate() {
+            if ms.capped > 0 {
+                out.push(Warning {
+                    code: "damper-capped",
+                    field: format!("meshes.{mi}.restitution"),
+                    message: format!(
+                        "the Lankarani-Nikravesh damper of mesh {} was capped at the dead-beat value 2 mu / dt in {} contact evaluations of the steady state: at dt = {} s the law's damping (restitution, approach_velocity_floor_m_s) is stronger than the step can resolve, so the step, not the law, sets it there; reduce sim.dt_s, or set meshes.{mi}.impact_threshold_m_s and a mesh_damping_ratio for sustained contact",
+                        mi + 1,
+                        ms.capped,
+                        self.dt
+                    ),
+                });
+            }
+            if ms.hard_entries > 0 {
+                out.push(Warning {
+                    code: "hard-engagement",
+                    field: format!("meshes.{mi}.tip_relief.amount_m"),
+                    message: format!(
+                        "{} tooth pairs of mesh {} entered the contact zone already overlapping in the steady state: the tip relief is smaller than the loaded deflection, so those pairs switch in under load; raise tip_relief.amount_m or lower the load",
+                        ms.hard_entries,
+                        mi + 1
+                    ),
+                });
+            }
+        }
+        out
     }
 }

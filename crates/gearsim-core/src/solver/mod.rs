@@ -30,8 +30,15 @@ pub trait StateView {
     fn motor_torque_n_m(&self) -> f64;
     /// Angle \[rad\] and angular velocity \[rad/s\] of DOF `dof` of chain `chain`.
     fn dof(&self, chain: usize, dof: usize) -> (f64, f64);
-    /// Angular acceleration of a gear hub \[rad/s^2\].
+    /// Angular acceleration of a gear hub \[rad/s^2\], as the integrator samples it (an
+    /// integrator may give the mean over the last step, see `exact`).
     fn gear_alpha(&self, gear: usize) -> f64;
+    /// The sampled deflection \[m\] and absolute acceleration \[m/s^2\] of a tooth the model's
+    /// signals watch, when the integrator samples them other than instantaneously (step
+    /// means); `None`: use the instantaneous state.
+    fn sampled_tooth(&self, _tooth: usize) -> Option<(f64, f64)> {
+        None
+    }
     /// Deflection `u = q - R phi` \[m\] and its rate \[m/s\] of global tooth `tooth`.
     fn tooth_deflection(&self, tooth: usize) -> (f64, f64);
     /// The flanks of mesh `mesh` in contact, with their penetration and force.
@@ -51,6 +58,108 @@ pub trait Integrator: StateView {
     fn set_tooth(&mut self, gear: usize, tooth: usize, deflection_m: f64, rate_m_s: f64);
     /// Counters of the work done so far (sub-steps, contact evaluations).
     fn stats(&self) -> SolverStats;
+    /// Starts the power ledger at the current state; `false` when this integrator keeps none.
+    fn start_ledger(&mut self) -> bool {
+        false
+    }
+    /// The energy flows since [`Self::start_ledger`].
+    fn ledger(&self) -> Option<EnergyLedger> {
+        None
+    }
+    /// Warnings about the run so far (a damper capped by the time step, a relief too small
+    /// for the load); the run loop adds them to the case's warnings.
+    fn run_warnings(&self) -> Vec<Warning> {
+        Vec::new()
+    }
+}
+
+/// Energy flows of a run since the ledger started \[J\], summed step by step. Divided by the
+/// ledger's duration they are the mean powers of the power balance ([`PowerBalance`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct EnergyLedger {
+    /// Duration \[s\].
+    pub duration_s: f64,
+    /// Air-gap power of the motor `M w0` (what the supply gives the rotor).
+    pub input_j: f64,
+    /// Power taken by the load `T_load omega`.
+    pub output_j: f64,
+    /// Rotor slip loss `M (w0 - omega)`.
+    pub motor_j: f64,
+    /// Shafts' Rayleigh damping `omega^T C omega`.
+    pub shaft_j: f64,
+    /// Teeth's damping `c u'^2`.
+    pub tooth_j: f64,
+    /// Lankarani-Nikravesh impact damping.
+    pub contact_j: f64,
+    /// Mesh dampers.
+    pub mesh_j: f64,
+    /// Flank friction `mu F |v_slide|`.
+    pub friction_j: f64,
+}
+
+/// Mean powers over a window \[W\]: what goes in, what comes out, the rate of change of the
+/// stored energy, what each dissipation takes, and the residual the model creates (positive)
+/// or loses unaccounted (negative): `input - output - kinetic_rate - sum(dissipated)`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct PowerBalance {
+    /// Motor air-gap power.
+    pub input_w: f64,
+    /// Power into the load.
+    pub output_w: f64,
+    /// Rate of change of the mechanical energy (kinetic, elastic, contact).
+    pub kinetic_rate_w: f64,
+    /// Dissipation by kind.
+    pub dissipated_w: Dissipation,
+    /// Unaccounted power.
+    pub residual_w: f64,
+}
+
+/// Dissipated powers by kind \[W\].
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Dissipation {
+    /// Lankarani-Nikravesh impact damping.
+    pub contact: f64,
+    /// Mesh dampers.
+    pub mesh: f64,
+    /// Teeth's damping.
+    pub tooth: f64,
+    /// Shafts' Rayleigh damping.
+    pub shaft: f64,
+    /// Flank friction.
+    pub friction: f64,
+    /// Rotor slip loss of the motor.
+    pub motor: f64,
+}
+
+impl PowerBalance {
+    /// The balance of `ledger`, given the mechanical energy at its start and end \[J\].
+    pub fn new(ledger: &EnergyLedger, energy_start_j: f64, energy_end_j: f64) -> Self {
+        let t = ledger.duration_s.max(f64::MIN_POSITIVE);
+        let d = Dissipation {
+            contact: ledger.contact_j / t,
+            mesh: ledger.mesh_j / t,
+            tooth: ledger.tooth_j / t,
+            shaft: ledger.shaft_j / t,
+            friction: ledger.friction_j / t,
+            motor: ledger.motor_j / t,
+        };
+        let (input_w, output_w) = (ledger.input_j / t, ledger.output_j / t);
+        let kinetic_rate_w = (energy_end_j - energy_start_j) / t;
+        let lost = d.contact + d.mesh + d.tooth + d.shaft + d.friction + d.motor;
+        PowerBalance {
+            input_w,
+            output_w,
+            kinetic_rate_w,
+            dissipated_w: d,
+            residual_w: input_w - output_w - kinetic_rate_w - lost,
+        }
+    }
+
+    /// Efficiency of the mechanical drive: power into the load over the motor's shaft power
+    /// (air-gap power less the slip loss) \[-\].
+    pub fn efficiency(&self) -> f64 {
+        self.output_w / (self.input_w - self.dissipated_w.motor)
+    }
 }
 
 impl<I: Integrator + ?Sized> IntegratorExt for I {}
@@ -94,7 +203,7 @@ pub struct SolverStats {
 }
 
 /// Counters of a finished run.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct RunStats {
     /// Time steps taken.
     pub steps: u64,
@@ -106,6 +215,10 @@ pub struct RunStats {
     pub steps_per_s: f64,
     /// The integrator's own counters.
     pub solver: SolverStats,
+    /// Power balance over the steady-state window, when the integrator keeps a ledger.
+    pub power: Option<PowerBalance>,
+    /// Warnings about the run (see [`Integrator::run_warnings`]).
+    pub warnings: Vec<Warning>,
 }
 
 /// Builds the model's configured integrator.
@@ -146,6 +259,30 @@ pub fn tooth_contact_force<V: StateView + ?Sized>(model: &Model, view: &V, tooth
     f
 }
 
+/// A stall: the motor turning backwards (driven by a load it cannot carry).
+pub fn check_stall<V: StateView + ?Sized>(model: &Model, view: &V) -> Result<(), SimError> {
+    let mo = &model.motor;
+    let c = mo.chain;
+    let omega = view.dof(c, model.chains[c].motor_dof.expect("motor chain has the motor DOF")).1;
+    if mo.enabled && omega < 0.0 && view.time_s() > 0.0 {
+        let law = match mo.law {
+            crate::config::MotorLaw::Kloss => format!(
+                "the Kloss characteristic gives at most its breakdown torque M_v = {} N m (at slip {})",
+                mo.breakdown_torque_n_m, mo.critical_slip
+            ),
+            crate::config::MotorLaw::Linear => "the linear characteristic".into(),
+        };
+        return Err(SimError::Stalled {
+            time_s: view.time_s(),
+            detail: format!(
+                "the motor speed fell to {omega:.3} rad/s: the load (load.torque_n_m = {} N m, reflected through the gears) is more than the motor can carry; {law}",
+                model.config.load.torque_n_m
+            ),
+        });
+    }
+    Ok(())
+}
+
 /// One value of a signal from the state.
 fn signal_value<V: StateView + ?Sized>(model: &Model, view: &V, source: Source) -> f64 {
     let gear_dof = |g: usize| view.dof(model.gears[g].chain, model.gears[g].dof);
@@ -158,23 +295,30 @@ fn signal_value<V: StateView + ?Sized>(model: &Model, view: &V, source: Source) 
         Source::GearAngle(g) => gear_dof(g).0,
         Source::GearOmega(g) => gear_dof(g).1,
         Source::GearAlpha(g) => view.gear_alpha(g),
-        Source::MeshForce(m) => view.contacts(m).iter().map(|c| c.sign * c.force).sum(),
+        Source::RotorOmega(r) => view.dof(model.rotors[r].chain, model.rotors[r].dof).1,
+        Source::MeshForce(m) => view.contacts(m).iter().map(|c| c.sign * c.force + c.hub_n).sum(),
         Source::MeshTe(m) => {
             let mesh = &model.meshes[m];
             let (a, b) = (&model.gears[mesh.driving], &model.gears[mesh.driven]);
             a.base_radius_m * gear_dof(mesh.driving).0 - b.base_radius_m * gear_dof(mesh.driven).0
         }
         Source::ToothDeflection { gear, tooth } => {
-            view.tooth_deflection(first_tooth(model, gear) + tooth).0
+            let t = first_tooth(model, gear) + tooth;
+            view.sampled_tooth(t).map_or_else(|| view.tooth_deflection(t).0, |s| s.0)
         }
         Source::ToothAccel { gear, tooth } => {
             let t = first_tooth(model, gear) + tooth;
-            let g = &model.gears[gear];
-            let (u, ud) = view.tooth_deflection(t);
-            (tooth_contact_force(model, view, t)
-                - g.tooth_stiffness_n_m[tooth] * u
-                - g.tooth_damping_n_s_m * ud)
-                / g.tooth_mass_kg
+            view.sampled_tooth(t).map_or_else(
+                || {
+                    let g = &model.gears[gear];
+                    let (u, ud) = view.tooth_deflection(t);
+                    (tooth_contact_force(model, view, t)
+                        - g.tooth_stiffness_n_m[tooth] * u
+                        - g.tooth_damping_n_s_m * ud)
+                        / g.tooth_mass_kg
+                },
+                |s| s.1,
+            )
         }
     }
 }
@@ -249,11 +393,17 @@ pub fn run(integ: &mut dyn Integrator, observer: &mut dyn Observer) -> Result<Ru
     observer.sample(integ.time_s(), &row);
     let mut steps = 0u64;
     let mut next_check = CHECK_EVERY_STEPS;
+    // The ledger starts at the first step at or after the steady-state start.
+    let ledger_step = (model.config.sim.steady_start_s / model.dt_s()).round() as u64;
+    let mut energy_start = None;
     for _ in 1..samples {
         for _ in 0..decimation {
+            if steps == ledger_step && integ.start_ledger() {
+                energy_start = Some(integ.energy_j());
+            }
             integ.step()?;
+            steps += 1;
         }
-        steps += decimation;
         if steps >= next_check {
             integ.check_state()?;
             next_check = steps + CHECK_EVERY_STEPS;
@@ -265,11 +415,16 @@ pub fn run(integ: &mut dyn Integrator, observer: &mut dyn Observer) -> Result<Ru
         }
     }
     let wall_s = started.elapsed().as_secs_f64();
+    let power = energy_start
+        .zip(integ.ledger())
+        .map(|(e0, ledger)| PowerBalance::new(&ledger, e0, integ.energy_j()));
     Ok(RunStats {
         steps,
         samples,
         wall_s,
         steps_per_s: steps as f64 / wall_s.max(1e-12),
         solver: integ.stats(),
+        power,
+        warnings: integ.run_warnings(),
     })
 }

@@ -38,6 +38,11 @@ pub struct Rk4<'m> {
     /// Per-tooth contact force of the latest right-hand side \[N\].
     tooth_force: Vec<f64>,
     gear_torque: Vec<f64>,
+    /// The contacts' torques on each hub (relief, friction, damper) of the latest
+    /// right-hand side \[N m\].
+    contact_torque: Vec<f64>,
+    flank_scratch: Vec<[Option<contact::FlankState>; MAX_CONTACTS]>,
+    seen_scratch: Vec<(usize, contact::FlankState)>,
     forces_gen: Vec<f64>,
     memory: Vec<PairMemory>,
     frozen: Vec<Option<(i64, i64)>>,
@@ -101,7 +106,7 @@ impl<'m> Rk4<'m> {
         }
         let mo = &model.motor;
         if mo.enabled {
-            y[motor_ix] = mo.c_v * (mo.w0_rad_s - model.chains[mo.chain].initial_omega_rad_s);
+            y[motor_ix] = mo.steady_torque_n_m(model.chains[mo.chain].initial_omega_rad_s);
         }
         for (gi, g) in model.gears.iter().enumerate() {
             let w = model.chains[g.chain].initial_omega_rad_s;
@@ -118,6 +123,9 @@ impl<'m> Rk4<'m> {
             y,
             tooth_force: vec![0.0; teeth],
             gear_torque: vec![0.0; model.gears.len()],
+            contact_torque: vec![0.0; model.gears.len()],
+            flank_scratch: vec![[None; MAX_CONTACTS]; model.meshes.len()],
+            seen_scratch: Vec::new(),
             forces_gen: vec![0.0; model.chains.iter().map(|c| c.dofs()).max().unwrap_or(0)],
             memory: vec![PairMemory::default(); model.meshes.len()],
             frozen: vec![None; model.meshes.len()],
@@ -158,13 +166,18 @@ impl<'m> Rk4<'m> {
     /// Calls `f(mesh, flank)` for every flank of every pair in every mesh's contact zone.
     fn for_each_flank(&self, y: &[f64], mut f: impl FnMut(usize, contact::FlankState)) {
         for (mi, mesh) in self.model.meshes.iter().enumerate() {
-            let zone = self.frozen[mi]
-                .unwrap_or_else(|| contact::zone(self.mesh_position(y, mi), mesh.contact_ratio));
+            let s = self.mesh_position(y, mi);
+            let r = self.model.gears[mesh.driving].base_radius_m;
+            let pos = contact::MeshPosition {
+                s,
+                s_rate: r * self.gear_angle(y, mesh.driving).1 / mesh.base_pitch_m,
+                zone: self.frozen[mi].unwrap_or_else(|| contact::zone(s, mesh.contact_ratio)),
+            };
             let first = (self.first_tooth[mesh.driving], self.first_tooth[mesh.driven]);
             contact::for_each_flank(
                 self.model,
                 mesh,
-                zone,
+                pos,
                 first,
                 |_, t| self.q(y, t),
                 |fl| f(mi, fl),
@@ -175,12 +188,16 @@ impl<'m> Rk4<'m> {
     /// After the state changed: record contact onsets, then evaluate the right-hand side at
     /// the state (the next step's first stage and what samples read).
     fn settle(&mut self) {
-        let mut seen = Vec::new();
+        let mut seen = std::mem::take(&mut self.seen_scratch);
+        seen.clear();
         self.for_each_flank(&self.y, |mi, fl| seen.push((mi, fl)));
-        for (mi, fl) in seen {
-            let floor = self.model.meshes[mi].approach_velocity_floor_m_s;
-            self.memory[mi].update(fl.m, fl.flank, fl.delta > 0.0, fl.rate, floor);
+        for &(mi, fl) in &seen {
+            self.memory[mi].update(fl.m, fl.flank, fl.delta > 0.0, fl.rate);
+            if fl.flank == contact::Flank::Coast || self.model.meshes[mi].coast_gap_m.is_none() {
+                self.memory[mi].seen(fl.m);
+            }
         }
+        self.seen_scratch = seen;
         self.rhs(self.time_s(), Source::State, 0);
     }
 
@@ -197,24 +214,36 @@ impl<'m> Rk4<'m> {
         let mut forces = std::mem::take(&mut self.tooth_force);
         let mut contacts = std::mem::take(&mut self.contacts_scratch);
         contacts.iter_mut().for_each(|c| c.n = 0);
+        let mut flanks = std::mem::take(&mut self.flank_scratch);
         self.for_each_flank(&y, |mi, fl| {
             if fl.delta <= 0.0 {
                 return;
             }
             let mesh = &model.meshes[mi];
-            let v_minus = self.memory[mi]
-                .v_minus(fl.m, fl.flank)
-                .unwrap_or(fl.rate.max(mesh.approach_velocity_floor_m_s));
-            let f = (contact::hertz(mesh, fl.delta) * (1.0 + mesh.ln_factor * fl.rate / v_minus))
-                .max(0.0);
+            let onset = self.memory[mi].onset(fl.m, fl.flank).unwrap_or(contact::Onset {
+                approach_m_s: fl.rate,
+                on_entry: false,
+                fresh: false,
+            });
+            let fe = contact::hertz(mesh, fl.delta);
+            let f = (fe + contact::ln_coefficient(mesh, fe, onset) * fl.rate).max(0.0);
             forces[fl.a] -= fl.sign * f;
             forces[fl.b] += fl.sign * f;
             let c = &mut contacts[mi];
-            c.list[c.n] =
-                ContactState { a: fl.a, b: fl.b, sign: fl.sign, delta: fl.delta, force: f };
+            c.list[c.n] = ContactState {
+                a: fl.a,
+                b: fl.b,
+                sign: fl.sign,
+                delta: fl.delta,
+                force: f,
+                hub_n: 0.0,
+            };
+            flanks[mi][c.n] = Some(fl);
             c.n += 1;
         });
         self.tooth_force = forces;
+        self.hub_torques(&y, &mut contacts, &flanks);
+        self.flank_scratch = flanks;
         if matches!(src, Source::State) {
             self.stats.contact_evaluations += contacts.iter().map(|c| c.n as u64).sum::<u64>();
             std::mem::swap(&mut self.contacts, &mut contacts);
@@ -235,13 +264,68 @@ impl<'m> Rk4<'m> {
                 dy[base + t_] = v;
                 dy[base + self.teeth + t_] = (spring + self.tooth_force[t_]) / g.tooth_mass_kg;
             }
-            self.gear_torque[gi] = torque;
+            self.gear_torque[gi] = torque + self.contact_torque[gi];
         }
         self.chain_derivatives(t, &y, &mut dy);
         self.k[k] = dy;
         match src {
             Source::State => self.y = y,
             Source::Stage => self.stage = y,
+        }
+    }
+
+    /// The contacts' torques on the hubs (relief reaction, friction, mesh damper) into
+    /// `contact_torque`, and the damper's share into each contact.
+    fn hub_torques(
+        &mut self,
+        y: &[f64],
+        contacts: &mut [MeshContacts],
+        flanks: &[[Option<contact::FlankState>; MAX_CONTACTS]],
+    ) {
+        let model = self.model;
+        self.contact_torque.iter_mut().for_each(|t| *t = 0.0);
+        for (mi, mesh) in model.meshes.iter().enumerate() {
+            let (ga, gb) = (&model.gears[mesh.driving], &model.gears[mesh.driven]);
+            let (omega_a, omega_b) =
+                (self.gear_angle(y, mesh.driving).1, self.gear_angle(y, mesh.driven).1);
+            let c = &mut contacts[mi];
+            let mut k = [0.0f64; MAX_CONTACTS];
+            for (i, ct) in c.list[..c.n].iter().enumerate() {
+                let (ta, tb) =
+                    (ct.a - self.first_tooth[mesh.driving], ct.b - self.first_tooth[mesh.driven]);
+                let fe = contact::hertz(mesh, ct.delta);
+                k[i] = contact::pair_stiffness(
+                    ga.tooth_stiffness_n_m[ta],
+                    gb.tooth_stiffness_n_m[tb],
+                    mesh,
+                    ct.delta,
+                    fe,
+                );
+            }
+            let k_mesh: f64 = k[..c.n].iter().sum();
+            let damper = contact::mesh_damper(mesh, k_mesh)
+                * (ga.base_radius_m * omega_a - gb.base_radius_m * omega_b);
+            for i in 0..c.n {
+                let ct = &mut c.list[i];
+                let share = if k_mesh > 0.0 { damper * k[i] / k_mesh } else { 0.0 };
+                let d = if ct.sign * (ct.sign * ct.force + share) < 0.0 {
+                    -ct.sign * ct.force
+                } else {
+                    share
+                };
+                ct.hub_n = d;
+                let fl = flanks[mi][i].as_ref().expect("a flank per contact");
+                let (a, b) = contact::hub_torques(
+                    model,
+                    mesh,
+                    fl,
+                    ct.force,
+                    ct.force + ct.sign * d,
+                    omega_a,
+                );
+                self.contact_torque[mesh.driving] += a - ga.base_radius_m * d;
+                self.contact_torque[mesh.driven] += b + gb.base_radius_m * d;
+            }
         }
     }
 
@@ -278,7 +362,7 @@ impl<'m> Rk4<'m> {
                 let mo = &model.motor;
                 let d = ch.motor_dof.expect("motor chain has the motor DOF");
                 dy[self.motor_ix] = if mo.enabled {
-                    (mo.c_v * (mo.w0_rad_s - y[ix.off + n + d]) - y[self.motor_ix]) / mo.d_v
+                    (mo.steady_torque_n_m(y[ix.off + n + d]) - y[self.motor_ix]) / mo.d_v
                 } else {
                     0.0
                 };
@@ -366,7 +450,7 @@ impl Integrator for Rk4<'_> {
                 location: format!("rk4 state {i}"),
                 detail: format!("value {}", self.y[i]),
             }),
-            None => Ok(()),
+            None => super::check_stall(self.model, self),
         }
     }
 

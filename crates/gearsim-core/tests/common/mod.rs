@@ -13,7 +13,7 @@ pub fn conservative_paper() -> ModelConfig {
         s.rayleigh_beta = 0.0;
     }
     for g in &mut c.gears {
-        g.tooth_damping_n_s_m = 0.0;
+        g.tooth_damping_n_s_m = Some(0.0);
     }
     for m in &mut c.meshes {
         m.restitution = 1.0;
@@ -27,7 +27,7 @@ pub fn lone_tooth(defect: f64, damping: f64) -> ModelConfig {
     c.gears.truncate(1);
     c.gears[0].teeth = 1;
     c.gears[0].inertia_kg_m2 = 1e12;
-    c.gears[0].tooth_damping_n_s_m = damping;
+    c.gears[0].tooth_damping_n_s_m = Some(damping);
     c.shafts.clear();
     c.meshes.clear();
     c.defects[0].size = Some(defect);
