@@ -24,7 +24,12 @@ fn run(cfg: &ModelConfig) -> Run {
     let mut buf = SignalBuffer::default();
     let stats = solver::simulate(&model, &mut buf).expect("runs");
     let from = buf.index_at(cfg.sim.steady_start_s);
-    Run { buf, from, power: stats.power.expect("exact-split keeps a ledger"), fs: cfg.sim.output_rate_hz }
+    Run {
+        buf,
+        from,
+        power: stats.power.expect("exact-split keeps a ledger"),
+        fs: cfg.sim.output_rate_hz,
+    }
 }
 
 /// Features of `signals` with the TSA on gear `gear`'s angle.
@@ -39,17 +44,23 @@ fn features(r: &Run, gear: &str, teeth: u32, signals: &[&str]) -> Vec<(String, f
         let w = &r.buf.get(n).unwrap()[r.from..];
         w.iter().sum::<f64>() / w.len() as f64 / (2.0 * std::f64::consts::PI)
     };
-    let meshes = [
-        gearsim_core::features::MeshRef {
-            name: "mesh1".into(),
-            driving_teeth: 30,
-            driven_teeth: 20,
-            driving_shaft_hz: mean("gear1_omega"),
-            driven_shaft_hz: mean("gear2_omega"),
-        },
-    ];
-    let case = CaseSignals { sample_rate_hz: r.fs, signals: &refs, meshes: &meshes, tachos: &tachos, seed: 0 };
-    let mut ex = FeatureExtractor::new(FeatureSettings { signals: vec!["*".into()], ..Default::default() }).unwrap();
+    let meshes = [gearsim_core::features::MeshRef {
+        name: "mesh1".into(),
+        driving_teeth: 30,
+        driven_teeth: 20,
+        driving_shaft_hz: mean("gear1_omega"),
+        driven_shaft_hz: mean("gear2_omega"),
+    }];
+    let case = CaseSignals {
+        sample_rate_hz: r.fs,
+        signals: &refs,
+        meshes: &meshes,
+        tachos: &tachos,
+        seed: 0,
+    };
+    let mut ex =
+        FeatureExtractor::new(FeatureSettings { signals: vec!["*".into()], ..Default::default() })
+            .unwrap();
     ex.extract(&case).unwrap().into_iter().map(|f| (f.name, f.value)).collect()
 }
 
@@ -75,14 +86,21 @@ fn main() {
     println!("rig, load {load} N m, {t_end} s, steady from 0.5 s");
     for (gear, teeth) in [("gear1", 30), ("gear2", 20)] {
         println!("\ndefect on tooth 1 of {gear}; TSA on {gear}");
-        println!("{:<6} {:>10} {:>10} | {:<12} {:>8} {:>8} {:>8} {:>8} {:>10}", "D", "residual", "eff %", "signal", "ER", "FM0", "FM4", "NA4", "GMF-f_g");
+        println!(
+            "{:<6} {:>10} {:>10} | {:<12} {:>8} {:>8} {:>8} {:>8} {:>10}",
+            "D", "residual", "eff %", "signal", "ER", "FM0", "FM4", "NA4", "GMF-f_g"
+        );
         for d in [0.0, 0.2, 0.5, 0.8] {
             let r = run(&base(gear, d, 10e-6));
             let f = features(&r, gear, teeth, &sigs);
             for (i, s) in sigs.iter().enumerate() {
                 let side = if gear == "gear1" { "lsb_driving" } else { "lsb_driven" };
                 let lead = if i == 0 {
-                    format!("{d:<6} {:>10.3} {:>10.3}", r.power.residual_w, 100.0 * r.power.efficiency())
+                    format!(
+                        "{d:<6} {:>10.3} {:>10.3}",
+                        r.power.residual_w,
+                        100.0 * r.power.efficiency()
+                    )
                 } else {
                     format!("{:<6} {:>10} {:>10}", "", "", "")
                 };
@@ -115,10 +133,56 @@ fn main() {
         let (x, y) = (get(&fa, name), get(&fb, name));
         println!("{name:<34} {x:>12.5e} {y:>12.5e} {:>+8.2} %", 100.0 * (x - y) / y);
     }
+    // Lines of the healthy TE spectrum above 1 % of the GMF line that are neither a shaft
+    // order of a gear nor a mesh harmonic.
+    let fs = a.fs;
+    let te = &a.buf.get("mesh1_te").unwrap()[a.from..];
+    let spec =
+        gearsim_core::features::amplitude_spectrum(te, fs, &FeatureSettings::default()).unwrap();
+    let mean_hz = |n: &str| {
+        let w = &a.buf.get(n).unwrap()[a.from..];
+        w.iter().sum::<f64>() / w.len() as f64 / (2.0 * std::f64::consts::PI)
+    };
+    let shafts = [mean_hz("gear1_omega"), mean_hz("gear2_omega"), mean_hz("gear4_omega")];
+    let gmfs = [30.0 * shafts[0], 30.0 * shafts[1]];
+    let gmf_amp = get(&fa, "mesh1_te__mesh1_h1_amp");
+    let (mut cand, mut peaks) = (Vec::new(), Vec::new());
+    gearsim_core::features::find_peaks(&spec, 64, 5.0, &mut cand, &mut peaks);
+    let tol = 3.0 * spec.df_hz;
+    let explained = |f: f64| {
+        shafts.iter().any(|&s| ((f / s).round() * s - f).abs() < tol)
+            || gmfs.iter().any(|&g| ((f / g).round() * g - f).abs() < tol)
+    };
+    let mut worst = (0.0, 0.0);
+    for p in &peaks {
+        if p.amplitude > 0.01 * gmf_amp && !explained(p.freq_hz) && p.amplitude > worst.1 {
+            worst = (p.freq_hz, p.amplitude);
+        }
+    }
+    let largest_other = peaks
+        .iter()
+        .filter(|p| !explained(p.freq_hz) && p.freq_hz > 1.0)
+        .map(|p| (p.freq_hz, p.amplitude))
+        .fold((0.0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+    println!(
+        "healthy TE: GMF line {gmf_amp:.3e} m; lines above 1 % of it that are no shaft order or mesh harmonic: {}; largest such line {:.1} Hz at {:.2e} of the GMF line",
+        if worst.1 > 0.0 {
+            format!("{:.1} Hz ({:.2e})", worst.0, worst.1 / gmf_amp)
+        } else {
+            "none".into()
+        },
+        largest_other.0,
+        largest_other.1 / gmf_amp
+    );
     let p = a.power;
     println!(
         "\npower at dt 10 us: input {:.1} W, output {:.1} W, kinetic rate {:.2} W, residual {:.3} W ({:.2e} of input), efficiency {:.3} %",
-        p.input_w, p.output_w, p.kinetic_rate_w, p.residual_w, p.residual_w / p.input_w, 100.0 * p.efficiency()
+        p.input_w,
+        p.output_w,
+        p.kinetic_rate_w,
+        p.residual_w,
+        p.residual_w / p.input_w,
+        100.0 * p.efficiency()
     );
     println!("dissipated: {:?}", p.dissipated_w);
 }

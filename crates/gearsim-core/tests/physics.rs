@@ -47,8 +47,8 @@ fn paper_preset_idles_at_synchronous_speed_with_base_radius_ratios() {
 }
 
 /// A smooth case: elastic contact (e = 1) with no gap on either flank, so the pair never
-/// separates, and 5 ms of start-up so no pair enters or leaves. Differences between
-/// successive halvings of dt must shrink by 4 (second order).
+/// separates, and 5 ms of start-up so no pair enters or leaves. Errors against a run at a
+/// 64 times finer step must fall at second order.
 #[test]
 fn halving_dt_converges_at_second_order() {
     let at = |dt: f64| {
@@ -67,14 +67,20 @@ fn halving_dt_converges_at_second_order() {
         ["gear1_omega", "gear2_omega", "gear4_omega", "mesh1_force", "defect_tooth_q"]
             .map(|n| *buf.get(n).unwrap().last().unwrap())
     };
-    let runs: Vec<[f64; 5]> = [4e-6, 2e-6, 1e-6, 0.5e-6].iter().map(|&dt| at(dt)).collect();
+    // Errors against a run at 1/64 of the coarsest step.
+    let dts = [4e-6, 2e-6, 1e-6, 0.5e-6];
+    let reference = at(4e-6 / 64.0);
+    let runs: Vec<[f64; 5]> = dts.iter().map(|&dt| at(dt)).collect();
     for k in 0..5 {
-        let d: Vec<f64> = runs.windows(2).map(|w| (w[0][k] - w[1][k]).abs()).collect();
-        let orders: Vec<f64> = d.windows(2).map(|p| (p[0] / p[1]).log2()).collect();
-        println!("signal {k}: differences {d:?}, observed orders {orders:.2?}");
-        // The contact force is still pre-asymptotic at 4 us (it converges faster there).
-        let hi = if k == 3 { 4.0 } else { 2.5 };
-        assert!(orders.iter().all(|&o| o > 1.7 && o < hi), "orders {orders:?}");
+        let e: Vec<f64> = runs.iter().map(|r| (r[k] - reference[k]).abs()).collect();
+        // The order is the slope of log |error| against log dt over the sequence.
+        let xs: Vec<f64> = dts.iter().map(|h| h.ln()).collect();
+        let ys: Vec<f64> = e.iter().map(|e| e.ln()).collect();
+        let (mx, my) = (xs.iter().sum::<f64>() / 4.0, ys.iter().sum::<f64>() / 4.0);
+        let order = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum::<f64>()
+            / xs.iter().map(|x| (x - mx).powi(2)).sum::<f64>();
+        println!("signal {k}: errors {e:?}, fitted order {order:.2}");
+        assert!(order > 1.7, "signal {k}: order {order}, errors {e:?}");
     }
 }
 

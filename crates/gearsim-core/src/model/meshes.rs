@@ -120,10 +120,23 @@ impl Relief {
         if self.parabolic {
             (self.amount_m * x * x, self.amount_m * 2.0 * x * dx)
         } else {
-            (self.amount_m * x, self.amount_m * dx)
+            // Linear, with its start rounded by a parabola over the first ROUNDING of the
+            // relief (value and slope continuous), as ground reliefs are.
+            let b = LINEAR_RELIEF_ROUNDING;
+            let scale = self.amount_m / (1.0 - 0.5 * b);
+            if x < b {
+                (scale * x * x / (2.0 * b), scale * x / b * dx)
+            } else {
+                (scale * (x - 0.5 * b), scale * dx)
+            }
         }
     }
 }
+
+/// Fraction of a linear relief's length over which its start is rounded (a parabola meeting
+/// the straight relief with equal slope), so the relief's reaction on the hub does not jump
+/// where the relief begins.
+pub const LINEAR_RELIEF_ROUNDING: f64 = 0.2;
 
 /// A viscous damper on the line of action between the two hubs.
 #[derive(Debug, Clone, Copy, PartialEq)]

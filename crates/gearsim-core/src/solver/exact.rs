@@ -23,18 +23,22 @@
 //! rounding: no numerical damping, no period error. The splitting is second order where
 //! contacts are smooth.
 //!
-//! **Samples of stiff quantities are step means.** Between kicks a loaded tooth rings about
-//! its load (the impulses are applied at the step's ends), so its deflection at a step
-//! boundary is not its mean: under a constant force `F` it sits at `F/k (x cot x)`,
-//! `x = w h / 2`, 2.5 % short for the paper's tooth at 10 us, and a hub acceleration read from
-//! the boundary state carries that bias times the transmitted torque. What the scheme gets
-//! exactly is the momentum: over a step a hub's speed changes by exactly the integral of its
-//! torque, a tooth's velocity by its impulses less the integral of its spring force. So the
-//! hub and tooth accelerations are sampled as the mean over the step that ends at the sample,
-//! `(v(t_n) - v(t_n - h)) / h`, and the watched teeth's deflections as their step mean from
-//! the momentum balance `int k u dt = J - m dv - c du`: means that are right whatever the load
-//! (they telescope), at the price of the step's boxcar (`sinc(pi f h)`: -0.1 dB at 8.7 kHz,
-//! -0.6 dB at 20 kHz at 10 us) and a half-step delay.
+//! **Loaded teeth without bias.** Between kicks a loaded tooth rings about its load (the
+//! impulses come at the step's ends), so under a constant force `F` kick-drift-kick holds it
+//! at `F/k (x cot x)` at the step boundaries, `x = w h / 2`: 2.5 % short for the paper's tooth
+//! at 10 us, which biases every penetration, the transmission error and the deflections read
+//! from the boundary state. Two things fix it without losing what the scheme gets exactly:
+//!
+//! * the impulse on a tooth's own state `w_i` is scaled by the factor that puts the discrete
+//!   fixed point at `F/k` (`tan(x) / x` undamped; computed from the class's propagator), so
+//!   penetrations and deflections at the boundaries are right under load; the class sum `W`
+//!   that the hub sees keeps the plain impulse, so over every step the hub receives exactly the
+//!   contact's momentum (the tooth's `w_i` and the hub's `W` then differ by O(h^2), only in
+//!   how the tooth rings within a step);
+//! * hub and tooth accelerations are sampled as the mean over the step that ends at the
+//!   sample, `(v(t_n) - v(t_n - h)) / h`, which telescopes to the exact mean whatever the load
+//!   (at the price of the step's boxcar, `sinc(pi f h)`: -0.1 dB at 8.7 kHz, -0.6 dB at
+//!   20 kHz at 10 us, and a half-step delay).
 
 use nalgebra::DMatrix;
 
@@ -69,6 +73,8 @@ struct Class {
     base: usize,
     /// Exact propagator of `m w'' + c w' + k w = 0` over `dt / 2^level`, row-major 2x2.
     prop: [[f64; 4]; LEVELS],
+    /// Impulse filter on `w_i` per level (see the module doc): 1 + O((w h)^2).
+    filter: [f64; LEVELS],
 }
 
 struct GearIx {
@@ -145,17 +151,14 @@ struct MeshSys {
     hard_entries: u64,
 }
 
-/// A sampled tooth: its state at the previous step boundary and the contact impulse it has
-/// received since, for the step means of its deflection and acceleration.
+/// A sampled tooth: its absolute velocity at the previous step boundary, for the step mean of
+/// its acceleration.
 #[derive(Clone, Copy, Default)]
 struct Probe {
     tooth: usize,
     gear: usize,
-    /// Deflection \[m\] and absolute velocity \[m/s\] at the previous boundary.
-    u_prev: f64,
+    /// Absolute velocity \[m/s\] at the previous boundary.
     v_prev: f64,
-    /// Contact impulse since the previous boundary \[N s\].
-    impulse: f64,
     /// Whether a step has been taken since the probe was set.
     valid: bool,
 }
@@ -207,6 +210,23 @@ fn exp_2x2(k: f64, c: f64, m: f64, dt: f64) -> [f64; 4] {
     [e[(0, 0)], e[(0, 1)], e[(1, 0)], e[(1, 1)]]
 }
 
+/// The impulse filter of a tooth class (see the module doc): the factor on a half-step
+/// impulse `F h / 2` on `w_i` that puts the fixed point of kick, propagate `p` over `h`, kick
+/// at the static deflection `F / k`. Undamped it is `tan(x) / x`, `x = w h / 2`.
+fn impulse_filter(k: f64, m: f64, p: &[f64; 4], h: f64) -> f64 {
+    let x = 0.5 * h * (k / m).sqrt();
+    if x < 1e-3 {
+        return 1.0 + x * x / 3.0;
+    }
+    // Fixed point w* of w <- P (w + g) + g with g = (0, a): (I - P) w* = (P + I) g. For a = 1,
+    // w*_0 = [(I - P)^-1 (P + I) e_1]_0; the filter scales a so that w*_0 = F / k.
+    let (i00, i01, i10, i11) = (1.0 - p[0], -p[1], -p[2], 1.0 - p[3]);
+    let (r0, r1) = (p[1], p[3] + 1.0);
+    let w0 = (i11 * r0 - i01 * r1) / (i00 * i11 - i01 * i10);
+    // a = 1 / (k w0) is the velocity kick per unit force; the plain one is h / (2 m).
+    (1.0 / (k * w0)) / (0.5 * h / m)
+}
+
 /// The exact-split integrator's warning about the time step: when even the deepest
 /// sub-cycling of the contact impulses would not resolve a mesh's contact mode at a force of
 /// three times the motor's breakdown torque (or the load) over the smallest base radius.
@@ -253,8 +273,17 @@ fn tooth_classes(model: &Model) -> (Vec<Class>, Vec<usize>) {
                 None => {
                     let (m, c) = (g.tooth_mass_kg, g.tooth_damping_n_s_m);
                     let h = |l: usize| dt / (1u64 << l) as f64;
-                    let prop = std::array::from_fn(|l| exp_2x2(k, c, m, h(l)));
-                    classes.push(Class { gear: gi, chain: g.chain, k, count: 0, base: 0, prop });
+                    let prop: [[f64; 4]; LEVELS] = std::array::from_fn(|l| exp_2x2(k, c, m, h(l)));
+                    let filter = std::array::from_fn(|l| impulse_filter(k, m, &prop[l], h(l)));
+                    classes.push(Class {
+                        gear: gi,
+                        chain: g.chain,
+                        k,
+                        count: 0,
+                        base: 0,
+                        prop,
+                        filter,
+                    });
                     classes.len() - 1
                 }
             };
@@ -532,9 +561,8 @@ impl<'m> ExactSplit<'m> {
         self.omega_prev = Some(omega);
         for i in 0..self.probes.len() {
             let p = self.probes[i];
-            let (u, _) = self.tooth_deflection(p.tooth);
             let (_, v) = self.tooth_abs(p.gear, p.tooth);
-            self.probes[i] = Probe { u_prev: u, v_prev: v, impulse: 0.0, valid: true, ..p };
+            self.probes[i] = Probe { v_prev: v, valid: true, ..p };
         }
     }
 
@@ -759,12 +787,9 @@ impl<'m> ExactSplit<'m> {
     #[inline]
     fn apply_impulse(&mut self, g: usize, t: usize, j: f64) {
         let dv = j / self.gears[g].m;
-        self.wd[t] += dv;
         let c = &self.classes[self.tooth_class[t]];
+        self.wd[t] += dv * c.filter[self.level];
         self.chains[c.chain].x[c.base + 3] += dv;
-        if let Some(p) = self.probe_of[t] {
-            self.probes[p].impulse += j;
-        }
     }
 
     fn drift(&mut self) {
@@ -867,14 +892,8 @@ impl StateView for ExactSplit<'_> {
         if !p.valid {
             return None;
         }
-        let g = &self.model.gears[p.gear];
-        let k = g.tooth_stiffness_n_m[tooth - self.gears[p.gear].first_tooth];
-        let (u, _) = self.tooth_deflection(tooth);
         let (_, v) = self.tooth_abs(p.gear, tooth);
-        let m = g.tooth_mass_kg;
-        // int (k u + c u') dt = J - m dv over the step.
-        let spring = p.impulse - m * (v - p.v_prev) - g.tooth_damping_n_s_m * (u - p.u_prev);
-        Some((spring / (k * self.dt), (v - p.v_prev) / self.dt))
+        Some((self.tooth_deflection(tooth).0, (v - p.v_prev) / self.dt))
     }
 
     #[inline]
