@@ -1,5 +1,18 @@
 //! `gearsim`: the command-line program over `gearsim-core` and `sweep`. Glue only: parse
 //! arguments, load configs, call the libraries, print or write results.
+//!
+//! A closed stdout (`gearsim preset paper | head -1`) is not an error: the reader wanted no more.
+//! Commands print through [`outln!`], whose `io::Error` ends the command; [`main`] turns a broken
+//! pipe into exit code 0, and a panic hook does the same for code that prints with `println!`.
+
+/// `println!` that returns the write's `io::Result` instead of panicking, so a closed pipe ends
+/// the command quietly (see [`main`]).
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*)
+    }};
+}
 
 mod plots;
 mod preset;
@@ -109,9 +122,37 @@ fn run() -> Result<ExitCode> {
     }
 }
 
+/// Whether `e` is, at its root, a write to a closed pipe.
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
+/// `println!` panics when stdout is a closed pipe; that panic means "the reader is gone", so the
+/// process ends quietly with exit code 0 instead of printing a panic message.
+fn exit_quietly_on_closed_stdout() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if msg.starts_with("failed printing to stdout") && msg.contains("Broken pipe") {
+            std::process::exit(0);
+        }
+        default(info);
+    }));
+}
+
 fn main() -> ExitCode {
+    exit_quietly_on_closed_stdout();
     match run() {
         Ok(code) => code,
+        Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::from(2)

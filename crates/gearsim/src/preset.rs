@@ -14,7 +14,8 @@ pub fn run(name: &str) -> Result<ExitCode> {
             gearsim_core::presets::PRESETS.join(", ")
         )
     })?;
-    print!("{}", commented_toml(&cfg.to_toml_string(), name));
+    use std::io::Write as _;
+    std::io::stdout().lock().write_all(commented_toml(&cfg.to_toml_string(), name).as_bytes())?;
     Ok(ExitCode::SUCCESS)
 }
 

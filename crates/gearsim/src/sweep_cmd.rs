@@ -299,44 +299,44 @@ pub fn run_sweep(args: &SweepArgs) -> Result<ExitCode> {
 
 fn dry_run(sweep: &Sweep, shard: Shard, source: &str, threads: usize) -> Result<ExitCode> {
     let d = sweep::dry_run(sweep, shard, threads, 10)?;
-    println!("spec `{}` (hash {}): {} cases", sweep.spec.name, &sweep.hash[..12], d.total);
-    println!("shard {shard} ({source}): {} cases", d.selected);
+    outln!("spec `{}` (hash {}): {} cases", sweep.spec.name, &sweep.hash[..12], d.total)?;
+    outln!("shard {shard} ({source}): {} cases", d.selected)?;
     let names: Vec<&str> = sweep.spec.axes.iter().map(|a| a.name.as_str()).collect();
-    println!("axes: {}", if names.is_empty() { "(none)".into() } else { names.join(", ") });
-    println!("feature columns: {}", sweep.feature_columns.len());
+    outln!("axes: {}", if names.is_empty() { "(none)".into() } else { names.join(", ") })?;
+    outln!("feature columns: {}", sweep.feature_columns.len())?;
     if let Some(w) = &sweep.spec.waveforms {
-        println!(
+        outln!(
             "waveforms: {} from {} s for {} s at {} Hz",
             w.signals.join(", "),
             w.start_s,
             w.duration_s,
             w.rate_hz
-        );
+        )?;
     }
-    println!("first cases:");
+    outln!("first cases:")?;
     for (i, id, desc) in &d.first {
-        println!("  case {i:>6}  {id}  {desc}");
+        outln!("  case {i:>6}  {id}  {desc}")?;
     }
     if d.selected > d.first.len() as u64 {
-        println!("  ... {} more", d.selected - d.first.len() as u64);
+        outln!("  ... {} more", d.selected - d.first.len() as u64)?;
     }
     if d.steps_per_s.is_finite() {
-        println!(
+        outln!(
             "calibration: {:.0} steps/s on one thread (a short run of the shard's first case)",
             d.steps_per_s
-        );
-        println!(
+        )?;
+        outln!(
             "estimate: {:.3e} steps in all -> about {} on {} (solver time; features and I/O add little)",
             d.total_steps,
             fmt_duration(d.estimate_s),
             threads_text(threads.min(d.selected.max(1) as usize))
-        );
+        )?;
     } else {
-        println!(
+        outln!(
             "calibration: the first case did not run to the end (diverged or failed): no estimate"
-        );
+        )?;
     }
-    println!("dry run: nothing written");
+    outln!("dry run: nothing written")?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -345,24 +345,25 @@ pub fn run_merge(args: &MergeArgs) -> Result<ExitCode> {
     let opts = MergeOptions { compact: args.compact, rows_per_file: args.rows_per_file.max(1) };
     let r = sweep::merge(&args.dir, &opts)?;
     let sweep = sweep::merge::dataset_sweep(&args.dir)?;
-    println!("merge {}: {} of {} cases present", args.dir.display(), r.present, r.total);
+    outln!("merge {}: {} of {} cases present", args.dir.display(), r.present, r.total)?;
     if r.recovered > 0 {
-        println!("recovered {} rows from the journals of interrupted runs", r.recovered);
+        outln!("recovered {} rows from the journals of interrupted runs", r.recovered)?;
     }
     let counts: Vec<String> = r.status_counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
     if !counts.is_empty() {
-        println!("status: {}", counts.join(", "));
+        outln!("status: {}", counts.join(", "))?;
     }
-    let show = |what: &str, list: Vec<String>| {
+    let show = |what: &str, list: Vec<String>| -> std::io::Result<()> {
         if !list.is_empty() {
-            println!("{what}: {}", list.len());
+            outln!("{what}: {}", list.len())?;
             for l in list.iter().take(20) {
-                println!("  {l}");
+                outln!("  {l}")?;
             }
             if list.len() > 20 {
-                println!("  ... {} more (all in _manifest.json)", list.len() - 20);
+                outln!("  ... {} more (all in _manifest.json)", list.len() - 20)?;
             }
         }
+        Ok(())
     };
     show(
         "missing cases",
@@ -370,7 +371,7 @@ pub fn run_merge(args: &MergeArgs) -> Result<ExitCode> {
             .iter()
             .map(|&i| format!("case {i}: {}", sweep.describe(&sweep.plan.case(i))))
             .collect(),
-    );
+    )?;
     show(
         "duplicate cases",
         r.duplicates
@@ -380,21 +381,21 @@ pub fn run_merge(args: &MergeArgs) -> Result<ExitCode> {
                 format!("case {i} in {}", names.join(", "))
             })
             .collect(),
-    );
+    )?;
     show(
         "unexpected rows (case id not of this spec)",
         r.unexpected.iter().map(|(i, id)| format!("case {i}: id {id}")).collect(),
-    );
+    )?;
     if let Some(d) = &r.values_digest {
-        println!("values digest: {d}");
+        outln!("values digest: {d}")?;
     }
     if let Some(d) = &r.waveforms_digest {
-        println!("waveforms digest: {d} ({} rows)", r.waveform_rows);
+        outln!("waveforms digest: {d} ({} rows)", r.waveform_rows)?;
     }
-    println!("case id digest: {}", r.case_id_digest);
+    outln!("case id digest: {}", r.case_id_digest)?;
     if r.compacted {
-        println!("compacted into {} files", r.files.len());
+        outln!("compacted into {} files", r.files.len())?;
     }
-    println!("manifest: {}", args.dir.join("_manifest.json").display());
+    outln!("manifest: {}", args.dir.join("_manifest.json").display())?;
     Ok(if r.complete() { ExitCode::SUCCESS } else { ExitCode::from(EXIT_NOT_OK) })
 }
