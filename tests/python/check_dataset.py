@@ -29,6 +29,9 @@ LEAD = [
     ("wall_s", pa.float64()),
     ("seed", pa.uint64()),
     ("repeat", pa.uint32()),
+    ("diverged_t_s", pa.float64()),
+    ("diverged_step", pa.uint64()),
+    ("diverged_at", pa.string()),
 ]
 AXIS_TYPES = {"float64": pa.float64(), "int64": pa.int64(), "utf8": pa.string(), "boolean": pa.bool_()}
 DUCK_AXIS_TYPES = {"float64": "DOUBLE", "int64": "BIGINT", "utf8": "VARCHAR", "boolean": "BOOLEAN"}
@@ -105,6 +108,21 @@ def main(root):
     first_feature = table.column(feature_cols[0]).to_pylist()
     check(all(first_feature[i] is None for i, s in enumerate(status) if s != "ok"), "features are null for rows not ok")
     check(all(w >= 0 for w in table.column("wall_s").to_pylist()), "wall_s >= 0")
+    # Divergence columns: set exactly on diverged rows, consistent with the error message.
+    dt = table.column("diverged_t_s").to_pylist()
+    ds = table.column("diverged_step").to_pylist()
+    da = table.column("diverged_at").to_pylist()
+    t_end = spec["base"]["sim"]["t_end_s"]
+    for i, s in enumerate(status):
+        div = s == "diverged"
+        check((dt[i] is not None) == div and (ds[i] is not None) == div and (da[i] is not None) == div,
+              f"row {i} ({s}): diverged_* columns are set exactly when diverged")
+        if div:
+            check(0 <= dt[i] <= t_end and ds[i] >= 0 and len(da[i]) > 0,
+                  f"row {i}: diverged_t_s {dt[i]} in [0, {t_end}], step {ds[i]}, at {da[i]!r}")
+            check(f"(step {ds[i]})" in errors[i] and da[i] in errors[i],
+                  f"row {i}: error message names the step and place ({errors[i]!r})")
+    check(schema.field("diverged_t_s").metadata.get(b"unit") == b"s", "diverged_t_s carries unit s")
     for p in files:
         m = pq.read_metadata(p).metadata
         for k in FILE_KEYS:
@@ -117,7 +135,9 @@ def main(root):
     # --- waveforms
     wspec = spec.get("waveforms")
     wfiles = parts(os.path.join(root, "waveforms"))
-    if wspec:
+    if wspec and not wfiles:
+        check(not ok_rows, "no waveform files only when no case is ok")
+    elif wspec:
         w = pq.read_table(wfiles)
         check(w.num_rows == len(ok_rows), f"one waveform row per ok case ({w.num_rows} vs {len(ok_rows)})")
         check(w.schema.names[:2] == ["case_index", "case_id"], "waveforms keyed by case_index, case_id")
@@ -139,7 +159,8 @@ def main(root):
     check(n == (total, total), f"DuckDB: {n} rows and distinct ids == {total}")
     types = dict((r[0], r[1]) for r in con.execute(f"DESCRIBE SELECT * FROM read_parquet('{glob_cases}')").fetchall())
     for name, want in [("case_index", "UBIGINT"), ("case_id", "VARCHAR"), ("status", "VARCHAR"), ("wall_s", "DOUBLE"),
-                       ("seed", "UBIGINT"), ("repeat", "UINTEGER")]:
+                       ("seed", "UBIGINT"), ("repeat", "UINTEGER"), ("diverged_t_s", "DOUBLE"),
+                       ("diverged_step", "UBIGINT"), ("diverged_at", "VARCHAR")]:
         check(types.get(name) == want, f"DuckDB: {name} is {want} (got {types.get(name)})")
     for a in axes:
         check(types.get(a["name"]) == DUCK_AXIS_TYPES[a["type"]], f"DuckDB: axis {a['name']} type")
@@ -150,10 +171,14 @@ def main(root):
     check(len(kv) == len(files) and all(v == spec_hash for _, v in kv), "DuckDB: gearsim.spec_hash in every file")
     by_status = dict(con.execute(f"SELECT status, count(*) FROM read_parquet('{glob_cases}') GROUP BY status").fetchall())
     check(sum(by_status.values()) == total, f"DuckDB: statuses {by_status}")
+    n_div = con.execute(
+        f"SELECT count(*) FROM read_parquet('{glob_cases}') WHERE diverged_step IS NOT NULL AND status = 'diverged'"
+    ).fetchone()[0]
+    check(n_div == by_status.get("diverged", 0), f"DuckDB: {n_div} rows with diverged_step == diverged rows")
     if axes:
         a = axes[0]["name"]
         con.execute(f'SELECT "{a}", avg("{feature_cols[0]}") FROM read_parquet(\'{glob_cases}\') GROUP BY 1').fetchall()
-    if wspec:
+    if wspec and wfiles:
         glob_w = os.path.join(root, "waveforms", "*.parquet")
         wtypes = dict((r[0], r[1]) for r in con.execute(f"DESCRIBE SELECT * FROM read_parquet('{glob_w}')").fetchall())
         for s in wspec["signals"]:

@@ -2,7 +2,7 @@
 //! arguments, load configs, call the libraries, print or write results.
 //!
 //! A closed stdout (`gearsim preset paper | head -1`) is not an error: the reader wanted no more.
-//! Commands print through [`outln!`], whose `io::Error` ends the command; [`main`] turns a broken
+//! Commands print through `outln!`, whose `io::Error` ends the command; [`main`] turns a broken
 //! pipe into exit code 0, and a panic hook does the same for code that prints with `println!`.
 
 /// `println!` that returns the write's `io::Result` instead of panicking, so a closed pipe ends
@@ -69,7 +69,7 @@ pub struct ModelArgs {
     /// Override a config value by dotted path, e.g. `defects.0.size=0.5` (repeatable).
     #[arg(long = "set", value_name = "PATH=VALUE")]
     pub overrides: Vec<String>,
-    /// Simulated duration [s] (shorthand for --set sim.t_end_s=...).
+    /// Simulated duration in seconds (shorthand for --set sim.t_end_s=...).
     #[arg(long)]
     pub t_end: Option<f64>,
 }

@@ -41,7 +41,7 @@ pub struct SweepArgs {
     /// Dataset directory (created; shards of one sweep share it).
     #[arg(long, required_unless_present = "dry_run")]
     pub out: Option<PathBuf>,
-    /// Worker threads [default: SLURM_CPUS_PER_TASK, else all cores].
+    /// Worker threads (default: SLURM_CPUS_PER_TASK, else all cores).
     #[arg(long)]
     pub threads: Option<usize>,
     /// Run shard I of N: the cases with case_index % N == I [default: from

@@ -185,6 +185,19 @@ fn a_diverging_case_is_a_row_and_the_others_finish() {
     assert!(e.contains("case 1: diverged"), "{e}");
     let r = rows(&d.join("out"));
     assert_eq!(r, vec![(0, "ok".into()), (1, "diverged".into()), (2, "ok".into())]);
+    // Where and when it diverged are columns, null on the other rows.
+    for (i, status, error, t, step, at) in divergence_rows(&d.join("out")) {
+        if status == "diverged" {
+            let (t, step, at, error) = (t.unwrap(), step.unwrap(), at.unwrap(), error.unwrap());
+            assert!(
+                t > 0.0 && t <= 0.05 && step > 0 && !at.is_empty(),
+                "case {i}: {t} {step} {at}"
+            );
+            assert!(error.contains(&format!("(step {step})")) && error.contains(&at), "{error}");
+        } else {
+            assert_eq!((t, step, at), (None, None, None), "case {i}");
+        }
+    }
     let m = merge(&d.join("out"), &[]);
     assert!(m.complete, "a diverged case is present: {m:?}");
     assert_eq!(m.status_counts["diverged"], 1);

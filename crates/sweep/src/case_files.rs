@@ -37,7 +37,7 @@ fn provenance(config_json: &str, units: BTreeMap<String, String>) -> Vec<KeyValu
     ]
 }
 
-/// Writes `signals.parquet`: `t_s` [s] then every signal, units in the columns' field
+/// Writes `signals.parquet`: `t_s` \[s\] then every signal, units in the columns' field
 /// metadata and in the file's `gearsim.units` key-value metadata.
 pub fn write_signals(
     path: &Path,

@@ -94,8 +94,10 @@ impl Dist {
                 Value::Float(mean + sd * inverse_normal_cdf(u.clamp(1e-16, 1.0 - 1e-16)))
             }
             Dist::Int([lo, hi]) => {
-                let span = (hi - lo + 1) as f64;
-                Value::Int((lo + (u * span).floor() as i64).min(*hi))
+                // i128: `hi - lo + 1` of two i64 may not fit an i64.
+                let span = (i128::from(*hi) - i128::from(*lo) + 1) as f64;
+                let k = ((u * span).floor() as i128).min(i128::from(*hi) - i128::from(*lo));
+                Value::Int((i128::from(*lo) + k) as i64)
             }
             Dist::Choice(values) => {
                 let k = ((u * values.len() as f64).floor() as usize).min(values.len() - 1);

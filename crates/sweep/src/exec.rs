@@ -35,11 +35,11 @@ pub fn feature_columns(
 pub struct WaveformWindow {
     /// Signal names to keep, in order.
     pub signals: Vec<String>,
-    /// Start of the window [s].
+    /// Start of the window \[s\].
     pub start_s: f64,
     /// Samples kept per signal.
     pub count: usize,
-    /// Kept sample rate [Hz] (the solver output rate divided by a whole number).
+    /// Kept sample rate \[Hz\] (the solver output rate divided by a whole number).
     pub rate_hz: f64,
 }
 
@@ -55,7 +55,7 @@ pub enum Outcome {
     },
     /// The solver stopped on a non-finite or unphysical state: when and where.
     Diverged {
-        /// Simulated time of the divergence [s].
+        /// Simulated time of the divergence \[s\].
         time_s: f64,
         /// Time step at which it was seen.
         step: u64,

@@ -9,12 +9,12 @@ use std::path::{Path, PathBuf};
 use arrow_array::RecordBatch;
 use arrow_schema::SchemaRef;
 
-use crate::SweepError;
-use crate::dataset::{
-    self, Layout, PartCursor, PartWriter, ValueDigest, list_files, parse_part_name, part_name,
-};
-use crate::runner::{load_dataset_spec, read_dataset_index, recover, write_manifest};
-use crate::spec::{Sweep, rel};
+use crate::dataset::manifest::{Compaction, Duplicate, MergeSection, Unexpected};
+use crate::dataset::parts::{MERGED_LABEL, part_name};
+use crate::dataset::schema::{TABLE_CASES, TABLE_WAVEFORMS};
+use crate::dataset::{self, DatasetDir, Layout, PartCursor, PartWriter, Table, ValueDigest};
+use crate::error::SweepError;
+use crate::spec::Sweep;
 
 /// Merge options.
 #[derive(Debug, Clone)]
@@ -92,7 +92,7 @@ impl Sink<'_> {
         self.digest.add(batch);
         let Some(out) = self.out.as_mut() else { return Ok(()) };
         if self.writer.is_none() {
-            let path = out.dir.join(part_name("merged", out.seq));
+            let path = out.dir.join(part_name(MERGED_LABEL, out.seq));
             out.seq += 1;
             self.written.push(path.clone());
             self.writer = Some(PartWriter::create(
@@ -178,119 +178,126 @@ fn stream_sorted(
     Ok((sink.digest.finish(), rows, sink.written))
 }
 
-/// Checks, digests and optionally compacts the dataset in `dir`. Assumes no sweep is writing
-/// to it.
-pub fn merge(dir: &Path, opts: &MergeOptions) -> Result<MergeReport, SweepError> {
-    let sweep = load_dataset_spec(dir)?;
-    let layout = Layout::new(&sweep);
-    let row_group = sweep.run.row_group_cases;
-    let mut report = MergeReport { total: sweep.plan.len(), ..Default::default() };
-
-    // An interrupted compaction left the replaced parts behind: finish it.
-    let manifest_path = dir.join("_manifest.json");
-    if let Some(m) = fs::read_to_string(&manifest_path)
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        && let Some(c) = m.pointer("/merge/compaction")
-        && c.get("done").and_then(|d| d.as_bool()) == Some(false)
-    {
-        let new: Vec<PathBuf> = c["new"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .filter_map(|p| p.as_str())
-            .map(|p| dir.join(p))
-            .collect();
-        if new.iter().all(|p| p.exists()) {
-            for p in c["replaced"].as_array().into_iter().flatten().filter_map(|p| p.as_str()) {
-                let _ = fs::remove_file(dir.join(p));
-            }
+/// Finishes a compaction an earlier merge recorded but did not complete: when every new part
+/// exists, the replaced parts are deleted.
+fn finish_compaction(dir: &DatasetDir) -> Result<(), SweepError> {
+    let Ok(Some(m)) = dir.read_manifest() else { return Ok(()) };
+    let Some(c) = m.merge.and_then(|g| g.compaction).filter(|c| !c.done) else { return Ok(()) };
+    if c.new.iter().all(|p| dir.root().join(p).exists()) {
+        for p in &c.replaced {
+            let _ = fs::remove_file(dir.root().join(p));
         }
     }
-    report.recovered = recover(dir, &layout, None, row_group)?;
-    let index = read_dataset_index(dir, &sweep.hash)?;
+    Ok(())
+}
+
+/// Which cases are present, missing, duplicated or of another spec.
+fn census(dir: &DatasetDir, sweep: &Sweep, report: &mut MergeReport) -> Result<(), SweepError> {
+    let index = dir.index(&sweep.hash)?;
     let mut dup: BTreeMap<u64, Vec<PathBuf>> = BTreeMap::new();
-    for (i, p) in &index.duplicates {
-        dup.entry(*i).or_insert_with(|| vec![index.cases[i].2.clone()]).push(p.clone());
+    for (i, k) in &index.duplicates {
+        dup.entry(*i)
+            .or_insert_with(|| vec![index.parts[index.cases[i].part].clone()])
+            .push(index.parts[*k].clone());
     }
     report.duplicates = dup.into_iter().collect();
     let expected: Vec<(u64, String)> = {
         use rayon::prelude::*;
         (0..sweep.plan.len())
             .into_par_iter()
-            .map(|i| sweep.case(i).map(|c| (i, c.id)).map_err(SweepError::Refused))
+            .map(|i| {
+                sweep
+                    .case(i)
+                    .map(|c| (i, c.id))
+                    .map_err(|message| SweepError::Case { index: i, message })
+            })
             .collect::<Result<_, _>>()?
     };
     for (i, id) in &expected {
         match index.cases.get(i) {
             None => report.missing.push(*i),
-            Some((got, status, _)) => {
-                if got != id {
-                    report.unexpected.push((*i, got.clone()));
-                } else {
-                    report.present += 1;
-                    *report.status_counts.entry(status.as_str()).or_default() += 1;
-                }
+            Some(e) if e.id != *id => report.unexpected.push((*i, e.id.clone())),
+            Some(e) => {
+                report.present += 1;
+                *report.status_counts.entry(e.status.as_str()).or_default() += 1;
             }
         }
     }
-    for (i, (got, _, _)) in &index.cases {
+    for (i, e) in &index.cases {
         if *i >= sweep.plan.len() {
-            report.unexpected.push((*i, got.clone()));
+            report.unexpected.push((*i, e.id.clone()));
         }
     }
     report.unexpected.sort();
-    report.case_id_digest = dataset::case_id_digest(index.cases.values().map(|v| v.0.as_str()));
+    report.case_id_digest = dataset::case_id_digest(index.cases.values().map(|v| v.id.as_str()));
+    Ok(())
+}
+
+/// Checks, digests and optionally compacts the dataset in `dir`. Assumes no sweep is writing
+/// to it.
+pub fn merge(dir: &Path, opts: &MergeOptions) -> Result<MergeReport, SweepError> {
+    let dir = DatasetDir::new(dir);
+    let sweep = dir.load_sweep()?;
+    let layout = Layout::new(&sweep);
+    let row_group = sweep.run.row_group_cases;
+    let mut report = MergeReport { total: sweep.plan.len(), ..Default::default() };
+    finish_compaction(&dir)?;
+    report.recovered = dir.recover(&layout, None, row_group)?;
+    census(&dir, &sweep, &mut report)?;
     if opts.compact && !(report.duplicates.is_empty() && report.unexpected.is_empty()) {
-        return Err(SweepError::Refused(format!(
-            "cannot compact {}: {} duplicate and {} unexpected cases (see `gearsim merge` without --compact)",
-            dir.display(),
-            report.duplicates.len(),
-            report.unexpected.len()
-        )));
+        return Err(SweepError::CompactRefused {
+            dir: dir.root().to_path_buf(),
+            duplicates: report.duplicates.len(),
+            unexpected: report.unexpected.len(),
+        });
     }
-    let case_parts: Vec<PathBuf> =
-        list_files(&dir.join("cases"), parse_part_name)?.into_iter().map(|p| p.0).collect();
+    let case_parts: Vec<PathBuf> = dir.parts(Table::Cases)?.into_iter().map(|p| p.path).collect();
     let wave_parts: Vec<PathBuf> =
-        list_files(&dir.join("waveforms"), parse_part_name)?.into_iter().map(|p| p.0).collect();
-    let next_seq = |parts: &[PathBuf]| {
-        parts
+        dir.parts(Table::Waveforms)?.into_iter().map(|p| p.path).collect();
+    let next_seq = |t: Table| -> Result<u64, SweepError> {
+        Ok(dir
+            .parts(t)?
             .iter()
-            .filter_map(|p| parse_part_name(&p.file_name()?.to_string_lossy()))
-            .filter(|(l, _)| l == "merged")
-            .map(|(_, s)| s + 1)
+            .filter(|p| p.label == MERGED_LABEL)
+            .map(|p| p.seq + 1)
             .max()
-            .unwrap_or(0)
+            .unwrap_or(0))
     };
     let mut new_files: Vec<PathBuf> = Vec::new();
     if report.duplicates.is_empty() && report.unexpected.is_empty() {
-        let cases_dir = dir.join("cases");
-        let out = opts.compact.then(|| CompactTo {
-            dir: &cases_dir,
-            kv: layout.key_values("cases", "merged"),
-            row_group,
-            rows_per_file: opts.rows_per_file,
-            seq: next_seq(&case_parts),
-        });
+        let cases_dir = dir.table_dir(Table::Cases);
+        let out = match opts.compact {
+            true => Some(CompactTo {
+                dir: &cases_dir,
+                kv: layout.key_values(TABLE_CASES, MERGED_LABEL),
+                row_group,
+                rows_per_file: opts.rows_per_file,
+                seq: next_seq(Table::Cases)?,
+            }),
+            false => None,
+        };
         let (d, _, written) = stream_sorted(&case_parts, &layout.cases, out)?;
         report.values_digest = Some(d);
         new_files.extend(written);
         if let Some(ws) = &layout.waves {
-            let waves_dir = dir.join("waveforms");
-            let out = opts.compact.then(|| CompactTo {
-                dir: &waves_dir,
-                kv: layout.key_values("waveforms", "merged"),
-                row_group,
-                rows_per_file: opts.rows_per_file,
-                seq: next_seq(&wave_parts),
-            });
+            let waves_dir = dir.table_dir(Table::Waveforms);
+            let out = match opts.compact {
+                true => Some(CompactTo {
+                    dir: &waves_dir,
+                    kv: layout.key_values(TABLE_WAVEFORMS, MERGED_LABEL),
+                    row_group,
+                    rows_per_file: opts.rows_per_file,
+                    seq: next_seq(Table::Waveforms)?,
+                }),
+                false => None,
+            };
             let (d, rows, written) = stream_sorted(&wave_parts, ws, out)?;
             report.waveforms_digest = Some(d);
             report.waveform_rows = rows;
             new_files.extend(written);
         }
     }
-    let mut doc = report_json(&report, dir);
+    let mut doc = report.section(&dir);
     if opts.compact {
         // Record the swap before deleting, so an interrupted merge can finish it.
         let replaced: Vec<PathBuf> = case_parts
@@ -299,54 +306,67 @@ pub fn merge(dir: &Path, opts: &MergeOptions) -> Result<MergeReport, SweepError>
             .filter(|p| !new_files.contains(p))
             .cloned()
             .collect();
-        doc["compaction"] = serde_json::json!({
-            "new": new_files.iter().map(|p| rel(dir, p)).collect::<Vec<_>>(),
-            "replaced": replaced.iter().map(|p| rel(dir, p)).collect::<Vec<_>>(),
-            "done": false,
+        doc.compaction = Some(Compaction {
+            new: new_files.iter().map(|p| dir.rel(p)).collect(),
+            replaced: replaced.iter().map(|p| dir.rel(p)).collect(),
+            done: false,
         });
-        write_manifest(dir, &sweep, Some(doc.clone()))?;
+        dir.write_manifest(&sweep, Some(doc.clone()))?;
         for p in &replaced {
             fs::remove_file(p).map_err(|e| SweepError::io(p, e))?;
         }
-        doc["compaction"]["done"] = serde_json::Value::Bool(true);
+        if let Some(c) = doc.compaction.as_mut() {
+            c.done = true;
+        }
         report.compacted = true;
     }
-    report.files =
-        list_files(&dir.join("cases"), parse_part_name)?.into_iter().map(|p| p.0).collect();
-    doc["files"] = serde_json::json!(report.files.iter().map(|p| rel(dir, p)).collect::<Vec<_>>());
-    doc["waveform_files"] = serde_json::json!(
-        list_files(&dir.join("waveforms"), parse_part_name)?
-            .into_iter()
-            .map(|p| rel(dir, &p.0))
-            .collect::<Vec<_>>()
-    );
-    write_manifest(dir, &sweep, Some(doc))?;
+    report.files = dir.parts(Table::Cases)?.into_iter().map(|p| p.path).collect();
+    doc.files = report.files.iter().map(|p| dir.rel(p)).collect();
+    doc.waveform_files = dir.parts(Table::Waveforms)?.iter().map(|p| dir.rel(&p.path)).collect();
+    dir.write_manifest(&sweep, Some(doc))?;
     Ok(report)
 }
 
-fn report_json(r: &MergeReport, dir: &Path) -> serde_json::Value {
-    serde_json::json!({
-        "complete": r.complete(),
-        "total_cases": r.total,
-        "cases_present": r.present,
-        "missing": r.missing.iter().take(10_000).collect::<Vec<_>>(),
-        "missing_count": r.missing.len(),
-        "duplicates": r.duplicates.iter().take(10_000).map(|(i, ps)| serde_json::json!({
-            "case_index": i,
-            "files": ps.iter().map(|p| rel(dir, p)).collect::<Vec<_>>(),
-        })).collect::<Vec<_>>(),
-        "duplicate_count": r.duplicates.len(),
-        "unexpected": r.unexpected.iter().take(10_000).map(|(i, id)| serde_json::json!({"case_index": i, "case_id": id})).collect::<Vec<_>>(),
-        "status_counts": r.status_counts,
-        "values_digest": r.values_digest,
-        "waveforms_digest": r.waveforms_digest,
-        "waveform_rows": r.waveform_rows,
-        "recovered_rows": r.recovered,
-        "case_id_digest": r.case_id_digest,
-    })
+impl MergeReport {
+    /// The report as `_manifest.json` stores it (lists cut at 10 000 entries).
+    fn section(&self, dir: &DatasetDir) -> MergeSection {
+        const SHOWN: usize = 10_000;
+        MergeSection {
+            complete: self.complete(),
+            total_cases: self.total,
+            cases_present: self.present,
+            missing: self.missing.iter().take(SHOWN).copied().collect(),
+            missing_count: self.missing.len() as u64,
+            duplicates: self
+                .duplicates
+                .iter()
+                .take(SHOWN)
+                .map(|(i, ps)| Duplicate {
+                    case_index: *i,
+                    files: ps.iter().map(|p| dir.rel(p)).collect(),
+                })
+                .collect(),
+            duplicate_count: self.duplicates.len() as u64,
+            unexpected: self
+                .unexpected
+                .iter()
+                .take(SHOWN)
+                .map(|(i, id)| Unexpected { case_index: *i, case_id: id.clone() })
+                .collect(),
+            status_counts: self.status_counts.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+            values_digest: self.values_digest.clone(),
+            waveforms_digest: self.waveforms_digest.clone(),
+            waveform_rows: self.waveform_rows,
+            recovered_rows: self.recovered as u64,
+            case_id_digest: self.case_id_digest.clone(),
+            files: Vec::new(),
+            waveform_files: Vec::new(),
+            compaction: None,
+        }
+    }
 }
 
 /// The sweep stored in a dataset directory.
 pub fn dataset_sweep(dir: &Path) -> Result<Sweep, SweepError> {
-    load_dataset_spec(dir)
+    DatasetDir::new(dir).load_sweep()
 }

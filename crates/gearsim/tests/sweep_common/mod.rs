@@ -106,9 +106,52 @@ pub fn rows(dir: &Path) -> Vec<(u64, String)> {
     for name in files(dir, "cases") {
         if name.ends_with(".parquet") && !name.starts_with('.') {
             let (entries, _) = sweep::dataset::read_index(&dir.join("cases").join(&name)).unwrap();
-            out.extend(entries.into_iter().map(|e| (e.index, e.status.as_str().to_string())));
+            out.extend(
+                entries
+                    .into_iter()
+                    .map(|e| (e.index, e.status.map_or("?", |s| s.as_str()).to_string())),
+            );
         }
     }
     out.sort();
+    out
+}
+
+/// The divergence columns `(case_index, status, error, diverged_t_s, diverged_step,
+/// diverged_at)` of every row of the dataset's case parts, sorted by case index.
+pub type DivergenceRow = (u64, String, Option<String>, Option<f64>, Option<u64>, Option<String>);
+
+/// Reads [`DivergenceRow`]s.
+pub fn divergence_rows(dir: &Path) -> Vec<DivergenceRow> {
+    use sweep::arrow_array::Array;
+    use sweep::arrow_array::cast::AsArray;
+    use sweep::arrow_array::types::{Float64Type, UInt64Type};
+    let mut out = Vec::new();
+    for name in files(dir, "cases") {
+        if !name.ends_with(".parquet") || name.starts_with('.') {
+            continue;
+        }
+        let b = sweep::dataset::open_part(&dir.join("cases").join(&name)).unwrap();
+        for batch in b.build().unwrap() {
+            let batch = batch.unwrap();
+            let col = |n: &str| batch.column(batch.schema().index_of(n).unwrap()).clone();
+            let (idx, st, err) = (col("case_index"), col("status"), col("error"));
+            let (t, step, at) = (col("diverged_t_s"), col("diverged_step"), col("diverged_at"));
+            for i in 0..batch.num_rows() {
+                let s = |a: &sweep::arrow_array::ArrayRef| {
+                    (!a.is_null(i)).then(|| a.as_string::<i32>().value(i).to_string())
+                };
+                out.push((
+                    idx.as_primitive::<UInt64Type>().value(i),
+                    s(&st).unwrap(),
+                    s(&err),
+                    (!t.is_null(i)).then(|| t.as_primitive::<Float64Type>().value(i)),
+                    (!step.is_null(i)).then(|| step.as_primitive::<UInt64Type>().value(i)),
+                    s(&at),
+                ));
+            }
+        }
+    }
+    out.sort_by_key(|r| r.0);
     out
 }

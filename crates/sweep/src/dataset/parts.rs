@@ -1,0 +1,381 @@
+//! Part files: their names, atomic writing (temporary name, fsync, rename), and reading them
+//! back (the index columns, or row by row in case order).
+
+use std::collections::HashMap;
+use std::fs::{self, File};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use arrow_array::cast::AsArray;
+use arrow_array::types::UInt64Type;
+use arrow_array::{RecordBatch, UInt32Array};
+use arrow_schema::SchemaRef;
+use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
+use parquet::arrow::{ArrowWriter, ProjectionMask};
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::WriterProperties;
+
+use super::schema::{Layout, Lead, TABLE_CASES, TABLE_WAVEFORMS};
+use super::{CaseRow, GEARSIM_VERSION, Status, WaveRow, keys};
+use crate::error::SweepError;
+
+/// Label of shard `i` of `n` in file names: `0of3`.
+pub fn shard_label(i: u32, n: u32) -> String {
+    format!("{i}of{n}")
+}
+
+/// The label of compacted parts.
+pub const MERGED_LABEL: &str = "merged";
+
+/// Part file name.
+pub fn part_name(label: &str, seq: u64) -> String {
+    format!("part-{label}-{seq:05}.parquet")
+}
+
+/// Journal file name.
+pub fn journal_name(label: &str, seq: u64) -> String {
+    format!(".journal-{label}-{seq:05}.bin")
+}
+
+fn split_label_seq(stem: &str) -> Option<(String, u64)> {
+    let (label, seq) = stem.rsplit_once('-')?;
+    Some((label.to_string(), seq.parse().ok()?))
+}
+
+/// `(label, seq)` of a part file name.
+pub fn parse_part_name(name: &str) -> Option<(String, u64)> {
+    split_label_seq(name.strip_prefix("part-")?.strip_suffix(".parquet")?)
+}
+
+/// `(label, seq)` of a journal file name.
+pub fn parse_journal_name(name: &str) -> Option<(String, u64)> {
+    split_label_seq(name.strip_prefix(".journal-")?.strip_suffix(".bin")?)
+}
+
+/// Files of a table directory whose names `parse` accepts, sorted by name.
+pub fn list_files(
+    dir: &Path,
+    parse: fn(&str) -> Option<(String, u64)>,
+) -> Result<Vec<(PathBuf, String, u64)>, SweepError> {
+    let mut out = Vec::new();
+    let rd = match fs::read_dir(dir) {
+        Ok(rd) => rd,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(out),
+        Err(e) => return Err(SweepError::io(dir, e)),
+    };
+    for entry in rd {
+        let entry = entry.map_err(|e| SweepError::io(dir, e))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if let Some((label, seq)) = parse(&name) {
+            out.push((entry.path(), label, seq));
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+/// Fsyncs a directory so a rename in it is durable.
+pub fn sync_dir(dir: &Path) -> Result<(), SweepError> {
+    File::open(dir).and_then(|f| f.sync_all()).map_err(|e| SweepError::io(dir, e))
+}
+
+/// This machine's host name (for temporary file names and lock holders).
+pub fn host_name() -> String {
+    fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .unwrap_or_else(|| "localhost".into())
+}
+
+/// A temporary name beside `path` that no other process (on any host) uses.
+pub fn unique_tmp(path: &Path) -> PathBuf {
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    dir.join(format!(
+        ".{}.{}.{}.{n}.tmp",
+        path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
+        host_name(),
+        std::process::id()
+    ))
+}
+
+/// Writes `bytes` to `path` atomically (unique temporary file, fsync, rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SweepError> {
+    let tmp = unique_tmp(path);
+    {
+        use std::io::Write;
+        let mut f = File::create(&tmp).map_err(|e| SweepError::io(&tmp, e))?;
+        f.write_all(bytes).and_then(|_| f.sync_all()).map_err(|e| SweepError::io(&tmp, e))?;
+    }
+    fs::rename(&tmp, path).map_err(|e| {
+        let _ = fs::remove_file(&tmp);
+        SweepError::io(path, e)
+    })?;
+    sync_dir(path.parent().unwrap_or(Path::new(".")))
+}
+
+/// Compression of the parts a running sweep writes (see [`PartWriter::create_with`]).
+pub const RUN_COMPRESSION: Compression = Compression::SNAPPY;
+
+/// A part file being written under a temporary name.
+pub struct PartWriter {
+    tmp: PathBuf,
+    path: PathBuf,
+    writer: ArrowWriter<File>,
+    rows: u64,
+}
+
+impl PartWriter {
+    /// Starts `path` (written as `.<name>.tmp` beside it) with ZSTD compression and row groups of
+    /// `row_group` rows.
+    pub fn create(
+        path: &Path,
+        schema: SchemaRef,
+        kv: Vec<KeyValue>,
+        row_group: usize,
+    ) -> Result<PartWriter, SweepError> {
+        Self::create_with(path, schema, kv, row_group, Compression::ZSTD(ZstdLevel::default()))
+    }
+
+    /// [`PartWriter::create`] with another compression. The parts a running sweep writes use
+    /// Snappy: with hundreds of feature columns, ZSTD's per-page setup costs several times more
+    /// wall time for little gain on small parts; `gearsim merge --compact` rewrites with ZSTD.
+    pub fn create_with(
+        path: &Path,
+        schema: SchemaRef,
+        kv: Vec<KeyValue>,
+        row_group: usize,
+        compression: Compression,
+    ) -> Result<PartWriter, SweepError> {
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let tmp =
+            dir.join(format!(".{}.tmp", path.file_name().expect("file name").to_string_lossy()));
+        let file = File::create(&tmp).map_err(|e| SweepError::io(&tmp, e))?;
+        let props = WriterProperties::builder()
+            .set_compression(compression)
+            // Feature values rarely repeat: dictionary pages would cost time and save nothing.
+            .set_dictionary_enabled(false)
+            .set_statistics_enabled(parquet::file::properties::EnabledStatistics::Chunk)
+            .set_max_row_group_row_count(Some(row_group.max(1)))
+            .set_key_value_metadata(Some(kv))
+            .set_created_by(format!("gearsim {GEARSIM_VERSION} (parquet-rs)"))
+            .build();
+        let writer = ArrowWriter::try_new(file, schema, Some(props))
+            .map_err(|e| SweepError::data(&tmp, e))?;
+        Ok(PartWriter { tmp, path: path.to_path_buf(), writer, rows: 0 })
+    }
+
+    /// Appends rows.
+    pub fn write(&mut self, batch: &RecordBatch) -> Result<(), SweepError> {
+        self.rows += batch.num_rows() as u64;
+        self.writer.write(batch).map_err(|e| SweepError::data(&self.tmp, e))
+    }
+
+    /// Rows written so far.
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// Closes, fsyncs and renames into place; returns `(rows, bytes)`.
+    pub fn finish(self) -> Result<(u64, u64), SweepError> {
+        let file = self.writer.into_inner().map_err(|e| SweepError::data(&self.tmp, e))?;
+        file.sync_all().map_err(|e| SweepError::io(&self.tmp, e))?;
+        let bytes = file.metadata().map(|m| m.len()).unwrap_or(0);
+        drop(file);
+        fs::rename(&self.tmp, &self.path).map_err(|e| SweepError::io(&self.path, e))?;
+        sync_dir(self.path.parent().unwrap_or(Path::new(".")))?;
+        Ok((self.rows, bytes))
+    }
+}
+
+/// Sorts a batch by its first column (`case_index`).
+pub fn sort_by_index(batch: &RecordBatch) -> Result<RecordBatch, SweepError> {
+    let idx = batch.column(0).as_primitive::<UInt64Type>();
+    let mut perm: Vec<u32> = (0..batch.num_rows() as u32).collect();
+    perm.sort_by_key(|&i| idx.value(i as usize));
+    if perm.windows(2).all(|w| w[0] < w[1]) {
+        return Ok(batch.clone());
+    }
+    arrow_select::take::take_record_batch(batch, &UInt32Array::from(perm))
+        .map_err(|e| SweepError::data("sort", e))
+}
+
+/// Writes one part from rows (any order; the part is sorted by case index).
+pub fn write_case_part(
+    path: &Path,
+    layout: &Layout,
+    rows: &mut [CaseRow],
+    shard: &str,
+    row_group: usize,
+) -> Result<(u64, u64), SweepError> {
+    rows.sort_by_key(|r| r.index);
+    let kv = layout.key_values(TABLE_CASES, shard);
+    let mut w =
+        PartWriter::create_with(path, layout.cases.clone(), kv, row_group, RUN_COMPRESSION)?;
+    for chunk in rows.chunks(row_group.max(1)) {
+        w.write(&layout.case_batch(chunk)?)?;
+    }
+    w.finish()
+}
+
+/// Writes one waveform part from rows (any order; sorted by case index).
+pub fn write_wave_part(
+    path: &Path,
+    layout: &Layout,
+    rows: &mut [WaveRow],
+    shard: &str,
+    row_group: usize,
+) -> Result<(u64, u64), SweepError> {
+    rows.sort_by_key(|r| r.index);
+    let schema = layout.waves.clone().expect("the spec has waveforms");
+    let kv = layout.key_values(TABLE_WAVEFORMS, shard);
+    let mut w = PartWriter::create_with(path, schema, kv, row_group, RUN_COMPRESSION)?;
+    for chunk in rows.chunks(row_group.max(1)) {
+        w.write(&layout.wave_batch(chunk)?)?;
+    }
+    w.finish()
+}
+
+/// Writes one sorted part from batches (any order).
+pub fn write_part(
+    path: &Path,
+    schema: SchemaRef,
+    batches: &[RecordBatch],
+    kv: Vec<KeyValue>,
+    row_group: usize,
+) -> Result<(u64, u64), SweepError> {
+    let all = arrow_select::concat::concat_batches(&schema, batches)
+        .map_err(|e| SweepError::data(path, e))?;
+    let sorted = sort_by_index(&all)?;
+    let mut w = PartWriter::create_with(path, schema, kv, row_group, RUN_COMPRESSION)?;
+    w.write(&sorted)?;
+    w.finish()
+}
+
+/// Opens a Parquet file for reading.
+pub fn open_part(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, SweepError> {
+    let f = File::open(path).map_err(|e| SweepError::io(path, e))?;
+    ParquetRecordBatchReaderBuilder::try_new(f).map_err(|e| SweepError::data(path, e))
+}
+
+/// File key-value metadata of a part.
+pub fn part_kv(builder: &ParquetRecordBatchReaderBuilder<File>) -> HashMap<String, String> {
+    builder
+        .metadata()
+        .file_metadata()
+        .key_value_metadata()
+        .map(|kv| kv.iter().filter_map(|k| Some((k.key.clone(), k.value.clone()?))).collect())
+        .unwrap_or_default()
+}
+
+/// One row's index columns, as read from a part.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IndexRow {
+    /// Case index.
+    pub index: u64,
+    /// Case id.
+    pub id: String,
+    /// Status (`None` in a waveform part, which has no status).
+    pub status: Option<Status>,
+}
+
+/// The `(case_index, case_id, status)` of every row of a part (cases or waveforms), and its
+/// spec hash.
+pub fn read_index(path: &Path) -> Result<(Vec<IndexRow>, Option<String>), SweepError> {
+    let b = open_part(path)?;
+    let hash = part_kv(&b).remove(keys::SPEC_HASH);
+    let schema = b.schema().clone();
+    let mut names = vec![Lead::CaseIndex.name(), Lead::CaseId.name()];
+    let has_status = schema.index_of(Lead::Status.name()).is_ok();
+    if has_status {
+        names.push(Lead::Status.name());
+    }
+    let roots: Vec<usize> = names
+        .iter()
+        .map(|n| schema.index_of(n).map_err(|e| SweepError::data(path, e)))
+        .collect::<Result<_, _>>()?;
+    let mask = ProjectionMask::roots(b.parquet_schema(), roots);
+    let reader = b
+        .with_projection(mask)
+        .with_batch_size(8192)
+        .build()
+        .map_err(|e| SweepError::data(path, e))?;
+    let mut out = Vec::new();
+    for batch in reader {
+        let batch = batch.map_err(|e| SweepError::data(path, e))?;
+        let idx = batch.column(0).as_primitive::<UInt64Type>();
+        let ids = batch.column(1).as_string::<i32>();
+        for i in 0..batch.num_rows() {
+            let status = if has_status {
+                let st = batch.column(2).as_string::<i32>().value(i);
+                Some(
+                    Status::parse(st)
+                        .ok_or_else(|| SweepError::data(path, format!("unknown status `{st}`")))?,
+                )
+            } else {
+                None
+            };
+            out.push(IndexRow { index: idx.value(i), id: ids.value(i).to_string(), status });
+        }
+    }
+    Ok((out, hash))
+}
+
+/// A part read batch by batch, with a cursor on its current row.
+pub struct PartCursor {
+    reader: ParquetRecordBatchReader,
+    /// Current batch.
+    pub batch: Option<RecordBatch>,
+    /// Row within the current batch.
+    pub row: usize,
+    /// Number of the current batch (counts refills).
+    pub generation: u64,
+    path: PathBuf,
+}
+
+impl PartCursor {
+    /// Opens a part.
+    pub fn open(path: &Path, batch_size: usize) -> Result<(PartCursor, SchemaRef), SweepError> {
+        let b = open_part(path)?;
+        let schema = b.schema().clone();
+        let reader =
+            b.with_batch_size(batch_size).build().map_err(|e| SweepError::data(path, e))?;
+        let mut c =
+            PartCursor { reader, batch: None, row: 0, generation: 0, path: path.to_path_buf() };
+        c.refill()?;
+        Ok((c, schema))
+    }
+
+    fn refill(&mut self) -> Result<(), SweepError> {
+        self.row = 0;
+        self.generation += 1;
+        self.batch = match self.reader.next() {
+            None => None,
+            Some(b) => Some(b.map_err(|e| SweepError::data(&self.path, e))?),
+        };
+        Ok(())
+    }
+
+    /// The case index of the current row.
+    pub fn head(&self) -> Option<u64> {
+        self.batch.as_ref().map(|b| b.column(0).as_primitive::<UInt64Type>().value(self.row))
+    }
+
+    /// Moves to the next row.
+    pub fn advance(&mut self) -> Result<(), SweepError> {
+        self.row += 1;
+        if self.batch.as_ref().is_some_and(|b| self.row >= b.num_rows()) {
+            self.refill()?;
+        }
+        Ok(())
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}

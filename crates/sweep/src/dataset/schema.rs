@@ -1,0 +1,338 @@
+//! The columns of the dataset's tables and the Arrow batches of rows. The lead columns of the
+//! cases table are listed once, in [`Lead`]: the schema, the batch builder and every reader take
+//! their names, types and order from it.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use arrow_array::builder::{
+    BooleanBuilder, Float32Builder, Float64Builder, Int64Builder, ListBuilder, StringBuilder,
+    UInt32Builder, UInt64Builder,
+};
+use arrow_array::{ArrayRef, RecordBatch};
+use arrow_schema::{DataType, Field, Schema, SchemaRef};
+use parquet::file::metadata::KeyValue;
+
+use super::{CaseRow, GEARSIM_VERSION, GIT_COMMIT, WaveRow, keys};
+use crate::error::SweepError;
+use crate::spec::Sweep;
+use crate::value::{ColumnType, Value};
+
+/// The lead columns of the cases table, in order (docs/dataset.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Lead {
+    /// `case_index`, UInt64.
+    CaseIndex,
+    /// `case_id`, Utf8.
+    CaseId,
+    /// `status`, Utf8.
+    Status,
+    /// `error`, Utf8, null when ok.
+    Error,
+    /// `wall_s`, Float64, s.
+    WallS,
+    /// `seed`, UInt64.
+    Seed,
+    /// `repeat`, UInt32.
+    Repeat,
+    /// `diverged_t_s`, Float64, s: simulated time of a divergence, else null.
+    DivergedTS,
+    /// `diverged_step`, UInt64: solver step of a divergence, else null.
+    DivergedStep,
+    /// `diverged_at`, Utf8: the degree of freedom that diverged, else null.
+    DivergedAt,
+}
+
+impl Lead {
+    /// All lead columns, in column order.
+    pub const ALL: [Lead; 10] = [
+        Lead::CaseIndex,
+        Lead::CaseId,
+        Lead::Status,
+        Lead::Error,
+        Lead::WallS,
+        Lead::Seed,
+        Lead::Repeat,
+        Lead::DivergedTS,
+        Lead::DivergedStep,
+        Lead::DivergedAt,
+    ];
+
+    /// Column name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Lead::CaseIndex => "case_index",
+            Lead::CaseId => "case_id",
+            Lead::Status => "status",
+            Lead::Error => "error",
+            Lead::WallS => "wall_s",
+            Lead::Seed => "seed",
+            Lead::Repeat => "repeat",
+            Lead::DivergedTS => "diverged_t_s",
+            Lead::DivergedStep => "diverged_step",
+            Lead::DivergedAt => "diverged_at",
+        }
+    }
+
+    /// Arrow type and whether nulls are allowed.
+    pub fn data_type(self) -> (DataType, bool) {
+        match self {
+            Lead::CaseIndex | Lead::Seed => (DataType::UInt64, false),
+            Lead::CaseId | Lead::Status => (DataType::Utf8, false),
+            Lead::Error | Lead::DivergedAt => (DataType::Utf8, true),
+            Lead::WallS => (DataType::Float64, false),
+            Lead::Repeat => (DataType::UInt32, false),
+            Lead::DivergedTS => (DataType::Float64, true),
+            Lead::DivergedStep => (DataType::UInt64, true),
+        }
+    }
+
+    /// The column's unit, if it has one.
+    pub fn unit(self) -> Option<&'static str> {
+        matches!(self, Lead::WallS | Lead::DivergedTS).then_some("s")
+    }
+
+    /// The Arrow field.
+    pub fn field(self) -> Field {
+        let (ty, nullable) = self.data_type();
+        let f = Field::new(self.name(), ty, nullable);
+        match self.unit() {
+            Some(u) => f.with_metadata(meta(&[("unit", u.to_string())])),
+            None => f,
+        }
+    }
+
+    /// The column of `rows`.
+    fn column(self, rows: &[CaseRow]) -> ArrayRef {
+        let n = rows.len();
+        let u64s = |f: &dyn Fn(&CaseRow) -> Option<u64>| -> ArrayRef {
+            let mut b = UInt64Builder::with_capacity(n);
+            rows.iter().for_each(|r| b.append_option(f(r)));
+            Arc::new(b.finish())
+        };
+        let strs = |f: &dyn Fn(&CaseRow) -> Option<&str>| -> ArrayRef {
+            let mut b = StringBuilder::new();
+            rows.iter().for_each(|r| b.append_option(f(r)));
+            Arc::new(b.finish())
+        };
+        let f64s = |f: &dyn Fn(&CaseRow) -> Option<f64>| -> ArrayRef {
+            let mut b = Float64Builder::with_capacity(n);
+            rows.iter().for_each(|r| b.append_option(f(r)));
+            Arc::new(b.finish())
+        };
+        match self {
+            Lead::CaseIndex => u64s(&|r| Some(r.index)),
+            Lead::CaseId => strs(&|r| Some(r.id.as_str())),
+            Lead::Status => strs(&|r| Some(r.status.as_str())),
+            Lead::Error => strs(&|r| r.error.as_deref()),
+            Lead::WallS => f64s(&|r| Some(r.wall_s)),
+            Lead::Seed => u64s(&|r| Some(r.seed)),
+            Lead::Repeat => {
+                let mut b = UInt32Builder::with_capacity(n);
+                rows.iter().for_each(|r| b.append_value(r.repeat));
+                Arc::new(b.finish())
+            }
+            Lead::DivergedTS => f64s(&|r| r.diverged.as_ref().map(|d| d.time_s)),
+            Lead::DivergedStep => u64s(&|r| r.diverged.as_ref().map(|d| d.step)),
+            Lead::DivergedAt => strs(&|r| r.diverged.as_ref().map(|d| d.location.as_str())),
+        }
+    }
+}
+
+/// Names of the lead columns, in order.
+pub const LEAD_COLUMNS: [&str; 10] = {
+    let mut out = [""; 10];
+    let mut i = 0;
+    while i < 10 {
+        out[i] = Lead::ALL[i].name();
+        i += 1;
+    }
+    out
+};
+
+/// Columns left out of value comparisons: they measure the machine, not the case.
+pub const VOLATILE_COLUMNS: [&str; 1] = ["wall_s"];
+
+fn arrow_type(t: ColumnType) -> DataType {
+    match t {
+        ColumnType::Float64 => DataType::Float64,
+        ColumnType::Int64 => DataType::Int64,
+        ColumnType::Utf8 => DataType::Utf8,
+        ColumnType::Boolean => DataType::Boolean,
+    }
+}
+
+fn meta(pairs: &[(&str, String)]) -> HashMap<String, String> {
+    pairs.iter().map(|(k, v)| (k.to_string(), v.clone())).collect()
+}
+
+/// The table a part belongs to, as its `gearsim.table` metadata says.
+pub const TABLE_CASES: &str = "cases";
+/// See [`TABLE_CASES`].
+pub const TABLE_WAVEFORMS: &str = "waveforms";
+
+/// Schemas and metadata of a sweep's tables.
+#[derive(Debug, Clone)]
+pub struct Layout {
+    /// Cases table schema.
+    pub cases: SchemaRef,
+    /// Waveforms table schema, when the spec asks for waveforms.
+    pub waves: Option<SchemaRef>,
+    axis_types: Vec<ColumnType>,
+    n_features: usize,
+    common: Vec<(String, String)>,
+    wave_json: String,
+}
+
+impl Layout {
+    /// The layout of `sweep`'s dataset.
+    pub fn new(sweep: &Sweep) -> Layout {
+        let mut fields: Vec<Field> = Lead::ALL.iter().map(|l| l.field()).collect();
+        for a in &sweep.spec.axes {
+            fields.push(
+                Field::new(&a.name, arrow_type(a.ty), true)
+                    .with_metadata(meta(&[("gearsim.paths", a.paths.join(","))])),
+            );
+        }
+        for (name, unit) in &sweep.feature_columns {
+            fields.push(
+                Field::new(name, DataType::Float64, true)
+                    .with_metadata(meta(&[("unit", unit.clone())])),
+            );
+        }
+        let cases = Arc::new(Schema::new(fields));
+        let waves = sweep.spec.waveforms.as_ref().map(|w| {
+            let mut f = vec![Lead::CaseIndex.field(), Lead::CaseId.field()];
+            for (s, u) in w.signals.iter().zip(sweep.waveform_units()) {
+                let item = Arc::new(Field::new("item", DataType::Float32, true));
+                f.push(Field::new(s, DataType::List(item), false).with_metadata(meta(&[
+                    ("unit", u),
+                    ("rate_hz", w.rate_hz.to_string()),
+                    ("start_s", w.start_s.to_string()),
+                ])));
+            }
+            Arc::new(Schema::new(f))
+        });
+        let units: serde_json::Map<String, serde_json::Value> = sweep
+            .feature_columns
+            .iter()
+            .map(|(n, u)| (n.clone(), serde_json::Value::String(u.clone())))
+            .collect();
+        let common = vec![
+            (keys::SPEC.to_string(), sweep.canonical_json.clone()),
+            (keys::SPEC_HASH.to_string(), sweep.hash.clone()),
+            (keys::BASE_CONFIG.to_string(), json(&sweep.spec.base)),
+            (keys::VERSION.to_string(), GEARSIM_VERSION.to_string()),
+            (keys::MODEL_VERSION.to_string(), sweep.spec.model_version.clone()),
+            (keys::GIT_COMMIT.to_string(), GIT_COMMIT.to_string()),
+            (keys::FEATURE_UNITS.to_string(), serde_json::Value::Object(units).to_string()),
+            (keys::AXES.to_string(), json(&sweep.spec.axes)),
+        ];
+        Layout {
+            cases,
+            waves,
+            axis_types: sweep.spec.axes.iter().map(|a| a.ty).collect(),
+            n_features: sweep.feature_columns.len(),
+            common,
+            wave_json: json(&sweep.spec.waveforms),
+        }
+    }
+
+    /// File metadata for a part of `table` ([`TABLE_CASES`] or [`TABLE_WAVEFORMS`]) written by
+    /// `shard`.
+    pub fn key_values(&self, table: &str, shard: &str) -> Vec<KeyValue> {
+        let mut kv: Vec<KeyValue> =
+            self.common.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect();
+        kv.push(KeyValue::new(keys::SHARD.to_string(), shard.to_string()));
+        kv.push(KeyValue::new(keys::TABLE.to_string(), table.to_string()));
+        if table == TABLE_WAVEFORMS {
+            kv.push(KeyValue::new(keys::WAVEFORMS.to_string(), self.wave_json.clone()));
+        }
+        kv
+    }
+
+    /// Rows as a batch of the cases schema (in the given order).
+    pub fn case_batch(&self, rows: &[CaseRow]) -> Result<RecordBatch, SweepError> {
+        let n = rows.len();
+        let mut cols: Vec<ArrayRef> = Lead::ALL.iter().map(|l| l.column(rows)).collect();
+        for (k, ty) in self.axis_types.iter().enumerate() {
+            let vals = rows.iter().map(|r| r.axes.get(k).and_then(|v| v.as_ref()));
+            cols.push(axis_column(*ty, n, vals));
+        }
+        for k in 0..self.n_features {
+            let mut b = Float64Builder::with_capacity(n);
+            for r in rows {
+                b.append_option(r.features.as_ref().map(|f| f[k]));
+            }
+            cols.push(Arc::new(b.finish()));
+        }
+        RecordBatch::try_new(self.cases.clone(), cols)
+            .map_err(|e| SweepError::data("cases batch", e))
+    }
+
+    /// Waveform rows as a batch of the waveforms schema.
+    pub fn wave_batch(&self, rows: &[WaveRow]) -> Result<RecordBatch, SweepError> {
+        let schema = self.waves.clone().expect("the spec has waveforms");
+        let mut index = UInt64Builder::with_capacity(rows.len());
+        let mut id = StringBuilder::new();
+        let n_sig = schema.fields().len() - 2;
+        let mut lists: Vec<ListBuilder<Float32Builder>> =
+            (0..n_sig).map(|_| ListBuilder::new(Float32Builder::new())).collect();
+        for r in rows {
+            index.append_value(r.index);
+            id.append_value(&r.id);
+            for (b, w) in lists.iter_mut().zip(&r.waves) {
+                b.values().append_slice(w);
+                b.append(true);
+            }
+        }
+        let mut cols: Vec<ArrayRef> = vec![Arc::new(index.finish()), Arc::new(id.finish())];
+        cols.extend(lists.into_iter().map(|mut b| Arc::new(b.finish()) as ArrayRef));
+        RecordBatch::try_new(schema, cols).map_err(|e| SweepError::data("waveforms batch", e))
+    }
+}
+
+/// An axis column of type `ty` from the rows' values (`None`: null).
+fn axis_column<'a>(
+    ty: ColumnType,
+    n: usize,
+    vals: impl Iterator<Item = Option<&'a Value>>,
+) -> ArrayRef {
+    match ty {
+        ColumnType::Float64 => {
+            let mut b = Float64Builder::with_capacity(n);
+            vals.for_each(|v| b.append_option(v.and_then(Value::as_f64)));
+            Arc::new(b.finish())
+        }
+        ColumnType::Int64 => {
+            let mut b = Int64Builder::with_capacity(n);
+            vals.for_each(|v| {
+                b.append_option(v.and_then(|v| if let Value::Int(i) = v { Some(*i) } else { None }))
+            });
+            Arc::new(b.finish())
+        }
+        ColumnType::Utf8 => {
+            let mut b = StringBuilder::new();
+            vals.for_each(|v| {
+                b.append_option(
+                    v.and_then(|v| if let Value::Str(s) = v { Some(s.as_str()) } else { None }),
+                )
+            });
+            Arc::new(b.finish())
+        }
+        ColumnType::Boolean => {
+            let mut b = BooleanBuilder::with_capacity(n);
+            vals.for_each(|v| {
+                b.append_option(
+                    v.and_then(|v| if let Value::Bool(x) = v { Some(*x) } else { None }),
+                )
+            });
+            Arc::new(b.finish())
+        }
+    }
+}
+
+/// JSON text of a value that always serialises.
+fn json<T: serde::Serialize>(v: &T) -> String {
+    serde_json::to_string(v).expect("serialises")
+}

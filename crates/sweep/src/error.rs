@@ -1,0 +1,168 @@
+//! The sweep crate's errors: [`SpecError`] for a spec that cannot be used (file, line, column,
+//! field and what is allowed) and [`SweepError`] for everything that can go wrong while running,
+//! merging or verifying a dataset. Variants carry the paths and numbers that explain them; the
+//! messages say what to do.
+
+use std::path::{Path, PathBuf};
+
+/// A spec that cannot be used, with where and why. Nothing has been written when it is returned.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}", self.render())]
+pub struct SpecError {
+    /// Spec file.
+    pub file: String,
+    /// 1-based line (0: no position).
+    pub line: usize,
+    /// 1-based column.
+    pub col: usize,
+    /// The field concerned as a dotted path (`design.0.axes.defect_size`, `sim.dt_s`).
+    pub field: String,
+    /// What is wrong and what is allowed.
+    pub message: String,
+}
+
+impl SpecError {
+    fn render(&self) -> String {
+        let place = if self.line > 0 {
+            format!("{}:{}:{}", self.file, self.line, self.col)
+        } else {
+            self.file.clone()
+        };
+        if self.field.is_empty() {
+            format!("{place}: {}", self.message)
+        } else {
+            format!("{place}: `{}`: {}", self.field, self.message)
+        }
+    }
+}
+
+/// Errors of the sweep crate.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// The spec is invalid (nothing was written).
+    #[error(transparent)]
+    Spec(#[from] SpecError),
+    /// A file could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A file's contents are not what the dataset format expects.
+    #[error("{what}: {message}")]
+    Data {
+        /// The file or step.
+        what: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// `--out` holds the dataset of another spec.
+    #[error(
+        "{} holds the dataset of another spec (`{found_name}`, spec hash {found_hash}); this spec (`{name}`) hashes to {hash}: use another --out directory",
+        dir.display()
+    )]
+    OtherSpec {
+        /// The dataset directory.
+        dir: PathBuf,
+        /// Name of the spec stored there.
+        found_name: String,
+        /// Its hash.
+        found_hash: String,
+        /// Name of this spec.
+        name: String,
+        /// Hash of this spec.
+        hash: String,
+    },
+    /// A part file carries another spec hash than the dataset's.
+    #[error(
+        "{} was written by another spec (spec hash {}, this spec {expected})",
+        path.display(),
+        found.as_deref().unwrap_or("none")
+    )]
+    PartOfAnotherSpec {
+        /// The part.
+        path: PathBuf,
+        /// Its spec hash, if any.
+        found: Option<String>,
+        /// The dataset's.
+        expected: String,
+    },
+    /// `--out` is a non-empty directory that is not a gearsim dataset.
+    #[error(
+        "{} is not empty and holds no gearsim dataset (no _spec.json; found `{entry}`): use an empty or new --out directory",
+        dir.display()
+    )]
+    NotADataset {
+        /// The directory.
+        dir: PathBuf,
+        /// One entry that is not part of a dataset.
+        entry: String,
+    },
+    /// The shard already has rows and `--resume` was not given.
+    #[error(
+        "{} already holds {held} of the {selected} cases of shard {shard}: pass --resume to run only the rest, or use another --out",
+        dir.display()
+    )]
+    AlreadyHolds {
+        /// The dataset directory.
+        dir: PathBuf,
+        /// Cases of the shard present.
+        held: u64,
+        /// Cases of the shard.
+        selected: u64,
+        /// The shard (`I/N`).
+        shard: String,
+    },
+    /// `--threads` out of range.
+    #[error("--threads {requested}: must be in 1..={max}")]
+    Threads {
+        /// As given.
+        requested: usize,
+        /// Most allowed.
+        max: usize,
+    },
+    /// The worker pool could not start.
+    #[error("cannot start {threads} worker threads: {message}")]
+    ThreadPool {
+        /// Threads asked for.
+        threads: usize,
+        /// Why.
+        message: String,
+    },
+    /// Compaction refused: the dataset is not clean.
+    #[error(
+        "cannot compact {}: {duplicates} duplicate and {unexpected} unexpected cases (see `gearsim merge` without --compact)",
+        dir.display()
+    )]
+    CompactRefused {
+        /// The dataset directory.
+        dir: PathBuf,
+        /// Duplicate cases.
+        duplicates: usize,
+        /// Rows of another spec or index.
+        unexpected: usize,
+    },
+    /// A case could not be resolved from the spec (cannot happen after validation).
+    #[error("case {index}: {message}")]
+    Case {
+        /// Case index.
+        index: u64,
+        /// Why.
+        message: String,
+    },
+}
+
+impl SweepError {
+    /// An I/O error on `path`.
+    pub fn io(path: &Path, source: std::io::Error) -> Self {
+        SweepError::Io { path: path.to_path_buf(), source }
+    }
+
+    /// A data error about `what` (a path or a step).
+    pub fn data(what: impl AsRef<Path>, message: impl std::fmt::Display) -> Self {
+        SweepError::Data { what: what.as_ref().display().to_string(), message: message.to_string() }
+    }
+}

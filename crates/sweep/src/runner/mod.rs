@@ -1,0 +1,587 @@
+//! Running a sweep: shard selection, resume, the rayon worker pool feeding the single
+//! `writer` thread, failure isolation, and the shard manifest. [`dry_run()`] estimates a run
+//! without writing.
+
+mod dry_run;
+mod writer;
+
+use std::collections::BTreeMap;
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{RecvTimeoutError, sync_channel};
+use std::time::{Duration, Instant};
+
+use rayon::prelude::*;
+
+pub use dry_run::{DryRun, dry_run};
+
+use crate::dataset::manifest::{PartEntry, RunRecord, ShardManifest, now_unix};
+use crate::dataset::{
+    self, CaseRow, DatasetDir, DatasetIndex, Divergence, Layout, Status, Table, WaveRow,
+};
+use crate::error::SweepError;
+use crate::exec::{Outcome, Scratch, WaveformWindow, execute};
+use crate::spec::Sweep;
+use writer::Writer;
+
+/// One shard of a sweep: the cases with `case_index % count == index`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// 0-based shard number.
+    pub index: u32,
+    /// Number of shards.
+    pub count: u32,
+}
+
+impl Shard {
+    /// The whole sweep.
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    /// Parses `I/N`.
+    pub fn parse(s: &str) -> Result<Shard, String> {
+        let (i, n) = s.split_once('/').ok_or_else(|| format!("`{s}`: expected I/N, e.g. 0/4"))?;
+        let i: u32 = i.trim().parse().map_err(|_| format!("`{s}`: I must be a whole number"))?;
+        let n: u32 = n.trim().parse().map_err(|_| format!("`{s}`: N must be a whole number"))?;
+        Shard::new(i, n).map_err(|e| format!("`{s}`: {e}"))
+    }
+
+    /// Checks `index < count`.
+    pub fn new(index: u32, count: u32) -> Result<Shard, String> {
+        if count == 0 || index >= count {
+            return Err(format!("shard {index} of {count}: needs 0 <= I < N"));
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// The shard a batch scheduler gives this process, read through `env`:
+    /// `SLURM_ARRAY_TASK_ID - SLURM_ARRAY_TASK_MIN` of `SLURM_ARRAY_TASK_COUNT`; else
+    /// `JOB_COMPLETION_INDEX` (Kubernetes Indexed Job) or `AWS_BATCH_JOB_ARRAY_INDEX` of
+    /// `shards`. `None` when none is set.
+    pub fn from_env(
+        env: &dyn Fn(&str) -> Option<String>,
+        shards: Option<u32>,
+    ) -> Result<Option<(Shard, String)>, String> {
+        let num = |k: &str| -> Result<Option<u32>, String> {
+            match env(k) {
+                None => Ok(None),
+                Some(v) => {
+                    v.trim().parse().map(Some).map_err(|_| format!("{k}={v}: not a whole number"))
+                }
+            }
+        };
+        if let Some(id) = num("SLURM_ARRAY_TASK_ID")? {
+            let min = num("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
+            let count = match (num("SLURM_ARRAY_TASK_COUNT")?, shards) {
+                (Some(c), _) => c,
+                (None, Some(n)) => n,
+                (None, None) => return Err(
+                    "SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not: pass --shards N"
+                        .into(),
+                ),
+            };
+            let i = id.checked_sub(min).ok_or("SLURM_ARRAY_TASK_ID < SLURM_ARRAY_TASK_MIN")?;
+            let s = Shard::new(i, count).map_err(|e| format!("{e} (from SLURM_ARRAY_TASK_ID={id}, _MIN={min}, _COUNT={count}; the array must be contiguous, e.g. --array=0-7)"))?;
+            return Ok(Some((s, "SLURM_ARRAY_TASK_ID".into())));
+        }
+        for k in ["JOB_COMPLETION_INDEX", "AWS_BATCH_JOB_ARRAY_INDEX"] {
+            if let Some(i) = num(k)? {
+                let n = shards.ok_or_else(|| {
+                    format!("{k} is set: pass --shards N (the number of indices)")
+                })?;
+                return Ok(Some((Shard::new(i, n)?, k.to_string())));
+            }
+        }
+        Ok(None)
+    }
+
+    /// File-name label (`0of3`).
+    pub fn label(self) -> String {
+        crate::dataset::parts::shard_label(self.index, self.count)
+    }
+
+    /// Whether case `i` belongs to this shard.
+    pub fn contains(self, i: u64) -> bool {
+        i % u64::from(self.count) == u64::from(self.index)
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Dataset directory.
+    pub out: PathBuf,
+    /// Worker threads.
+    pub threads: usize,
+    /// Shard to run.
+    pub shard: Shard,
+    /// Run only the cases the directory does not hold yet.
+    pub resume: bool,
+    /// With resume: also rerun cases whose status is not `ok`.
+    pub retry_failed: bool,
+}
+
+/// A finished case, as the progress display sees it.
+#[derive(Debug, Clone)]
+pub struct CaseReport {
+    /// Case index.
+    pub index: u64,
+    /// Status.
+    pub status: Status,
+    /// Wall time, s.
+    pub wall_s: f64,
+    /// Error message.
+    pub error: Option<String>,
+}
+
+/// Receives progress from the writer thread.
+pub trait Progress: Send {
+    /// Before the first case: cases to run now, and of how many selected.
+    fn start(&mut self, todo: u64, selected: u64);
+    /// After each case.
+    fn case_done(&mut self, report: &CaseReport);
+    /// After the last case.
+    fn finish(&mut self);
+}
+
+/// A progress sink that ignores everything.
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn start(&mut self, _: u64, _: u64) {}
+    fn case_done(&mut self, _: &CaseReport) {}
+    fn finish(&mut self) {}
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Default)]
+pub struct RunSummary {
+    /// Cases of the shard.
+    pub selected: u64,
+    /// Already in the directory (resume).
+    pub skipped: u64,
+    /// Run now.
+    pub ran: u64,
+    /// Statuses of the cases run now.
+    pub counts: BTreeMap<&'static str, u64>,
+    /// Cases of the shard not `ok` in the dataset after the run.
+    pub not_ok: u64,
+    /// Stopped by the caller before all cases ran.
+    pub interrupted: bool,
+    /// Wall time of the run, s.
+    pub wall_s: f64,
+    /// Time the writer spent writing, s.
+    pub writer_s: f64,
+    /// Worker threads.
+    pub threads: usize,
+    /// Part files written now.
+    pub parts_written: usize,
+}
+
+impl RunSummary {
+    /// Cases per second of this run.
+    pub fn cases_per_s(&self) -> f64 {
+        self.ran as f64 / self.wall_s.max(1e-9)
+    }
+}
+
+/// Most worker threads a run may ask for.
+pub const MAX_THREADS: usize = 4096;
+
+/// The cases a run will compute: the shard's cases minus those present (and, with
+/// `retry_failed`, plus the present ones that are not ok, whose rows are dropped first).
+struct Todo {
+    selected: u64,
+    todo: Vec<u64>,
+    prior_not_ok: u64,
+}
+
+fn plan_todo(
+    dir: &DatasetDir,
+    sweep: &Sweep,
+    opts: &RunOptions,
+    index: &DatasetIndex,
+) -> Result<Todo, SweepError> {
+    let selected: Vec<u64> = (0..sweep.plan.len()).filter(|&i| opts.shard.contains(i)).collect();
+    let already: Vec<u64> =
+        selected.iter().copied().filter(|i| index.cases.contains_key(i)).collect();
+    if !opts.resume && !already.is_empty() {
+        return Err(SweepError::AlreadyHolds {
+            dir: dir.root().to_path_buf(),
+            held: already.len() as u64,
+            selected: selected.len() as u64,
+            shard: opts.shard.to_string(),
+        });
+    }
+    let mut rerun: Vec<u64> = Vec::new();
+    if opts.retry_failed {
+        rerun = already.iter().copied().filter(|i| index.cases[i].status != Status::Ok).collect();
+        rerun.sort_unstable();
+        let mut parts: Vec<PathBuf> =
+            rerun.iter().map(|i| index.parts[index.cases[i].part].clone()).collect();
+        parts.sort();
+        parts.dedup();
+        dir.drop_rows(&parts, &rerun, sweep.run.row_group_cases)?;
+    }
+    let todo: Vec<u64> = selected
+        .iter()
+        .copied()
+        .filter(|i| !index.cases.contains_key(i) || rerun.binary_search(i).is_ok())
+        .collect();
+    let prior_not_ok = already
+        .iter()
+        .filter(|i| rerun.binary_search(i).is_err() && index.cases[i].status != Status::Ok)
+        .count() as u64;
+    Ok(Todo { selected: selected.len() as u64, todo, prior_not_ok })
+}
+
+/// Runs `opts.shard` of `sweep` into `opts.out`.
+pub fn run(
+    sweep: &Sweep,
+    opts: &RunOptions,
+    progress: &mut dyn Progress,
+    stop: &AtomicBool,
+) -> Result<RunSummary, SweepError> {
+    let started = Instant::now();
+    let started_unix = now_unix();
+    let threads = opts.threads;
+    if !(1..=MAX_THREADS).contains(&threads) {
+        return Err(SweepError::Threads { requested: threads, max: MAX_THREADS });
+    }
+    // The pool first: a failure to start it must leave nothing written.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|i| format!("sweep-worker-{i}"))
+        .build()
+        .map_err(|e| SweepError::ThreadPool { threads, message: e.to_string() })?;
+    let dir = DatasetDir::new(&opts.out);
+    let layout = Layout::new(sweep);
+    let label = opts.shard.label();
+    dir.prepare(sweep)?;
+    dir.recover(&layout, Some(&label), sweep.run.row_group_cases)?;
+    let index = dir.index(&sweep.hash)?;
+    let plan = plan_todo(&dir, sweep, opts, &index)?;
+    let seq = dir.next_seq(&label)?;
+    let mut writer = Writer::new(&layout, &dir, label, opts.shard.to_string(), seq, &sweep.run);
+    progress.start(plan.todo.len() as u64, plan.selected);
+    let pooled = run_pool(sweep, &pool, &plan.todo, &mut writer, progress, stop);
+    let t_final = Instant::now();
+    let result = pooled.result.and_then(|_| writer.roll());
+    writer.busy += t_final.elapsed();
+    progress.finish();
+    result?;
+    let interrupted = stop.load(Ordering::Relaxed) && pooled.ran < plan.todo.len() as u64;
+    let summary = RunSummary {
+        selected: plan.selected,
+        skipped: plan.selected - plan.todo.len() as u64,
+        ran: pooled.ran,
+        counts: pooled.counts,
+        not_ok: plan.prior_not_ok + pooled.not_ok,
+        interrupted,
+        wall_s: started.elapsed().as_secs_f64(),
+        writer_s: writer.busy.as_secs_f64(),
+        threads,
+        parts_written: writer.parts,
+    };
+    write_shard_manifest(&dir, sweep, opts.shard, &summary, started_unix)?;
+    Ok(summary)
+}
+
+/// What the pool and the writer did.
+struct Pooled {
+    result: Result<(), SweepError>,
+    ran: u64,
+    not_ok: u64,
+    counts: BTreeMap<&'static str, u64>,
+}
+
+enum Msg {
+    Row(Box<CaseRow>, Option<Box<WaveRow>>),
+}
+
+/// Runs `todo` on the pool; this thread is the writer.
+fn run_pool(
+    sweep: &Sweep,
+    pool: &rayon::ThreadPool,
+    todo: &[u64],
+    writer: &mut Writer<'_>,
+    progress: &mut dyn Progress,
+    stop: &AtomicBool,
+) -> Pooled {
+    let (tx, rx) = sync_channel::<Msg>(2 * pool.current_num_threads());
+    let window = sweep.waveform_window();
+    let timeout = sweep.run.case_timeout_s.map(Duration::from_secs_f64);
+    let writer_failed = AtomicBool::new(false);
+    let mut out = Pooled { result: Ok(()), ran: 0, not_ok: 0, counts: BTreeMap::new() };
+    std::thread::scope(|scope| {
+        let workers = scope.spawn(|| {
+            let tx = tx;
+            pool.install(|| {
+                todo.iter().par_bridge().for_each_init(Scratch::default, |scratch, &i| {
+                    if stop.load(Ordering::Relaxed) || writer_failed.load(Ordering::Relaxed) {
+                        return;
+                    }
+                    if let Some(msg) = run_one(sweep, i, window.as_ref(), timeout, stop, scratch) {
+                        // A closed channel means the writer failed: stop quietly.
+                        let _ = tx.send(msg);
+                    }
+                });
+            });
+        });
+        loop {
+            match rx.recv_timeout(Duration::from_millis(500)) {
+                Ok(Msg::Row(row, wave)) => {
+                    let report = CaseReport {
+                        index: row.index,
+                        status: row.status,
+                        wall_s: row.wall_s,
+                        error: row.error.clone(),
+                    };
+                    *out.counts.entry(row.status.as_str()).or_default() += 1;
+                    out.ran += 1;
+                    out.not_ok += u64::from(row.status != Status::Ok);
+                    if out.result.is_ok() {
+                        out.result = writer.push(*row, wave.map(|w| *w));
+                        if out.result.is_err() {
+                            writer_failed.store(true, Ordering::Relaxed);
+                        }
+                    }
+                    progress.case_done(&report);
+                }
+                Err(RecvTimeoutError::Timeout) => {
+                    if out.result.is_ok() {
+                        out.result = writer.tick();
+                    }
+                }
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
+        }
+        workers.join().expect("worker pool does not panic");
+    });
+    out
+}
+
+/// Runs case `i`; `None` when it was interrupted (not a result).
+fn run_one(
+    sweep: &Sweep,
+    i: u64,
+    window: Option<&WaveformWindow>,
+    timeout: Option<Duration>,
+    stop: &AtomicBool,
+    scratch: &mut Scratch,
+) -> Option<Msg> {
+    let started = Instant::now();
+    let case = match sweep.case(i) {
+        Ok(c) => c,
+        Err(e) => {
+            // Cannot happen after validation; kept as a row rather than a crash.
+            let p = sweep.plan.case(i);
+            let row = CaseRow {
+                index: i,
+                id: format!("invalid-{i}"),
+                status: Status::Failed,
+                error: Some(e),
+                wall_s: 0.0,
+                seed: p.seed,
+                repeat: p.repeat,
+                diverged: None,
+                axes: p.values,
+                features: None,
+            };
+            return Some(Msg::Row(Box::new(row), None));
+        }
+    };
+    let timed_out = AtomicBool::new(false);
+    let calls = std::cell::Cell::new(0u32);
+    let cancel = || {
+        if stop.load(Ordering::Relaxed) {
+            return true;
+        }
+        let n = calls.get().wrapping_add(1);
+        calls.set(n);
+        if let Some(t) = timeout
+            && n.is_multiple_of(64)
+            && started.elapsed() > t
+        {
+            timed_out.store(true, Ordering::Relaxed);
+            return true;
+        }
+        false
+    };
+    let outcome = catch_unwind(AssertUnwindSafe(|| {
+        execute(
+            &case.config,
+            &sweep.spec.features,
+            &sweep.feature_columns,
+            case.params.seed,
+            window,
+            &cancel,
+            scratch,
+        )
+    }));
+    let wall_s = started.elapsed().as_secs_f64();
+    let mut row = CaseRow {
+        index: i,
+        id: case.id,
+        status: Status::Ok,
+        error: None,
+        wall_s,
+        seed: case.params.seed,
+        repeat: case.params.repeat,
+        diverged: None,
+        axes: case.params.values,
+        features: None,
+    };
+    let mut wave = None;
+    match outcome {
+        Ok(Outcome::Ok { features, waveforms }) => {
+            row.features = Some(features);
+            if window.is_some() {
+                wave = Some(Box::new(WaveRow { index: i, id: row.id.clone(), waves: waveforms }));
+            }
+        }
+        Ok(Outcome::Diverged { time_s, step, location, message }) => {
+            row.status = Status::Diverged;
+            row.error = Some(message);
+            row.diverged = Some(Divergence { time_s, step, location });
+        }
+        Ok(Outcome::Failed(m)) => (row.status, row.error) = (Status::Failed, Some(m)),
+        Ok(Outcome::Cancelled) if timed_out.load(Ordering::Relaxed) => {
+            row.status = Status::Timeout;
+            let limit = timeout.map_or(0.0, |t| t.as_secs_f64());
+            row.error = Some(format!("exceeded the per-case time limit of {limit} s"));
+        }
+        Ok(Outcome::Cancelled) => return None,
+        Err(panic) => {
+            *scratch = Scratch::default();
+            let msg = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic payload".into());
+            (row.status, row.error) = (Status::Failed, Some(format!("panic: {msg}")));
+        }
+    }
+    Some(Msg::Row(Box::new(row), wave))
+}
+
+/// The parts of one shard in table `t`, with row counts and bytes.
+fn shard_files(dir: &DatasetDir, t: Table, label: &str) -> Result<Vec<PartEntry>, SweepError> {
+    let mut out = Vec::new();
+    for p in dir.parts(t)? {
+        if p.label != label {
+            continue;
+        }
+        let b = dataset::open_part(&p.path)?;
+        let rows = b.metadata().file_metadata().num_rows() as u64;
+        let bytes = std::fs::metadata(&p.path).map(|m| m.len()).unwrap_or(0);
+        out.push(PartEntry { path: dir.rel(&p.path), rows, bytes });
+    }
+    Ok(out)
+}
+
+fn write_shard_manifest(
+    dir: &DatasetDir,
+    sweep: &Sweep,
+    shard: Shard,
+    s: &RunSummary,
+    started_unix: f64,
+) -> Result<(), SweepError> {
+    let label = shard.label();
+    let files = shard_files(dir, Table::Cases, &label)?;
+    let waveform_files = shard_files(dir, Table::Waveforms, &label)?;
+    let mut ids = Vec::new();
+    let mut status_counts: BTreeMap<String, u64> = BTreeMap::new();
+    for f in &files {
+        for r in dataset::read_index(&dir.root().join(&f.path))?.0 {
+            *status_counts.entry(r.status.map_or("?", Status::as_str).to_string()).or_default() +=
+                1;
+            ids.push(r.id);
+        }
+    }
+    // A manifest that does not parse loses its run history, not the run.
+    let mut runs =
+        dir.read_shard_manifest(&label).ok().flatten().map(|m| m.runs).unwrap_or_default();
+    runs.push(RunRecord {
+        started_unix,
+        finished_unix: now_unix(),
+        wall_s: s.wall_s,
+        threads: s.threads,
+        cases_run: s.ran,
+        cases_skipped: s.skipped,
+        cases_per_s: s.cases_per_s(),
+        writer_s: s.writer_s,
+        writer_share: s.writer_s / s.wall_s.max(1e-9),
+        status_counts: s.counts.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+        interrupted: s.interrupted,
+        peak_rss_bytes: dataset::peak_rss_bytes(),
+        gearsim_version: dataset::GEARSIM_VERSION.into(),
+        git_commit: dataset::GIT_COMMIT.into(),
+    });
+    let m = ShardManifest {
+        shard: shard.to_string(),
+        spec_hash: sweep.hash.clone(),
+        selected_cases: s.selected,
+        rows: ids.len() as u64,
+        complete: ids.len() as u64 == s.selected,
+        status_counts,
+        case_id_digest: dataset::case_id_digest(ids.iter().map(String::as_str)),
+        files,
+        waveform_files,
+        gearsim_version: dataset::GEARSIM_VERSION.into(),
+        model_version: sweep.spec.model_version.clone(),
+        git_commit: dataset::GIT_COMMIT.into(),
+        runs,
+    };
+    dir.write_shard_manifest(&label, &m)?;
+    dir.write_manifest(sweep, None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn env<'a>(vars: &'a [(&'a str, &'a str)]) -> impl Fn(&str) -> Option<String> + 'a {
+        move |k| vars.iter().find(|(n, _)| *n == k).map(|(_, v)| v.to_string())
+    }
+
+    #[test]
+    fn shards_from_flags_and_schedulers() {
+        assert_eq!(Shard::parse("2/3"), Ok(Shard { index: 2, count: 3 }));
+        assert!(
+            Shard::parse("3/3").is_err()
+                && Shard::parse("1").is_err()
+                && Shard::parse("0/0").is_err()
+        );
+        let s = Shard::from_env(
+            &env(&[
+                ("SLURM_ARRAY_TASK_ID", "5"),
+                ("SLURM_ARRAY_TASK_MIN", "4"),
+                ("SLURM_ARRAY_TASK_COUNT", "3"),
+            ]),
+            None,
+        );
+        assert_eq!(s.unwrap().unwrap().0, Shard { index: 1, count: 3 });
+        let s = Shard::from_env(&env(&[("JOB_COMPLETION_INDEX", "7")]), Some(8));
+        assert_eq!(s.unwrap().unwrap().0, Shard { index: 7, count: 8 });
+        let s = Shard::from_env(&env(&[("AWS_BATCH_JOB_ARRAY_INDEX", "0")]), Some(2));
+        assert_eq!(s.unwrap().unwrap().0, Shard { index: 0, count: 2 });
+        let e = Shard::from_env(&env(&[("JOB_COMPLETION_INDEX", "1")]), None).unwrap_err();
+        assert!(e.contains("--shards"), "{e}");
+        let e = Shard::from_env(
+            &env(&[("SLURM_ARRAY_TASK_ID", "9"), ("SLURM_ARRAY_TASK_COUNT", "4")]),
+            None,
+        )
+        .unwrap_err();
+        assert!(e.contains("contiguous"), "{e}");
+        assert_eq!(Shard::from_env(&env(&[]), None), Ok(None));
+        let sel: Vec<u64> = (0..10).filter(|&i| Shard { index: 1, count: 3 }.contains(i)).collect();
+        assert_eq!(sel, [1, 4, 7]);
+    }
+}

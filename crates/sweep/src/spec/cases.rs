@@ -1,0 +1,163 @@
+//! Cases of a resolved sweep: each case's config (base plus its axis values), its id, its
+//! description, and the check that every case builds a valid model before anything runs.
+
+use std::collections::BTreeMap;
+use std::ops::Range;
+
+use gearsim_core::{Model, ModelConfig};
+use rayon::prelude::*;
+
+use super::axes::{apply, config_error_field, path_covers, to_config};
+use super::raw::Cx;
+use super::{SpecWarning, Sweep};
+use crate::design::CaseParams;
+use crate::error::SpecError;
+use crate::hash::{canonical_json, sha256_hex};
+
+/// One case, resolved.
+#[derive(Debug, Clone)]
+pub struct ResolvedCase {
+    /// Parameters.
+    pub params: CaseParams,
+    /// Config.
+    pub config: ModelConfig,
+    /// Case id.
+    pub id: String,
+}
+
+impl Sweep {
+    /// The config of a case, or the axis (index) whose value could not be applied and why.
+    pub(crate) fn try_config(
+        &self,
+        params: &CaseParams,
+    ) -> Result<ModelConfig, (Option<usize>, String)> {
+        let mut json = self.base_json.clone();
+        for (k, (axis, v)) in self.spec.axes.iter().zip(&params.values).enumerate() {
+            if let Some(v) = v {
+                apply(&mut json, &axis.paths, &v.to_json()).map_err(|e| (Some(k), e))?;
+            }
+        }
+        to_config(&json).map_err(|e| (self.blame(params), e))
+    }
+
+    /// The axis whose value alone makes the config fail to deserialise, if one does.
+    fn blame(&self, params: &CaseParams) -> Option<usize> {
+        (0..self.spec.axes.len()).find(|&k| {
+            let Some(v) = &params.values[k] else { return false };
+            let mut json = self.base_json.clone();
+            apply(&mut json, &self.spec.axes[k].paths, &v.to_json()).is_err()
+                || to_config(&json).is_err()
+        })
+    }
+
+    /// The config of a case.
+    pub fn case_config(&self, params: &CaseParams) -> Result<ModelConfig, String> {
+        self.try_config(params).map_err(|(_, e)| e)
+    }
+
+    /// Case id: the first 16 hex digits of SHA-256 over the canonical JSON of
+    /// `{config, features, model_version, seed}`.
+    pub fn case_id(&self, params: &CaseParams, config: &ModelConfig) -> String {
+        let v = serde_json::json!({
+            "config": serde_json::to_value(config).expect("config serialises"),
+            "features": serde_json::to_value(&self.spec.features).expect("features serialise"),
+            "model_version": self.spec.model_version,
+            "seed": params.seed,
+        });
+        sha256_hex(canonical_json(&v).as_bytes())[..16].to_string()
+    }
+
+    /// Resolves case `index`.
+    pub fn case(&self, index: u64) -> Result<ResolvedCase, String> {
+        let params = self.plan.case(index);
+        let config = self.case_config(&params)?;
+        let id = self.case_id(&params, &config);
+        Ok(ResolvedCase { params, config, id })
+    }
+
+    /// `axis=value` pairs of a case, for messages.
+    pub fn describe(&self, params: &CaseParams) -> String {
+        let mut parts: Vec<String> = self
+            .spec
+            .axes
+            .iter()
+            .zip(&params.values)
+            .filter_map(|(a, v)| v.as_ref().map(|v| format!("{}={v}", a.name)))
+            .collect();
+        if self.spec.repeats > 1 {
+            parts.push(format!("repeat={}", params.repeat));
+        }
+        if parts.is_empty() { "base".into() } else { parts.join(", ") }
+    }
+
+    /// Why case `i` is invalid: the axis concerned (if one) and the message; `None` if valid.
+    fn check_case(&self, i: u64) -> Option<(Option<usize>, String, CaseParams)> {
+        let params = self.plan.case(i);
+        match self.try_config(&params) {
+            Err((axis, msg)) => Some((axis, msg, params)),
+            Ok(cfg) => match Model::new(&cfg) {
+                Ok(_) => None,
+                Err(e) => {
+                    let field = config_error_field(&e).unwrap_or("").to_string();
+                    let axis = self.spec.axes.iter().enumerate().position(|(k, a)| {
+                        params.values[k].is_some() && a.paths.iter().any(|p| path_covers(p, &field))
+                    });
+                    Some((axis, e.to_string(), params))
+                }
+            },
+        }
+    }
+}
+
+/// Checks that every case builds a valid model (in parallel); the first invalid case is an
+/// error at the axis that made it invalid (or at the first design block).
+pub(crate) fn validate(
+    cx: &Cx<'_>,
+    sweep: &Sweep,
+    axis_spans: &[(Range<usize>, String)],
+    first_block: Option<Range<usize>>,
+) -> Result<(), SpecError> {
+    let bad = (0..sweep.plan.len())
+        .into_par_iter()
+        .find_map_first(|i| sweep.check_case(i).map(|(a, m, p)| (i, a, m, p)));
+    let Some((i, axis, msg, params)) = bad else { return Ok(()) };
+    let desc = sweep.describe(&params);
+    Err(match axis {
+        Some(k) => {
+            let v = params.values[k].as_ref().map_or("(base)".into(), |v| v.to_string());
+            cx.err(
+                Some(axis_spans[k].0.clone()),
+                &axis_spans[k].1,
+                format!("value {v} (case {i}: {desc}) is invalid: {msg}"),
+            )
+        }
+        None => cx.err(first_block, "design", format!("case {i} ({desc}) is invalid: {msg}")),
+    })
+}
+
+/// Warnings the cases add beyond the base model's (deduplicated by field), from up to 1000
+/// cases spread over the case list.
+pub(crate) fn case_warnings(sweep: &Sweep, base_fields: &[String]) -> Vec<SpecWarning> {
+    let mut extra: BTreeMap<String, (u64, gearsim_core::model::Warning)> = BTreeMap::new();
+    let step = (sweep.plan.len() / 1000).max(1);
+    for i in (0..sweep.plan.len()).step_by(step as usize) {
+        if let Ok(cfg) = sweep.try_config(&sweep.plan.case(i))
+            && let Ok((_, ws)) = Model::new(&cfg)
+        {
+            for w in ws {
+                if !base_fields.contains(&w.field) {
+                    extra.entry(w.field.clone()).or_insert((i, w));
+                }
+            }
+        }
+    }
+    extra
+        .into_values()
+        .map(|(i, w)| {
+            SpecWarning::new(
+                w.code,
+                format!("case {i} and maybe others: `{}`: {}", w.field, w.message),
+            )
+        })
+        .collect()
+}

@@ -1,0 +1,425 @@
+//! `[[design]]` blocks: each becomes a [`Design`] (generators expanded, seeds explicit), and
+//! every axis it names is registered once, resolved to config paths against the base model and
+//! typed. An axis may belong to one block only and may not set a field the spec fixes in
+//! `[base] set` or `[sim]` (which one would win?).
+
+use std::ops::Range;
+
+use toml::de::{DeTable, DeValue};
+
+use super::axes::{Axis, path_covers, resolve_axis_name};
+use super::base::Fixed;
+use super::raw::{self, Cx, Node};
+use super::values;
+use crate::design::{AxisDist, AxisValues, Design, Dist, block_seed};
+use crate::error::SpecError;
+use crate::value::{ColumnType, Value};
+
+const DESIGN_KINDS: &str = "`grid`, `zip`, `list`, `random`, `lhs`";
+
+/// A registered axis: where it was named and its dotted field.
+pub(crate) struct AxisReg {
+    pub axis: Axis,
+    pub span: Range<usize>,
+    pub field: String,
+}
+
+/// Everything the design blocks give.
+pub(crate) struct Designs {
+    pub axes: Vec<AxisReg>,
+    pub blocks: Vec<(Design, Range<usize>)>,
+}
+
+/// The axis registry while blocks are read.
+struct Registry<'a, 'c> {
+    cx: &'a Cx<'c>,
+    base: &'a serde_json::Value,
+    fixed: &'a [Fixed],
+    axes: Vec<AxisReg>,
+}
+
+impl Registry<'_, '_> {
+    /// Registers axis `name` of block field `f`; `ty_from` turns the path's type hint (if the
+    /// field exists in the base) into the axis type.
+    fn register(
+        &mut self,
+        name: &toml::Spanned<std::borrow::Cow<'_, str>>,
+        field: String,
+        ty_from: &dyn Fn(Option<ColumnType>) -> Result<ColumnType, String>,
+    ) -> Result<ColumnType, SpecError> {
+        let cx = self.cx;
+        let n = name.get_ref().as_ref();
+        if let Some(prev) = self.axes.iter().find(|a| a.axis.name == n) {
+            return Err(cx.err(
+                Some(name.span()),
+                field,
+                format!("duplicate axis `{n}` (first given on line {})", cx.line(&prev.span)),
+            ));
+        }
+        let (paths, hint) =
+            resolve_axis_name(self.base, n).map_err(|e| cx.err(Some(name.span()), &field, e))?;
+        for a in &self.axes {
+            if let Some(p) = paths.iter().find(|p| a.axis.paths.iter().any(|q| path_covers(q, p))) {
+                return Err(cx.err(
+                    Some(name.span()),
+                    field,
+                    format!(
+                        "duplicate axis: `{n}` sets `{p}`, which axis `{}` (line {}) also sets",
+                        a.axis.name,
+                        cx.line(&a.span)
+                    ),
+                ));
+            }
+        }
+        for f in self.fixed {
+            if let Some(p) = paths.iter().find(|p| f.paths.iter().any(|q| path_covers(q, p))) {
+                return Err(cx.err(
+                    Some(name.span()),
+                    field,
+                    format!(
+                        "axis `{n}` sets `{p}`, which `{}` (line {}) fixes for every case: an axis and a fixed override of one field conflict; remove one",
+                        f.field,
+                        cx.line(&f.span)
+                    ),
+                ));
+            }
+        }
+        let ty = ty_from(hint).map_err(|e| cx.err(Some(name.span()), &field, e))?;
+        self.axes.push(AxisReg {
+            axis: Axis { name: n.to_string(), paths, ty },
+            span: name.span(),
+            field,
+        });
+        Ok(ty)
+    }
+}
+
+const MIXED: &str = "values must all be numbers, all strings or all booleans";
+
+/// Reads every `[[design]]` block.
+pub(crate) fn resolve(
+    cx: &Cx<'_>,
+    node: Option<&Node<'_>>,
+    base: &serde_json::Value,
+    fixed: &[Fixed],
+    master_seed: u64,
+) -> Result<Designs, SpecError> {
+    let mut reg = Registry { cx, base, fixed, axes: Vec::new() };
+    let mut blocks = Vec::new();
+    let Some(node) = node else { return Ok(Designs { axes: reg.axes, blocks }) };
+    let items = match node.get_ref() {
+        DeValue::Array(a) => a,
+        DeValue::Table(_) => {
+            return Err(cx.at(
+                node,
+                "design",
+                "write each design block as [[design]] (an array of tables); [design] is a single table",
+            ));
+        }
+        other => {
+            return Err(cx.at(
+                node,
+                "design",
+                format!("expected [[design]] blocks, got {}", raw::kind(other)),
+            ));
+        }
+    };
+    for (b, d) in items.iter().enumerate() {
+        let f = |s: &str| format!("design.{b}.{s}");
+        let t = raw::table(cx, d, &format!("design.{b}"), "a [[design]] table")?;
+        raw::check_keys(
+            cx,
+            t,
+            &format!("design.{b}"),
+            &["kind", "axes", "cases", "n", "seed", "allow_duplicates"],
+        )?;
+        let (_, kind_node) = raw::get(t, "kind")
+            .ok_or_else(|| cx.at(d, &f("kind"), format!("missing: one of {DESIGN_KINDS}")))?;
+        let kind = raw::string(cx, kind_node, &f("kind"))?;
+        let allowed: &[&str] = match kind {
+            "grid" | "zip" => &["kind", "axes", "allow_duplicates"],
+            "list" => &["kind", "cases", "allow_duplicates"],
+            "random" | "lhs" => &["kind", "axes", "n", "seed"],
+            other => {
+                return Err(cx.at(
+                    kind_node,
+                    &f("kind"),
+                    format!("unknown design kind `{other}`; kinds are {DESIGN_KINDS}"),
+                ));
+            }
+        };
+        for (k, _) in t.iter() {
+            if !allowed.contains(&k.get_ref().as_ref()) {
+                return Err(cx.err(
+                    Some(k.span()),
+                    f(k.get_ref()),
+                    format!("`{}` does not apply to a `{kind}` design", k.get_ref()),
+                ));
+            }
+        }
+        let dups = match raw::get(t, "allow_duplicates") {
+            Some((_, v)) => raw::boolean(cx, v, &f("allow_duplicates"))?,
+            None => false,
+        };
+        let design = match kind {
+            "grid" | "zip" => grid_or_zip(&mut reg, d, t, b, kind == "zip", dups)?,
+            "list" => list(&mut reg, d, t, b, dups)?,
+            _ => sampled(&mut reg, d, t, b, kind == "lhs", master_seed)?,
+        };
+        blocks.push((design, d.span()));
+    }
+    Ok(Designs { axes: reg.axes, blocks })
+}
+
+/// A design's `axes` table: required and non-empty.
+fn required_axes<'a, 'i>(
+    cx: &Cx<'_>,
+    d: &Node<'_>,
+    t: &'a DeTable<'i>,
+    b: usize,
+    kind: &str,
+) -> Result<(&'a DeTable<'i>, &'a Node<'i>), SpecError> {
+    let field = format!("design.{b}.axes");
+    let (_, a) = raw::get(t, "axes")
+        .ok_or_else(|| cx.at(d, &field, format!("a `{kind}` design needs `axes`")))?;
+    let at = raw::table(cx, a, &field, "a table of axes: axes.NAME = values")?;
+    if at.is_empty() {
+        return Err(cx.at(a, &field, "no axes: give at least one"));
+    }
+    Ok((at, a))
+}
+
+/// A value as a hashable key: floats by bit pattern (`-0.0` as `0.0`), so equal values meet.
+#[derive(PartialEq, Eq, Hash)]
+enum Key<'v> {
+    Float(u64),
+    Int(i64),
+    Str(&'v str),
+    Bool(bool),
+}
+
+fn key(v: &Value) -> Key<'_> {
+    match v {
+        Value::Float(x) => Key::Float(if *x == 0.0 { 0 } else { x.to_bits() }),
+        Value::Int(i) => Key::Int(*i),
+        Value::Str(s) => Key::Str(s),
+        Value::Bool(b) => Key::Bool(*b),
+    }
+}
+
+/// Most values (or rows) checked for duplicates; generators of more values cannot repeat one
+/// unless degenerate, and a check would cost memory in proportion.
+const MAX_DUPLICATE_CHECK: usize = 1_000_000;
+
+/// The first item that repeats an earlier one, as `(later, earlier)` positions.
+fn first_duplicate<K: std::hash::Hash + Eq>(
+    keys: impl ExactSizeIterator<Item = K>,
+) -> Option<(usize, usize)> {
+    if keys.len() > MAX_DUPLICATE_CHECK {
+        return None;
+    }
+    let mut seen = std::collections::HashMap::with_capacity(keys.len());
+    for (j, k) in keys.enumerate() {
+        if let Some(&i) = seen.get(&k) {
+            return Some((j, i));
+        }
+        seen.insert(k, j);
+    }
+    None
+}
+
+fn grid_or_zip(
+    reg: &mut Registry<'_, '_>,
+    d: &Node<'_>,
+    t: &DeTable<'_>,
+    b: usize,
+    zip: bool,
+    allow_duplicates: bool,
+) -> Result<Design, SpecError> {
+    let cx = reg.cx;
+    let kind = if zip { "zip" } else { "grid" };
+    let (entries, anode) = required_axes(cx, d, t, b, kind)?;
+    let mut list = Vec::new();
+    for (name, v) in entries.iter() {
+        let field = format!("design.{b}.axes.{}", name.get_ref());
+        let vals = values::axis_values(cx, v, &field)?;
+        if vals.is_empty() {
+            return Err(cx.at(v, &field, "empty axis: give at least one value"));
+        }
+        let inferred = ColumnType::infer(&vals);
+        let ty = reg.register(name, field.clone(), &|hint| {
+            hint.or(inferred).ok_or_else(|| MIXED.to_string())
+        })?;
+        let vals = vals
+            .iter()
+            .enumerate()
+            .map(|(i, x)| {
+                x.coerce(ty).map_err(|e| cx.at(v, &field, format!("item {}: {e}", i + 1)))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        if !zip
+            && !allow_duplicates
+            && let Some((j, i)) = first_duplicate(vals.iter().map(key))
+        {
+            return Err(cx.at(
+                v,
+                &field,
+                format!(
+                    "item {} ({}) repeats item {}: duplicate values give duplicate cases; remove it, or set `allow_duplicates = true` in this block",
+                    j + 1,
+                    vals[j],
+                    i + 1
+                ),
+            ));
+        }
+        list.push(AxisValues { name: name.get_ref().to_string(), values: vals });
+    }
+    if !zip {
+        return Ok(Design::Grid { axes: list });
+    }
+    let lens: Vec<usize> = list.iter().map(|a| a.values.len()).collect();
+    if lens.iter().any(|&l| l != lens[0]) {
+        let desc: Vec<String> =
+            list.iter().map(|a| format!("{} has {}", a.name, a.values.len())).collect();
+        return Err(cx.at(
+            anode,
+            &format!("design.{b}.axes"),
+            format!("zip axes must have equal lengths: {}", desc.join(", ")),
+        ));
+    }
+    let rows = (0..lens[0]).map(|i| list.iter().map(|a| key(&a.values[i])).collect::<Vec<_>>());
+    if !allow_duplicates && let Some((j, i)) = first_duplicate(rows) {
+        return Err(cx.at(
+            anode,
+            &format!("design.{b}.axes"),
+            format!("row {} repeats row {}: duplicate rows give duplicate cases; remove it, or set `allow_duplicates = true` in this block", j + 1, i + 1),
+        ));
+    }
+    Ok(Design::Zip { axes: list })
+}
+
+fn list(
+    reg: &mut Registry<'_, '_>,
+    d: &Node<'_>,
+    t: &DeTable<'_>,
+    b: usize,
+    allow_duplicates: bool,
+) -> Result<Design, SpecError> {
+    let cx = reg.cx;
+    let cf = format!("design.{b}.cases");
+    let (_, cases) = raw::get(t, "cases").ok_or_else(|| {
+        cx.at(d, &cf, "a `list` design needs `cases = [{ axis = value, ... }, ...]`")
+    })?;
+    let items = raw::array(cx, cases, &cf)?;
+    if items.is_empty() {
+        return Err(cx.at(cases, &cf, "empty list: give at least one case"));
+    }
+    type Key<'k> = toml::Spanned<std::borrow::Cow<'k, str>>;
+    let mut names: Vec<&Key<'_>> = Vec::new();
+    let mut raw_rows: Vec<Vec<(usize, Value, &Node<'_>)>> = Vec::new();
+    for (ci, c) in items.iter().enumerate() {
+        let ct = raw::table(cx, c, &format!("{cf}.{ci}"), "a table { axis = value, ... }")?;
+        let mut row = Vec::new();
+        for (name, v) in ct.iter() {
+            let k = match names.iter().position(|n| n.get_ref() == name.get_ref()) {
+                Some(k) => k,
+                None => {
+                    names.push(name);
+                    names.len() - 1
+                }
+            };
+            row.push((k, values::scalar(cx, v, &format!("{cf}.{}", name.get_ref()))?, v));
+        }
+        if row.is_empty() {
+            return Err(cx.at(c, &cf, "empty case: give at least one axis value"));
+        }
+        raw_rows.push(row);
+    }
+    let mut tys = Vec::new();
+    for (k, name) in names.iter().enumerate() {
+        let vals: Vec<Value> =
+            raw_rows.iter().flatten().filter(|r| r.0 == k).map(|r| r.1.clone()).collect();
+        let inferred = ColumnType::infer(&vals);
+        let field = format!("{cf}.{}", name.get_ref());
+        tys.push(
+            reg.register(name, field, &|hint| hint.or(inferred).ok_or_else(|| MIXED.to_string()))?,
+        );
+    }
+    let mut rows = Vec::new();
+    for row in raw_rows {
+        let mut out = vec![None; names.len()];
+        for (k, x, node) in row {
+            let field = format!("{cf}.{}", names[k].get_ref());
+            out[k] = Some(x.coerce(tys[k]).map_err(|e| cx.at(node, &field, e))?);
+        }
+        rows.push(out);
+    }
+    let keys = rows.iter().map(|r| r.iter().map(|v| v.as_ref().map(key)).collect::<Vec<_>>());
+    if !allow_duplicates && let Some((j, i)) = first_duplicate(keys) {
+        return Err(cx.at(
+            &items[j],
+            &format!("{cf}.{j}"),
+            format!("case {} repeats case {}: remove it, or set `allow_duplicates = true` in this block", j + 1, i + 1),
+        ));
+    }
+    Ok(Design::List { axes: names.iter().map(|n| n.get_ref().to_string()).collect(), cases: rows })
+}
+
+/// Whether distribution `dist` fits an axis of type `ty`.
+fn fits(dist: &Dist, ty: ColumnType) -> Result<ColumnType, String> {
+    match (dist, ty) {
+        (Dist::Choice(_), _)
+        | (Dist::Int(_), ColumnType::Int64)
+        | (Dist::Uniform(_) | Dist::Loguniform(_) | Dist::Normal(_), ColumnType::Float64) => Ok(ty),
+        _ => Err(format!(
+            "this distribution does not fit an axis of {}; use {}",
+            ty.describe(),
+            match ty {
+                ColumnType::Int64 => "`int` or `choice`",
+                ColumnType::Float64 => "`uniform`, `loguniform`, `normal` or `choice`",
+                _ => "`choice`",
+            }
+        )),
+    }
+}
+
+fn sampled(
+    reg: &mut Registry<'_, '_>,
+    d: &Node<'_>,
+    t: &DeTable<'_>,
+    b: usize,
+    lhs: bool,
+    master_seed: u64,
+) -> Result<Design, SpecError> {
+    let cx = reg.cx;
+    let kind = if lhs { "lhs" } else { "random" };
+    let nf = format!("design.{b}.n");
+    let (_, n) = raw::get(t, "n").ok_or_else(|| {
+        cx.at(d, &nf, format!("a `{kind}` design needs `n`, the number of samples"))
+    })?;
+    let n = raw::int_in(cx, n, &nf, 1..=values::MAX_AXIS_VALUES as i64)? as usize;
+    let seed = match raw::get(t, "seed") {
+        None => block_seed(master_seed, b),
+        Some((_, s)) => raw::int_in(cx, s, &format!("design.{b}.seed"), 0..=i64::MAX)? as u64,
+    };
+    let (entries, _) = required_axes(cx, d, t, b, kind)?;
+    let mut list = Vec::new();
+    for (name, v) in entries.iter() {
+        let field = format!("design.{b}.axes.{}", name.get_ref());
+        let mut dist = values::dist(cx, v, &field)?;
+        let dty = dist.column_type();
+        let ty =
+            reg.register(name, field.clone(), &|hint| fits(&dist, hint.or(dty).ok_or(MIXED)?))?;
+        if let Dist::Choice(vals) = &mut dist {
+            for x in vals.iter_mut() {
+                *x = x.coerce(ty).map_err(|e| cx.at(v, &field, e))?;
+            }
+        }
+        list.push(AxisDist { name: name.get_ref().to_string(), dist });
+    }
+    Ok(if lhs {
+        Design::Lhs { n, seed, axes: list }
+    } else {
+        Design::Random { n, seed, axes: list }
+    })
+}

@@ -1,0 +1,276 @@
+//! Sweep spec files: parsing with source positions, resolution against the base model, and the
+//! canonical form that is hashed and stored with the dataset.
+//!
+//! Three layers, as elsewhere in gearsim: `raw` is the TOML document with a span on every key
+//! and value, and typed getters whose errors name the field; one module per table resolves and
+//! validates its part ([`run`] the top-level keys and `[run]`, `base` `[base]` and `[sim]`,
+//! `features`, [`waveforms`], `designs` the `[[design]]` blocks and their axes, [`axes`] the
+//! axis names and paths, `values` lists, generators and distributions); [`cases`] resolves
+//! single cases and checks that every case builds a valid model before anything is written. [`Spec`] is the resolved, canonical form (generators expanded, seeds explicit, base
+//! config inlined) that `gearsim merge` reads back from the dataset to re-expand the case list.
+
+pub mod axes;
+mod base;
+pub mod cases;
+mod designs;
+mod features;
+mod raw;
+pub mod run;
+mod values;
+pub mod waveforms;
+
+use std::path::Path;
+
+use gearsim_core::{Model, ModelConfig};
+use serde::{Deserialize, Serialize};
+use toml::de::DeTable;
+
+pub use axes::{Axis, WELL_KNOWN_AXES};
+pub use cases::ResolvedCase;
+pub use raw::line_col;
+pub use run::RunSettings;
+pub use values::MAX_AXIS_VALUES;
+pub use waveforms::WaveformSpec;
+
+use crate::design::{Design, Plan};
+use crate::error::SpecError;
+use crate::exec::{FeatureConfig, WaveformWindow, feature_columns};
+use crate::hash::{canonical_json, sha256_hex};
+use raw::Cx;
+
+/// Format tag of the canonical spec.
+pub const FORMAT: &str = "gearsim-sweep/2";
+
+/// The model version that enters every case id: results of another solver version are other
+/// results.
+pub fn model_version() -> String {
+    format!("gearsim-core {}", env!("CARGO_PKG_VERSION"))
+}
+
+/// Most cases one spec may expand to.
+pub const MAX_CASES: u64 = 100_000_000;
+
+/// A warning about the spec: a stable code (by which it can be silenced) and the message.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SpecWarning {
+    /// Stable code: one of `gearsim_core::model::WARNING_CODES` or [`SWEEP_WARNING_CODES`].
+    pub code: String,
+    /// What is suspicious.
+    pub message: String,
+}
+
+impl SpecWarning {
+    /// A warning with `code`.
+    pub fn new(code: &str, message: impl Into<String>) -> Self {
+        SpecWarning { code: code.to_string(), message: message.into() }
+    }
+}
+
+impl std::fmt::Display for SpecWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "[{}] {}", self.code, self.message)
+    }
+}
+
+/// Warning codes of the sweep itself (beside the model's), with what they mean.
+pub const SWEEP_WARNING_CODES: &[(&str, &str)] =
+    &[("no-feature-columns", "no signal of the base model matches `features.signals`")];
+
+/// The canonical, resolved spec.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Spec {
+    /// [`FORMAT`].
+    pub format: String,
+    /// Sweep name.
+    pub name: String,
+    /// Free text; stored, but not part of the spec hash (editing it is not another study).
+    pub description: String,
+    /// [`model_version`] of the writer.
+    pub model_version: String,
+    /// Master seed.
+    pub master_seed: u64,
+    /// Noise repeats of every parameter point.
+    pub repeats: u32,
+    /// Where the base came from (`preset:paper`, `model:models/x.toml`).
+    pub base_source: String,
+    /// The base config after `[base].set` and `[sim]`.
+    pub base: ModelConfig,
+    /// Feature settings.
+    pub features: FeatureConfig,
+    /// Waveform output, if any.
+    pub waveforms: Option<WaveformSpec>,
+    /// Axes in column order.
+    pub axes: Vec<Axis>,
+    /// Design blocks.
+    pub designs: Vec<Design>,
+}
+
+/// A loaded and validated sweep.
+#[derive(Debug, Clone)]
+pub struct Sweep {
+    /// Canonical spec.
+    pub spec: Spec,
+    /// Execution settings.
+    pub run: RunSettings,
+    /// Canonical JSON of [`Sweep::spec`] (sorted keys), as stored in the dataset.
+    pub canonical_json: String,
+    /// SHA-256 of the canonical JSON without `description`, hex.
+    pub hash: String,
+    /// The expanded case list.
+    pub plan: Plan,
+    /// Feature columns `(name, unit)`.
+    pub feature_columns: Vec<(String, String)>,
+    /// Warnings about the base model and the cases (deduplicated).
+    pub warnings: Vec<SpecWarning>,
+    base_json: serde_json::Value,
+}
+
+/// The spec hash: SHA-256 of the canonical JSON of `spec` without its free-text `description`.
+pub fn spec_hash(spec: &Spec) -> String {
+    let mut v = serde_json::to_value(spec).expect("spec serialises");
+    if let Some(m) = v.as_object_mut() {
+        m.remove("description");
+    }
+    sha256_hex(canonical_json(&v).as_bytes())
+}
+
+impl Sweep {
+    /// Reads and validates a spec file.
+    pub fn load(path: &Path) -> Result<Sweep, SpecError> {
+        let text = std::fs::read_to_string(path).map_err(|e| SpecError {
+            file: path.display().to_string(),
+            line: 0,
+            col: 0,
+            field: String::new(),
+            message: format!("cannot read the spec: {e}"),
+        })?;
+        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        Self::parse(
+            &text,
+            &path.display().to_string(),
+            path.parent().unwrap_or(Path::new(".")),
+            &stem,
+        )
+    }
+
+    /// Parses and validates spec text; `file` names it in errors, model paths are relative to
+    /// `dir`, `default_name` names a spec without `name`.
+    pub fn parse(
+        text: &str,
+        file: &str,
+        dir: &Path,
+        default_name: &str,
+    ) -> Result<Sweep, SpecError> {
+        let cx = Cx { file: file.to_string(), text };
+        let doc = DeTable::parse(text)
+            .map_err(|e| cx.err(e.span(), "", e.message().trim().to_string()))?;
+        let doc = doc.get_ref();
+        let top = run::top(&cx, doc)?;
+        let node = |k: &str| raw::get(doc, k).map(|(_, v)| v);
+        let base_node = node("base").ok_or_else(|| {
+            cx.err(None, "base", "missing: a spec needs [base] with `preset` or `model`")
+        })?;
+        let base = base::resolve(&cx, base_node, node("sim"), dir)?;
+        let mut warnings: Vec<SpecWarning> = base
+            .warnings
+            .iter()
+            .map(|w| SpecWarning::new(w.code, format!("base model: `{}`: {}", w.field, w.message)))
+            .collect();
+        let (features, feature_cols) =
+            features::resolve(&cx, node("features"), &base.model, &mut warnings)?;
+        let waveforms = node("waveforms")
+            .map(|n| waveforms::resolve(&cx, n, &base.model, &base.config.sim))
+            .transpose()?;
+        let run = run::run(&cx, node("run"))?;
+        let d = designs::resolve(&cx, node("design"), &base.json, &base.fixed, top.master_seed)?;
+        let mut total: u64 = u64::from(top.repeats);
+        for (b, span) in &d.blocks {
+            total =
+                total.checked_mul(b.len() as u64).filter(|&t| t <= MAX_CASES).ok_or_else(|| {
+                    cx.err(
+                        Some(span.clone()),
+                        "design",
+                        format!("the spec expands to more than {MAX_CASES} cases"),
+                    )
+                })?;
+        }
+        let spec = Spec {
+            format: FORMAT.into(),
+            name: top.name.unwrap_or_else(|| default_name.to_string()),
+            description: top.description,
+            model_version: model_version(),
+            master_seed: top.master_seed,
+            repeats: top.repeats,
+            base_source: base.source,
+            base: base.config,
+            features,
+            waveforms,
+            axes: d.axes.iter().map(|a| a.axis.clone()).collect(),
+            designs: d.blocks.iter().map(|(b, _)| b.clone()).collect(),
+        };
+        let mut sweep = Sweep::assemble(spec, run, base.json, feature_cols, warnings);
+        let spans: Vec<_> = d.axes.iter().map(|a| (a.span.clone(), a.field.clone())).collect();
+        cases::validate(&cx, &sweep, &spans, d.blocks.first().map(|b| b.1.clone()))?;
+        let base_fields: Vec<String> = base.warnings.iter().map(|w| w.field.clone()).collect();
+        sweep.warnings.extend(cases::case_warnings(&sweep, &base_fields));
+        Ok(sweep)
+    }
+
+    fn assemble(
+        spec: Spec,
+        run: RunSettings,
+        base_json: serde_json::Value,
+        feature_columns: Vec<(String, String)>,
+        warnings: Vec<SpecWarning>,
+    ) -> Sweep {
+        let value = serde_json::to_value(&spec).expect("spec serialises");
+        let canonical_json = canonical_json(&value);
+        let hash = spec_hash(&spec);
+        let names: Vec<String> = spec.axes.iter().map(|a| a.name.clone()).collect();
+        let plan = Plan::new(&spec.designs, &names, spec.repeats, spec.master_seed);
+        Sweep { spec, run, canonical_json, hash, plan, feature_columns, warnings, base_json }
+    }
+
+    /// Rebuilds a sweep from its canonical JSON (as stored in a dataset's parts).
+    pub fn from_canonical_json(text: &str) -> Result<Sweep, String> {
+        let spec: Spec = serde_json::from_str(text)
+            .map_err(|e| format!("not a canonical gearsim sweep spec: {e}"))?;
+        Self::from_spec(spec)
+    }
+
+    /// Rebuilds a sweep from its canonical spec (as stored in a dataset's `_spec.json`).
+    pub fn from_spec(spec: Spec) -> Result<Sweep, String> {
+        if spec.format != FORMAT {
+            return Err(format!("spec format `{}`, this gearsim reads `{FORMAT}`", spec.format));
+        }
+        let (model, _) = Model::new(&spec.base).map_err(|e| format!("stored base model: {e}"))?;
+        let cols = feature_columns(&model, &spec.features)
+            .map_err(|e| format!("stored feature settings: {e}"))?;
+        let base_json = serde_json::to_value(&spec.base).expect("config serialises");
+        Ok(Sweep::assemble(spec, RunSettings::default(), base_json, cols, Vec::new()))
+    }
+
+    /// The waveform window, if the spec asks for waveforms.
+    pub fn waveform_window(&self) -> Option<WaveformWindow> {
+        self.spec.waveforms.as_ref().map(WaveformSpec::window)
+    }
+
+    /// Units of the waveform signals, in order.
+    pub fn waveform_units(&self) -> Vec<String> {
+        let Some(w) = &self.spec.waveforms else { return Vec::new() };
+        let model = Model::new(&self.spec.base).map(|m| m.0).ok();
+        w.signals
+            .iter()
+            .map(|s| {
+                model
+                    .as_ref()
+                    .and_then(|m| m.signal_index(s).map(|i| m.signals[i].unit.to_string()))
+                    .unwrap_or_default()
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests;

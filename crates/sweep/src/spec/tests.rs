@@ -1,0 +1,153 @@
+//! Spec parsing tests: counts, order and ids; reproducible designs; one assertion per class of
+//! bad input (file:line:col, field, value, what is allowed).
+
+use std::path::Path;
+
+use super::*;
+use crate::value::{ColumnType, Value};
+
+fn parse(text: &str) -> Result<Sweep, SpecError> {
+    Sweep::parse(text, "t.toml", Path::new("."), "t")
+}
+
+const HEAD: &str = "master_seed = 3\n[base]\npreset = \"paper\"\n[sim]\nt_end_s = 0.02\nsteady_start_s = 0.01\noutput_rate_hz = 10000\n";
+
+#[test]
+fn grid_counts_order_and_ids() {
+    let s = parse(&format!(
+        "{HEAD}[[design]]\nkind = \"grid\"\naxes.gap_m = [3e-5, 5e-5]\naxes.defect_size = {{ linspace = [0.0, 0.5, 3] }}\n\
+         [[design]]\nkind = \"zip\"\naxes.defect_tooth = [1, 2]\naxes.restitution = [0.5, 0.7]\n"
+    ))
+    .unwrap();
+    assert_eq!(s.plan.len(), 2 * 3 * 2);
+    let names: Vec<&str> = s.spec.axes.iter().map(|a| a.name.as_str()).collect();
+    assert_eq!(names, ["gap_m", "defect_size", "defect_tooth", "restitution"]);
+    assert_eq!(s.spec.axes[2].ty, ColumnType::Int64);
+    assert_eq!(s.spec.axes[0].paths, ["meshes.0.gap_m", "meshes.1.gap_m"]);
+    let c = s.case(5).unwrap();
+    // index 5: zip row 5 % 2 = 1 (fastest), then grid row 2 = (gap 0, size 2)
+    assert_eq!(c.params.values[0], Some(Value::Float(3e-5)));
+    assert_eq!(c.params.values[1], Some(Value::Float(0.5)));
+    assert_eq!(c.params.values[2], Some(Value::Int(2)));
+    assert_eq!(c.config.meshes[1].gap_m, 3e-5);
+    assert_eq!(c.config.defects[0].tooth, 2);
+    let ids: std::collections::HashSet<String> =
+        (0..s.plan.len()).map(|i| s.case(i).unwrap().id).collect();
+    assert_eq!(ids.len(), 12);
+    // Canonical JSON round trip gives the same hash and ids.
+    let back = Sweep::from_canonical_json(&s.canonical_json).unwrap();
+    assert_eq!(back.hash, s.hash);
+    assert_eq!(back.case(7).unwrap().id, s.case(7).unwrap().id);
+}
+
+#[test]
+fn designs_reproducible_from_seed() {
+    let text = format!(
+        "{HEAD}[[design]]\nkind = \"lhs\"\nn = 8\naxes.restitution = {{ uniform = [0.4, 0.9] }}\naxes.hertz_k = {{ loguniform = [1e9, 1e11] }}\n"
+    );
+    let a = parse(&text).unwrap();
+    let b = parse(&text).unwrap();
+    assert_eq!(a.hash, b.hash);
+    assert_eq!(
+        (0..8).map(|i| a.plan.case(i)).collect::<Vec<_>>(),
+        (0..8).map(|i| b.plan.case(i)).collect::<Vec<_>>()
+    );
+    let c = parse(&text.replace("master_seed = 3", "master_seed = 4")).unwrap();
+    assert_ne!(a.plan.case(0).values, c.plan.case(0).values);
+}
+
+fn err(text: &str) -> String {
+    parse(text).map(|_| ()).unwrap_err().to_string()
+}
+
+#[test]
+fn bad_input_names_file_line_field_and_allowed() {
+    let e = err(&format!("{HEAD}[[design]]\nkind = \"grid\"\naxes.defect_size = [0.1, 1.5]\n"));
+    assert!(
+        e.starts_with("t.toml:10:6: `design.0.axes.defect_size`")
+            && e.contains("defect_size")
+            && e.contains("1.5")
+            && e.contains("[0, 1)"),
+        "{e}"
+    );
+    let e = err(&format!("{HEAD}bogus = 1\n"));
+    assert!(
+        e.contains("t.toml:8:") && e.contains("`sim.bogus`") && e.contains("unknown field `bogus`"),
+        "{e}"
+    );
+    let e = err(&format!("{HEAD}[features]\npeeks = 3\n"));
+    assert!(e.contains("t.toml:9:1: `features.peeks`: unknown field `peeks`"), "{e}");
+    let e = err(&format!("{HEAD}[[design]]\nkind = \"grid\"\naxes.gapp = [1]\n"));
+    assert!(e.contains("unknown axis `gapp`") && e.contains("gap_m"), "{e}");
+    let e = err(&format!("{HEAD}[[design]]\nkind = \"grid\"\naxes.gap_m = []\n"));
+    assert!(e.contains("empty axis"), "{e}");
+    let e = err(&format!(
+        "{HEAD}[[design]]\nkind = \"grid\"\naxes.gap_m = [1e-5]\n[[design]]\nkind = \"grid\"\naxes.gap_m = [2e-5]\n"
+    ));
+    assert!(e.contains("duplicate axis `gap_m` (first given on line 10)"), "{e}");
+    let e = err(&format!(
+        "{HEAD}[[design]]\nkind = \"grid\"\naxes.gap_m = [1e-5]\naxes.\"meshes.0.gap_m\" = [2e-5]\n"
+    ));
+    assert!(e.contains("duplicate axis"), "{e}");
+    let e = err(&format!("{HEAD}[[design]]\nkind = \"grid\"\naxes.\"meshes.0.gapp_m\" = [1e-5]\n"));
+    assert!(e.contains("unknown field `gapp_m`"), "{e}");
+    let e =
+        err(&format!("{HEAD}[[design]]\nkind = \"grid\"\naxes.\"motors.inertia_kg_m2\" = [1]\n"));
+    assert!(e.contains("does not resolve to a config field"), "{e}");
+    let e = err(&format!("{HEAD}[[design]]\nkind = \"grid\"\naxes.defect_tooth = [\"x\"]\n"));
+    assert!(e.contains("expected an integer"), "{e}");
+    let e = err(&format!("{HEAD}[[design]]\nkind = \"grid\"\naxes.defect_tooth = [1, 31]\n"));
+    assert!(e.contains("31") && e.contains("1..=30"), "{e}");
+    let e = err(&format!("{HEAD}[[design]]\nkind = \"cube\"\n"));
+    assert!(e.contains("unknown design kind `cube`") && e.contains("lhs"), "{e}");
+    let e = err(&format!(
+        "{HEAD}[[design]]\nkind = \"zip\"\naxes.gap_m = [1e-5, 2e-5]\naxes.defect_size = [0.1]\n"
+    ));
+    assert!(e.contains("equal lengths"), "{e}");
+    let e = err(&format!(
+        "{HEAD}[[design]]\nkind = \"random\"\nn = 3\naxes.restitution = {{ uniform = [0.9, 0.1] }}\n"
+    ));
+    assert!(e.contains("lo < hi"), "{e}");
+    let e = err(&HEAD.replace("t_end_s = 0.02", "t_end_s = \"long\""));
+    assert!(e.contains("sim.t_end_s") && e.contains("invalid type"), "{e}");
+    let e = err(&HEAD.replace("[sim]", "[sim]\ndtt = 1"));
+    assert!(e.contains("sim.dtt") && e.contains("unknown field `dtt`"), "{e}");
+    let e = err(&HEAD.replace("\"paper\"", "\"papr\""));
+    assert!(e.contains("unknown preset `papr`") && e.contains("paper"), "{e}");
+    let e = err(&HEAD.replace("steady_start_s = 0.01", "steady_start_s = 0.5"));
+    assert!(e.contains("sim.steady_start_s") && e.contains("[0, t_end_s)"), "{e}");
+}
+
+#[test]
+fn list_design_and_paths() {
+    let s = parse(&format!(
+        "{HEAD}[[design]]\nkind = \"list\"\ncases = [{{ defect_size = 0.1 }}, {{ defect_size = 0.2, \"meshes.0.coast_flank\" = false }}]\n"
+    ))
+    .unwrap();
+    assert_eq!(s.plan.len(), 2);
+    assert_eq!(s.spec.axes[1].ty, ColumnType::Boolean);
+    assert_eq!(s.plan.case(0).values[1], None);
+    assert!(!s.case(1).unwrap().config.meshes[0].coast_flank);
+    assert!(s.case(0).unwrap().config.meshes[0].coast_flank);
+}
+
+#[test]
+fn model_file_relative_to_the_spec_and_generators() {
+    let dir = std::env::temp_dir().join(format!("gearsim-spec-model-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("models")).unwrap();
+    let mut cfg = gearsim_core::presets::paper();
+    cfg.meshes[0].gap_m = 42e-6;
+    std::fs::write(dir.join("models/box.toml"), cfg.to_toml_string()).unwrap();
+    let text = "[base]\nmodel = \"models/box.toml\"\n[sim]\nt_end_s = 0.02\nsteady_start_s = 0.01\n\
+                [[design]]\nkind = \"grid\"\naxes.defect_tooth = { range = [2, 8, 3] }\n\
+                axes.\"load.torque_n_m\" = { range = [0.0, 1.0, 0.5] }\n";
+    let s = Sweep::parse(text, "s.toml", &dir, "s").unwrap();
+    assert_eq!(s.spec.base_source, "model:models/box.toml");
+    assert_eq!(s.spec.base.meshes[0].gap_m, 42e-6);
+    assert_eq!(s.plan.len(), 3 * 3);
+    assert_eq!(s.case(8).unwrap().config.defects[0].tooth, 8);
+    assert_eq!(s.case(8).unwrap().config.load.torque_n_m, 1.0);
+    let e = Sweep::parse(&text.replace("box.toml", "nope.toml"), "s.toml", &dir, "s").unwrap_err();
+    assert!(e.to_string().starts_with("s.toml:2:9: `base.model`: cannot read"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

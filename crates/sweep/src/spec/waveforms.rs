@@ -1,0 +1,133 @@
+//! `[waveforms]`: which raw signals a dataset keeps, over which window, at which rate.
+
+use gearsim_core::Model;
+use gearsim_core::config::SimConfig;
+use serde::{Deserialize, Serialize};
+
+use super::raw::{self, Cx, Node};
+use crate::error::SpecError;
+use crate::exec::WaveformWindow;
+
+/// Most samples per signal and case a waveform window may hold.
+pub const MAX_WAVEFORM_SAMPLES: f64 = 1e8;
+
+/// Waveform output: which signals, which window, at which rate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WaveformSpec {
+    /// Signal names, in output order.
+    pub signals: Vec<String>,
+    /// Start of the window, s.
+    pub start_s: f64,
+    /// Length of the window, s.
+    pub duration_s: f64,
+    /// Sample rate, Hz: the solver output rate divided by a whole number (plain decimation,
+    /// no anti-alias filter).
+    pub rate_hz: f64,
+}
+
+impl WaveformSpec {
+    /// The window in samples.
+    pub fn window(&self) -> WaveformWindow {
+        WaveformWindow {
+            signals: self.signals.clone(),
+            start_s: self.start_s,
+            count: self.count(),
+            rate_hz: self.rate_hz,
+        }
+    }
+
+    /// Samples per signal and case.
+    pub fn count(&self) -> usize {
+        (self.duration_s * self.rate_hz).round().max(1.0) as usize
+    }
+}
+
+/// The signal names the patterns select, in pattern then model order, each once.
+fn signals(cx: &Cx<'_>, node: &Node<'_>, model: &Model) -> Result<Vec<String>, SpecError> {
+    let pats = raw::strings(cx, node, "waveforms.signals")?;
+    let items = raw::array(cx, node, "waveforms.signals")?;
+    let mut out = Vec::new();
+    for (i, pat) in pats.iter().enumerate() {
+        let hits = crate::exec::select_signals(model, std::slice::from_ref(pat));
+        if hits.is_empty() {
+            let names: Vec<&str> = model.signals.iter().map(|s| s.name.as_str()).collect();
+            return Err(cx.at(
+                &items[i],
+                &format!("waveforms.signals.{i}"),
+                format!("`{pat}` matches no signal; signals are: {}", names.join(", ")),
+            ));
+        }
+        for k in hits {
+            let n = model.signals[k].name.clone();
+            if !out.contains(&n) {
+                out.push(n);
+            }
+        }
+    }
+    if out.is_empty() {
+        return Err(cx.at(node, "waveforms.signals", "give at least one signal"));
+    }
+    Ok(out)
+}
+
+/// Reads `[waveforms]` against the base model and its `[sim]` settings.
+pub(crate) fn resolve(
+    cx: &Cx<'_>,
+    node: &Node<'_>,
+    model: &Model,
+    sim: &SimConfig,
+) -> Result<WaveformSpec, SpecError> {
+    let t = raw::table(cx, node, "waveforms", "a table: [waveforms]")?;
+    raw::check_keys(cx, t, "waveforms", &["signals", "start_s", "duration_s", "rate_hz"])?;
+    let (_, sig) = raw::get(t, "signals")
+        .ok_or_else(|| cx.at(node, "waveforms.signals", "missing: name the signals to keep"))?;
+    let signals = signals(cx, sig, model)?;
+    let num = |key: &str| -> Result<Option<(f64, &Node<'_>)>, SpecError> {
+        raw::get(t, key)
+            .map(|(_, v)| raw::number(cx, v, &format!("waveforms.{key}")).map(|x| (x, v)))
+            .transpose()
+    };
+    let at = |n: Option<(f64, &Node<'_>)>| n.map_or(node.span(), |(_, v)| v.span());
+    let start = num("start_s")?;
+    let start_s = start.map_or(sim.steady_start_s, |s| s.0);
+    if !(start_s >= 0.0 && start_s < sim.t_end_s) {
+        return Err(cx.err(
+            Some(at(start)),
+            "waveforms.start_s",
+            format!("{start_s}: must be in [0, sim.t_end_s = {})", sim.t_end_s),
+        ));
+    }
+    let dur = num("duration_s")?;
+    let duration_s = dur.map_or(sim.t_end_s - start_s, |s| s.0);
+    if !(duration_s > 0.0 && start_s + duration_s <= sim.t_end_s * (1.0 + 1e-9)) {
+        return Err(cx.err(
+            Some(at(dur)),
+            "waveforms.duration_s",
+            format!(
+                "{duration_s}: must be > 0 with start_s + duration_s <= sim.t_end_s = {}",
+                sim.t_end_s
+            ),
+        ));
+    }
+    let out_rate = sim.output_rate_hz;
+    let rate = num("rate_hz")?;
+    let rate_hz = rate.map_or(out_rate, |s| s.0);
+    let div = out_rate / rate_hz;
+    if !(rate_hz > 0.0 && div >= 1.0 - 1e-9 && (div - div.round()).abs() <= 1e-6 * div) {
+        return Err(cx.err(
+            Some(at(rate)),
+            "waveforms.rate_hz",
+            format!("{rate_hz}: must be the output rate {out_rate} Hz divided by a whole number"),
+        ));
+    }
+    let count = (duration_s * rate_hz).round();
+    if count > MAX_WAVEFORM_SAMPLES {
+        return Err(cx.err(
+            Some(at(dur)),
+            "waveforms.duration_s",
+            format!("{count} samples per signal is more than {MAX_WAVEFORM_SAMPLES:e}"),
+        ));
+    }
+    Ok(WaveformSpec { signals, start_s, duration_s, rate_hz })
+}
