@@ -19,6 +19,7 @@ mod preset;
 mod reproduce;
 mod simulate;
 mod sweep_cmd;
+mod verify;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -47,6 +48,8 @@ enum Command {
     Sweep(sweep_cmd::SweepArgs),
     /// Check and merge the shards of a sweep dataset.
     Merge(sweep_cmd::MergeArgs),
+    /// Check a sweep dataset (digests, journals, cases, waveforms) without changing it.
+    Verify(verify::VerifyArgs),
     /// Reproduce the paper's study: four defect sizes, figures and a report.
     Reproduce(reproduce::ReproduceArgs),
     /// Print a built-in model as a commented TOML file.
@@ -117,6 +120,7 @@ fn run() -> Result<ExitCode> {
         Command::Simulate(args) => simulate::run(&args),
         Command::Sweep(args) => sweep_cmd::run_sweep(&args),
         Command::Merge(args) => sweep_cmd::run_merge(&args),
+        Command::Verify(args) => verify::run(&args),
         Command::Reproduce(args) => reproduce::run(&args),
         Command::Preset { name } => preset::run(&name),
     }

@@ -64,6 +64,13 @@ pub struct SweepArgs {
     /// Progress display.
     #[arg(long, value_enum, default_value_t = ProgressMode::Auto)]
     pub progress: ProgressMode,
+    /// Take over the shard's lock even if its holder looks alive (a run on a node that died
+    /// less than 10 minutes ago; see docs/sweeps.md, "Locks").
+    #[arg(long)]
+    pub break_lock: bool,
+    /// Do not print warnings of this code (e.g. `base-pitch-mismatch`); repeatable.
+    #[arg(long = "allow-warning", value_name = "CODE")]
+    pub allow_warnings: Vec<String>,
 }
 
 /// Arguments of `gearsim merge`.
@@ -77,6 +84,17 @@ pub struct MergeArgs {
     /// Rows per compacted file.
     #[arg(long, default_value_t = 1_000_000)]
     pub rows_per_file: usize,
+    /// Take over the merge lock even if its holder looks alive.
+    #[arg(long)]
+    pub break_lock: bool,
+}
+
+/// Writes a line to stderr; a closed stderr must not stop a sweep, so errors are ignored.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr().lock(), $($arg)*);
+    }};
 }
 
 fn default_threads() -> usize {
@@ -171,7 +189,7 @@ impl LogProgress {
         let t = self.started.elapsed().as_secs_f64();
         let rate = self.done as f64 / t.max(1e-9);
         let eta = (self.todo - self.done) as f64 / rate;
-        eprintln!(
+        say!(
             "sweep: {}/{} cases ({:.1} %), {:.2} cases/s, elapsed {}, ETA {}, {} not ok",
             self.done,
             self.todo,
@@ -187,7 +205,7 @@ impl LogProgress {
 impl Progress for LogProgress {
     fn start(&mut self, todo: u64, selected: u64) {
         self.todo = todo;
-        eprintln!("sweep: running {todo} of the shard's {selected} cases");
+        say!("sweep: running {todo} of the shard's {selected} cases");
     }
 
     fn case_done(&mut self, r: &CaseReport) {
@@ -195,7 +213,7 @@ impl Progress for LogProgress {
         if r.status != Status::Ok {
             self.not_ok += 1;
             if self.not_ok <= MAX_FAILURE_LINES {
-                eprintln!("sweep: {}", failure_line(r));
+                say!("sweep: {}", failure_line(r));
             }
         }
         if self.last.elapsed().as_secs_f64() >= 10.0 {
@@ -211,9 +229,14 @@ impl Progress for LogProgress {
 
 /// Runs `gearsim sweep`.
 pub fn run_sweep(args: &SweepArgs) -> Result<ExitCode> {
+    for code in &args.allow_warnings {
+        sweep::spec::check_warning_code(code)
+            .map_err(anyhow::Error::msg)
+            .context("--allow-warning")?;
+    }
     let sweep = Sweep::load(&args.spec)?;
-    for w in &sweep.warnings {
-        eprintln!("warning: {w}");
+    for w in sweep.shown_warnings(&args.allow_warnings) {
+        say!("warning: {w} (silence with --allow-warning {} or [run] allow_warnings)", w.code);
     }
     let (shard, source) = shard_of(args)?;
     let threads = args.threads.unwrap_or_else(default_threads).max(1);
@@ -254,7 +277,7 @@ pub fn run_sweep(args: &SweepArgs) -> Result<ExitCode> {
         }
         _ => Box::new(sweep::runner::NoProgress),
     };
-    eprintln!(
+    say!(
         "sweep `{}`: {} cases, shard {shard} ({source}), {}, spec hash {}",
         sweep.spec.name,
         sweep.plan.len(),
@@ -267,10 +290,14 @@ pub fn run_sweep(args: &SweepArgs) -> Result<ExitCode> {
         shard,
         resume: args.resume || args.retry_failed,
         retry_failed: args.retry_failed,
+        break_lock: args.break_lock,
     };
     let s = sweep::run(&sweep, &opts, progress.as_mut(), &stop)?;
+    for n in &s.notes {
+        say!("sweep: {n}");
+    }
     let counts: Vec<String> = s.counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
-    eprintln!(
+    say!(
         "sweep: ran {} cases in {:.2} s ({:.3} cases/s on {}; writer {:.2} % of wall){}{}",
         s.ran,
         s.wall_s,
@@ -280,15 +307,15 @@ pub fn run_sweep(args: &SweepArgs) -> Result<ExitCode> {
         if counts.is_empty() { String::new() } else { format!(": {}", counts.join(", ")) },
         if s.skipped > 0 { format!("; {} already done", s.skipped) } else { String::new() },
     );
-    eprintln!("sweep: dataset {}", out.display());
+    say!("sweep: dataset {}", out.display());
     if s.interrupted {
-        eprintln!(
+        say!(
             "sweep: interrupted; the finished cases are saved: rerun with --resume to run the rest"
         );
         return Ok(ExitCode::from(EXIT_INTERRUPTED));
     }
     if s.not_ok > 0 {
-        eprintln!(
+        say!(
             "sweep: {} cases of this shard are not ok (see the status and error columns; --retry-failed reruns them)",
             s.not_ok
         );
@@ -342,12 +369,19 @@ fn dry_run(sweep: &Sweep, shard: Shard, source: &str, threads: usize) -> Result<
 
 /// Runs `gearsim merge`.
 pub fn run_merge(args: &MergeArgs) -> Result<ExitCode> {
-    let opts = MergeOptions { compact: args.compact, rows_per_file: args.rows_per_file.max(1) };
+    let opts = MergeOptions {
+        compact: args.compact,
+        rows_per_file: args.rows_per_file.max(1),
+        break_lock: args.break_lock,
+    };
     let r = sweep::merge(&args.dir, &opts)?;
     let sweep = sweep::merge::dataset_sweep(&args.dir)?;
     outln!("merge {}: {} of {} cases present", args.dir.display(), r.present, r.total)?;
     if r.recovered > 0 {
         outln!("recovered {} rows from the journals of interrupted runs", r.recovered)?;
+    }
+    for n in &r.notes {
+        outln!("note: {n}")?;
     }
     let counts: Vec<String> = r.status_counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
     if !counts.is_empty() {
@@ -386,6 +420,24 @@ pub fn run_merge(args: &MergeArgs) -> Result<ExitCode> {
         "unexpected rows (case id not of this spec)",
         r.unexpected.iter().map(|(i, id)| format!("case {i}: id {id}")).collect(),
     )?;
+    show(
+        "damaged parts (left in place; `gearsim sweep SPEC --out DIR --resume` reruns their cases)",
+        r.damaged.iter().map(|(p, why)| format!("{}: {why}", p.display())).collect(),
+    )?;
+    show(
+        "running shards (incomplete: merge again when they have finished)",
+        r.running.iter().map(|(l, h)| format!("{l}: {h}")).collect(),
+    )?;
+    if !r.waveforms.clean() {
+        let w = &r.waveforms;
+        show(
+            &format!(
+                "waveform rows that do not follow their case ({} orphans, {} missing, {} duplicated; --resume fixes them)",
+                w.orphans, w.missing, w.duplicates
+            ),
+            w.examples.clone(),
+        )?;
+    }
     if let Some(d) = &r.values_digest {
         outln!("values digest: {d}")?;
     }
@@ -394,7 +446,7 @@ pub fn run_merge(args: &MergeArgs) -> Result<ExitCode> {
     }
     outln!("case id digest: {}", r.case_id_digest)?;
     if r.compacted {
-        outln!("compacted into {} files", r.files.len())?;
+        outln!("compacted: {} files", r.files.len())?;
     }
     outln!("manifest: {}", args.dir.join("_manifest.json").display())?;
     Ok(if r.complete() { ExitCode::SUCCESS } else { ExitCode::from(EXIT_NOT_OK) })

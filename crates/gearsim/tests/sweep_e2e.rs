@@ -81,7 +81,10 @@ fn journal_rows(out: &std::path::Path) -> usize {
         .filter(|f| f.starts_with(".journal-"))
         .map(|f| {
             sweep::dataset::read_journal(&out.join("cases").join(f)).map_or(0, |recs| {
-                recs.iter().filter(|r| matches!(r, sweep::dataset::JournalRecord::Case(_))).count()
+                recs.records
+                    .iter()
+                    .filter(|r| matches!(r, sweep::dataset::JournalRecord::Case(_)))
+                    .count()
             })
         })
         .sum()

@@ -70,7 +70,7 @@ pub fn write_signals(
         w.write(&batch)?;
         start = end;
     }
-    Ok(w.finish()?.0)
+    Ok(w.finish_and_publish()?.0)
 }
 
 /// Writes `features.parquet`: one row, one Float64 column per feature.
@@ -91,7 +91,7 @@ pub fn write_features(
         RecordBatch::try_new(schema.clone(), cols).map_err(|e| SweepError::data(path, e))?;
     let mut w = PartWriter::create(path, schema, provenance(config_json, units), 1)?;
     w.write(&batch)?;
-    w.finish()?;
+    w.finish_and_publish()?;
     Ok(())
 }
 

@@ -36,6 +36,36 @@ impl SpecError {
     }
 }
 
+/// Who holds a lock of a dataset directory (the content of its lock file).
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LockHolder {
+    /// Host name of the holder.
+    pub host: String,
+    /// Process id on that host.
+    pub pid: u32,
+    /// When it took the lock (seconds since 1970).
+    pub started_unix: u64,
+    /// Start time of the process on its host (Linux clock ticks since boot; 0 when unknown),
+    /// so a reused pid is not mistaken for the holder.
+    pub process_start: u64,
+    /// What it is doing (`sweep shard 0/4`, `merge`).
+    pub what: String,
+}
+
+impl std::fmt::Display for LockHolder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} (pid {} on host {}, since {})",
+            self.what,
+            self.pid,
+            self.host,
+            crate::dataset::lock::format_unix(self.started_unix)
+        )
+    }
+}
+
 /// Errors of the sweep crate.
 #[derive(Debug, thiserror::Error)]
 pub enum SweepError {
@@ -134,7 +164,7 @@ pub enum SweepError {
     },
     /// Compaction refused: the dataset is not clean.
     #[error(
-        "cannot compact {}: {duplicates} duplicate and {unexpected} unexpected cases (see `gearsim merge` without --compact)",
+        "cannot compact {}: {duplicates} duplicate and {unexpected} unexpected cases, {damaged} damaged parts, {running} running shards, {waveform_problems} waveform rows that do not follow their case (see `gearsim merge` without --compact)",
         dir.display()
     )]
     CompactRefused {
@@ -144,6 +174,22 @@ pub enum SweepError {
         duplicates: usize,
         /// Rows of another spec or index.
         unexpected: usize,
+        /// Parts that fail their digest check.
+        damaged: usize,
+        /// Shards running now.
+        running: usize,
+        /// Orphan, missing or duplicate waveform rows.
+        waveform_problems: usize,
+    },
+    /// Another process holds a lock of the dataset.
+    #[error("{} is held by {holder}: {advice}", lock.display())]
+    Locked {
+        /// The lock file.
+        lock: PathBuf,
+        /// Its holder.
+        holder: LockHolder,
+        /// What to do.
+        advice: String,
     },
     /// A case could not be resolved from the spec (cannot happen after validation).
     #[error("case {index}: {message}")]

@@ -22,15 +22,18 @@
 //! types.
 
 pub mod case_files;
+pub mod compact;
 pub mod dataset;
 pub mod design;
 pub mod error;
 pub mod exec;
+pub mod fault;
 pub mod hash;
 pub mod merge;
 pub mod runner;
 pub mod spec;
 pub mod value;
+pub mod verify;
 
 /// The Arrow arrays the dataset's batches are made of, for readers of part files.
 pub use arrow_array;

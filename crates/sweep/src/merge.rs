@@ -1,18 +1,25 @@
-//! `gearsim merge`: check that a dataset holds every case of its spec exactly once, digest its
-//! values in canonical order, optionally compact the parts, and write the final manifest.
+//! `gearsim merge`: check that a dataset holds every case of its spec exactly once, with every
+//! part intact and every waveform row beside its ok case; digest its values in canonical order;
+//! optionally compact the parts ([`crate::compact`]); write the final manifest.
+//!
+//! It holds the merge lock. The journals of a shard whose lock is live are not touched (that
+//! shard is running: the merge reports the dataset incomplete); damaged parts are named and left
+//! in place for `--resume` to rerun; nothing is ever reported complete with a part that fails
+//! its digest.
 
 use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap, HashMap};
-use std::fs;
 use std::path::{Path, PathBuf};
 
 use arrow_array::RecordBatch;
 use arrow_schema::SchemaRef;
+use rayon::prelude::*;
 
-use crate::dataset::manifest::{Compaction, Duplicate, MergeSection, Unexpected};
+use crate::dataset::manifest::{DamagedPart, Duplicate, MergeSection, Unexpected, WaveformCheck};
 use crate::dataset::parts::{MERGED_LABEL, part_name};
-use crate::dataset::schema::{TABLE_CASES, TABLE_WAVEFORMS};
-use crate::dataset::{self, DatasetDir, Layout, PartCursor, PartWriter, Table, ValueDigest};
+use crate::dataset::{
+    self, DatasetDir, Layout, PartCursor, PartWriter, Status, Table, ValueDigest,
+};
 use crate::error::SweepError;
 use crate::spec::Sweep;
 
@@ -23,11 +30,13 @@ pub struct MergeOptions {
     pub compact: bool,
     /// Rows per compacted file.
     pub rows_per_file: usize,
+    /// Take over the merge lock even if its holder looks alive.
+    pub break_lock: bool,
 }
 
 impl Default for MergeOptions {
     fn default() -> Self {
-        Self { compact: false, rows_per_file: 1_000_000 }
+        Self { compact: false, rows_per_file: 1_000_000, break_lock: false }
     }
 }
 
@@ -58,24 +67,46 @@ pub struct MergeReport {
     pub case_id_digest: String,
     /// Case files after the merge.
     pub files: Vec<PathBuf>,
-    /// Whether the parts were compacted.
+    /// Whether the parts were compacted (or already were).
     pub compacted: bool,
+    /// Parts that failed their check: (path, reason).
+    pub damaged: Vec<(PathBuf, String)>,
+    /// Shards running during the merge: (shard label, holder).
+    pub running: Vec<(String, String)>,
+    /// The waveforms table against the cases table.
+    pub waveforms: WaveformCheck,
+    /// What recovery, the lock and compaction did, in words.
+    pub notes: Vec<String>,
 }
 
 impl MergeReport {
-    /// Every case present exactly once.
+    /// Every case present exactly once, every part intact, the waveforms consistent, and no
+    /// shard running.
     pub fn complete(&self) -> bool {
-        self.missing.is_empty() && self.duplicates.is_empty() && self.unexpected.is_empty()
+        self.missing.is_empty()
+            && self.duplicates.is_empty()
+            && self.unexpected.is_empty()
+            && self.damaged.is_empty()
+            && self.running.is_empty()
+            && self.waveforms.clean()
     }
 }
 
 /// Where compacted rows go.
-struct CompactTo<'a> {
-    dir: &'a Path,
-    kv: Vec<parquet::file::metadata::KeyValue>,
-    row_group: usize,
-    rows_per_file: usize,
-    seq: u64,
+pub(crate) struct CompactTo<'a> {
+    pub dir: &'a Path,
+    pub kv: Vec<parquet::file::metadata::KeyValue>,
+    pub row_group: usize,
+    pub rows_per_file: usize,
+    pub seq: u64,
+}
+
+/// A compacted part as written (published inside the staging directory).
+pub(crate) struct StagedPart {
+    pub path: PathBuf,
+    pub rows: u64,
+    pub bytes: u64,
+    pub sha256: String,
 }
 
 /// Receives merged rows in case order, in chunks.
@@ -84,17 +115,32 @@ struct Sink<'a> {
     digest: ValueDigest,
     out: Option<CompactTo<'a>>,
     writer: Option<PartWriter>,
-    written: Vec<PathBuf>,
+    written: Vec<StagedPart>,
 }
 
 impl Sink<'_> {
+    fn close(&mut self) -> Result<(), SweepError> {
+        if let Some(w) = self.writer.take() {
+            let w = w.finish()?;
+            let staged = StagedPart {
+                path: w.path.clone(),
+                rows: w.rows,
+                bytes: w.bytes,
+                sha256: w.sha256.clone(),
+            };
+            w.publish()?;
+            self.written.push(staged);
+            crate::fault::point("compact.part");
+        }
+        Ok(())
+    }
+
     fn add(&mut self, batch: &RecordBatch) -> Result<(), SweepError> {
         self.digest.add(batch);
         let Some(out) = self.out.as_mut() else { return Ok(()) };
         if self.writer.is_none() {
             let path = out.dir.join(part_name(MERGED_LABEL, out.seq));
             out.seq += 1;
-            self.written.push(path.clone());
             self.writer = Some(PartWriter::create(
                 &path,
                 self.schema.clone(),
@@ -105,7 +151,7 @@ impl Sink<'_> {
         let w = self.writer.as_mut().expect("writer");
         w.write(batch)?;
         if w.rows() >= out.rows_per_file as u64 {
-            self.writer.take().expect("writer").finish()?;
+            self.close()?;
         }
         Ok(())
     }
@@ -113,11 +159,11 @@ impl Sink<'_> {
 
 /// Reads parts in case order (a k-way merge of parts that are each sorted), digesting the
 /// values and, with `out`, writing them to compacted files.
-fn stream_sorted(
+pub(crate) fn stream_sorted(
     parts: &[PathBuf],
     schema: &SchemaRef,
     out: Option<CompactTo<'_>>,
-) -> Result<(String, u64, Vec<PathBuf>), SweepError> {
+) -> Result<(String, u64, Vec<StagedPart>), SweepError> {
     const CHUNK: usize = 1024;
     let mut cursors = Vec::new();
     for p in parts {
@@ -171,160 +217,202 @@ fn stream_sorted(
             break;
         }
     }
-    if let Some(w) = sink.writer.take() {
-        w.finish()?;
-    }
+    sink.close()?;
     let rows = sink.digest.rows;
     Ok((sink.digest.finish(), rows, sink.written))
 }
 
-/// Finishes a compaction an earlier merge recorded but did not complete: when every new part
-/// exists, the replaced parts are deleted.
-fn finish_compaction(dir: &DatasetDir) -> Result<(), SweepError> {
-    let Ok(Some(m)) = dir.read_manifest() else { return Ok(()) };
-    let Some(c) = m.merge.and_then(|g| g.compaction).filter(|c| !c.done) else { return Ok(()) };
-    if c.new.iter().all(|p| dir.root().join(p).exists()) {
-        for p in &c.replaced {
-            let _ = fs::remove_file(dir.root().join(p));
-        }
-    }
-    Ok(())
-}
-
-/// Which cases are present, missing, duplicated or of another spec.
-fn census(dir: &DatasetDir, sweep: &Sweep, report: &mut MergeReport) -> Result<(), SweepError> {
-    let index = dir.index(&sweep.hash)?;
+/// Which cases are present, missing, duplicated or of another spec (parts in `skip` left out);
+/// then how the waveforms follow them.
+pub(crate) fn census(
+    dir: &DatasetDir,
+    sweep: &Sweep,
+    skip: &[PathBuf],
+    r: &mut MergeReport,
+) -> Result<(), SweepError> {
+    let index = dir.index(&sweep.hash, skip)?;
     let mut dup: BTreeMap<u64, Vec<PathBuf>> = BTreeMap::new();
     for (i, k) in &index.duplicates {
         dup.entry(*i)
             .or_insert_with(|| vec![index.parts[index.cases[i].part].clone()])
             .push(index.parts[*k].clone());
     }
-    report.duplicates = dup.into_iter().collect();
-    let expected: Vec<(u64, String)> = {
-        use rayon::prelude::*;
-        (0..sweep.plan.len())
-            .into_par_iter()
-            .map(|i| {
-                sweep
-                    .case(i)
-                    .map(|c| (i, c.id))
-                    .map_err(|message| SweepError::Case { index: i, message })
-            })
-            .collect::<Result<_, _>>()?
-    };
-    for (i, id) in &expected {
-        match index.cases.get(i) {
-            None => report.missing.push(*i),
-            Some(e) if e.id != *id => report.unexpected.push((*i, e.id.clone())),
-            Some(e) => {
-                report.present += 1;
-                *report.status_counts.entry(e.status.as_str()).or_default() += 1;
-            }
-        }
-    }
+    r.duplicates = dup.into_iter().collect();
+    // Streamed over the case list: memory does not grow with the number of cases of the spec.
+    type Found = (Vec<u64>, Vec<(u64, String)>, BTreeMap<&'static str, u64>, u64);
+    let (missing, unexpected, counts, present) = (0..sweep.plan.len())
+        .into_par_iter()
+        .try_fold(
+            || (Vec::new(), Vec::new(), BTreeMap::new(), 0u64),
+            |mut acc: Found, i| {
+                let id =
+                    sweep.case(i).map_err(|message| SweepError::Case { index: i, message })?.id;
+                match index.cases.get(&i) {
+                    None => acc.0.push(i),
+                    Some(e) if e.id != id => acc.1.push((i, e.id.clone())),
+                    Some(e) => {
+                        acc.3 += 1;
+                        *acc.2.entry(e.status.as_str()).or_default() += 1;
+                    }
+                }
+                Ok::<Found, SweepError>(acc)
+            },
+        )
+        .try_reduce(
+            || (Vec::new(), Vec::new(), BTreeMap::new(), 0u64),
+            |mut a, b| {
+                a.0.extend(b.0);
+                a.1.extend(b.1);
+                for (k, v) in b.2 {
+                    *a.2.entry(k).or_default() += v;
+                }
+                a.3 += b.3;
+                Ok(a)
+            },
+        )?;
+    r.missing = missing;
+    r.missing.sort_unstable();
+    r.unexpected = unexpected;
+    r.status_counts = counts;
+    r.present = present;
     for (i, e) in &index.cases {
         if *i >= sweep.plan.len() {
-            report.unexpected.push((*i, e.id.clone()));
+            r.unexpected.push((*i, e.id.clone()));
         }
     }
-    report.unexpected.sort();
-    report.case_id_digest = dataset::case_id_digest(index.cases.values().map(|v| v.id.as_str()));
+    r.unexpected.sort();
+    r.case_id_digest = dataset::case_id_digest(index.cases.values().map(|v| v.id.as_str()));
+    if sweep.spec.waveforms.is_some() {
+        r.waveforms = wave_census(dir, sweep, skip, &index)?;
+    }
     Ok(())
 }
 
-/// Checks, digests and optionally compacts the dataset in `dir`. Assumes no sweep is writing
-/// to it.
+/// Waveform rows of missing or not-ok cases (orphans), ok cases without one, and duplicates.
+fn wave_census(
+    dir: &DatasetDir,
+    sweep: &Sweep,
+    skip: &[PathBuf],
+    index: &dataset::DatasetIndex,
+) -> Result<WaveformCheck, SweepError> {
+    let waves = dir.wave_index(&sweep.hash, skip)?;
+    let mut c = WaveformCheck::default();
+    let say = |c: &mut WaveformCheck, s: String| {
+        if c.examples.len() < 20 {
+            c.examples.push(s);
+        }
+    };
+    let mut idx: Vec<&u64> = waves.rows.keys().collect();
+    idx.sort_unstable();
+    for i in idx {
+        let n = waves.rows[i].len() as u64;
+        match index.cases.get(i) {
+            Some(e) if e.status == Status::Ok => {
+                if n > 1 {
+                    c.duplicates += 1;
+                    say(&mut c, format!("case {i}: {n} waveform rows"));
+                }
+            }
+            Some(e) => {
+                c.orphans += n;
+                say(&mut c, format!("case {i}: a waveform row but status {}", e.status.as_str()));
+            }
+            None => {
+                c.orphans += n;
+                say(&mut c, format!("case {i}: a waveform row but no case row"));
+            }
+        }
+    }
+    let mut lacking: Vec<u64> = index
+        .cases
+        .iter()
+        .filter(|(i, e)| e.status == Status::Ok && !waves.rows.contains_key(i))
+        .map(|(i, _)| *i)
+        .collect();
+    lacking.sort_unstable();
+    c.missing = lacking.len() as u64;
+    for i in lacking.iter().take(5) {
+        say(&mut c, format!("case {i}: ok but no waveform row"));
+    }
+    Ok(c)
+}
+
+/// Checks, digests and optionally compacts the dataset in `dir`.
 pub fn merge(dir: &Path, opts: &MergeOptions) -> Result<MergeReport, SweepError> {
     let dir = DatasetDir::new(dir);
     let sweep = dir.load_sweep()?;
     let layout = Layout::new(&sweep);
-    let row_group = sweep.run.row_group_cases;
+    let (_lock, taken) = dir.lock("merge", "merge", opts.break_lock)?;
     let mut report = MergeReport { total: sweep.plan.len(), ..Default::default() };
-    finish_compaction(&dir)?;
-    report.recovered = dir.recover(&layout, None, row_group)?;
-    census(&dir, &sweep, &mut report)?;
-    if opts.compact && !(report.duplicates.is_empty() && report.unexpected.is_empty()) {
+    report.notes.extend(taken.note("merge"));
+    report.notes.extend(crate::compact::resolve_pending(&dir, &sweep)?);
+    // Shards that run now: their journals and parts are theirs, the dataset is incomplete.
+    let running: Vec<(String, String)> = dir
+        .live_locks()
+        .into_iter()
+        .filter(|(l, _)| l != "merge")
+        .map(|(l, h)| (l, h.to_string()))
+        .collect();
+    let idle = |l: &str| !running.iter().any(|(r, _)| r == l);
+    let rec = dir.recover(&sweep, &layout, &idle)?;
+    report.recovered = rec.rows;
+    report.notes.extend(rec.notes);
+    let damaged = dir.check_parts(&idle)?;
+    let skip: Vec<PathBuf> = damaged.iter().map(|d| d.path.clone()).collect();
+    report.damaged = damaged.into_iter().map(|d| (d.path, d.reason)).collect();
+    report.running = running;
+    census(&dir, &sweep, &skip, &mut report)?;
+    let clean =
+        report.duplicates.is_empty() && report.unexpected.is_empty() && report.damaged.is_empty();
+    if opts.compact && !(clean && report.running.is_empty() && report.waveforms.clean()) {
         return Err(SweepError::CompactRefused {
             dir: dir.root().to_path_buf(),
             duplicates: report.duplicates.len(),
             unexpected: report.unexpected.len(),
+            damaged: report.damaged.len(),
+            running: report.running.len(),
+            waveform_problems: (report.waveforms.orphans
+                + report.waveforms.missing
+                + report.waveforms.duplicates) as usize,
         });
     }
-    let case_parts: Vec<PathBuf> = dir.parts(Table::Cases)?.into_iter().map(|p| p.path).collect();
-    let wave_parts: Vec<PathBuf> =
-        dir.parts(Table::Waveforms)?.into_iter().map(|p| p.path).collect();
-    let next_seq = |t: Table| -> Result<u64, SweepError> {
-        Ok(dir
-            .parts(t)?
-            .iter()
-            .filter(|p| p.label == MERGED_LABEL)
-            .map(|p| p.seq + 1)
-            .max()
-            .unwrap_or(0))
-    };
-    let mut new_files: Vec<PathBuf> = Vec::new();
-    if report.duplicates.is_empty() && report.unexpected.is_empty() {
-        let cases_dir = dir.table_dir(Table::Cases);
-        let out = match opts.compact {
-            true => Some(CompactTo {
-                dir: &cases_dir,
-                kv: layout.key_values(TABLE_CASES, MERGED_LABEL),
-                row_group,
-                rows_per_file: opts.rows_per_file,
-                seq: next_seq(Table::Cases)?,
-            }),
-            false => None,
-        };
-        let (d, _, written) = stream_sorted(&case_parts, &layout.cases, out)?;
-        report.values_digest = Some(d);
-        new_files.extend(written);
-        if let Some(ws) = &layout.waves {
-            let waves_dir = dir.table_dir(Table::Waveforms);
-            let out = match opts.compact {
-                true => Some(CompactTo {
-                    dir: &waves_dir,
-                    kv: layout.key_values(TABLE_WAVEFORMS, MERGED_LABEL),
-                    row_group,
-                    rows_per_file: opts.rows_per_file,
-                    seq: next_seq(Table::Waveforms)?,
-                }),
-                false => None,
-            };
-            let (d, rows, written) = stream_sorted(&wave_parts, ws, out)?;
-            report.waveforms_digest = Some(d);
-            report.waveform_rows = rows;
-            new_files.extend(written);
-        }
+    let mut compaction = None;
+    if opts.compact {
+        let c = crate::compact::compact(&dir, &sweep, &layout, opts.rows_per_file.max(1))?;
+        report.values_digest = Some(c.values_digest);
+        report.waveforms_digest = c.waveforms_digest;
+        report.waveform_rows = c.waveform_rows;
+        report.compacted = true;
+        compaction = Some(c.note);
+    } else if clean {
+        digest(&dir, &layout, &skip, &mut report)?;
     }
     let mut doc = report.section(&dir);
-    if opts.compact {
-        // Record the swap before deleting, so an interrupted merge can finish it.
-        let replaced: Vec<PathBuf> = case_parts
-            .iter()
-            .chain(&wave_parts)
-            .filter(|p| !new_files.contains(p))
-            .cloned()
-            .collect();
-        doc.compaction = Some(Compaction {
-            new: new_files.iter().map(|p| dir.rel(p)).collect(),
-            replaced: replaced.iter().map(|p| dir.rel(p)).collect(),
-            done: false,
-        });
-        dir.write_manifest(&sweep, Some(doc.clone()))?;
-        for p in &replaced {
-            fs::remove_file(p).map_err(|e| SweepError::io(p, e))?;
-        }
-        if let Some(c) = doc.compaction.as_mut() {
-            c.done = true;
-        }
-        report.compacted = true;
-    }
+    doc.compaction = compaction;
     report.files = dir.parts(Table::Cases)?.into_iter().map(|p| p.path).collect();
     doc.files = report.files.iter().map(|p| dir.rel(p)).collect();
     doc.waveform_files = dir.parts(Table::Waveforms)?.iter().map(|p| dir.rel(&p.path)).collect();
     dir.write_manifest(&sweep, Some(doc))?;
     Ok(report)
+}
+
+/// The values and waveforms digests of the parts (those in `skip` left out).
+fn digest(
+    dir: &DatasetDir,
+    layout: &Layout,
+    skip: &[PathBuf],
+    r: &mut MergeReport,
+) -> Result<(), SweepError> {
+    let list = |t: Table| -> Result<Vec<PathBuf>, SweepError> {
+        Ok(dir.parts(t)?.into_iter().map(|p| p.path).filter(|p| !skip.contains(p)).collect())
+    };
+    r.values_digest = Some(stream_sorted(&list(Table::Cases)?, &layout.cases, None)?.0);
+    if let Some(ws) = &layout.waves {
+        let (d, rows, _) = stream_sorted(&list(Table::Waveforms)?, ws, None)?;
+        r.waveforms_digest = Some(d);
+        r.waveform_rows = rows;
+    }
+    Ok(())
 }
 
 impl MergeReport {
@@ -361,7 +449,15 @@ impl MergeReport {
             case_id_digest: self.case_id_digest.clone(),
             files: Vec::new(),
             waveform_files: Vec::new(),
+            damaged: self
+                .damaged
+                .iter()
+                .map(|(p, reason)| DamagedPart { path: dir.rel(p), reason: reason.clone() })
+                .collect(),
+            running: self.running.iter().map(|(l, h)| format!("{l}: {h}")).collect(),
+            waveforms: self.waveforms.clone(),
             compaction: None,
+            notes: self.notes.clone(),
         }
     }
 }

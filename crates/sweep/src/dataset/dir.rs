@@ -1,30 +1,40 @@
 //! [`DatasetDir`]: the one owner of a dataset directory's layout. Every path of a dataset is
-//! spelled here; the runner, `merge` and `verify` ask it for paths, for the index of finished
-//! cases, to recover journals into parts, and to read and write the manifests.
+//! spelled here; the runner, `merge`, compaction and `verify` ask it for paths and locks, for
+//! the index of finished cases, to recover journals into parts, to record parts in their
+//! manifest before they become visible, to check parts against their recorded digests, and to
+//! read and write the manifests.
+//!
+//! ```text
+//! DIR/_spec.json  _manifest.json  _compaction.json (a compaction in progress)
+//! DIR/_shards/<I>of<N>.json  _shards/merged.json       part digests, runs
+//! DIR/_locks/<I>of<N>.lock   _locks/merge.lock          holders (host, pid, start)
+//! DIR/_damaged/...                                      parts that failed their check
+//! DIR/.compact/                                         a compaction's staging directory
+//! DIR/cases/  DIR/waveforms/                            the tables
+//! ```
 
 use std::collections::HashMap;
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use arrow_array::cast::AsArray;
-use arrow_array::types::UInt64Type;
-use arrow_array::{BooleanArray, RecordBatch};
-use parquet::file::metadata::KeyValue;
+use rayon::prelude::*;
 
 use super::journal::{JournalRecord, read_journal};
+use super::lock::{Lock, Taken, live_holder};
 use super::manifest::{
-    DATASET_FORMAT, DatasetManifest, MergeSection, ShardManifest, SpecFile, now_unix,
+    DATASET_FORMAT, DatasetManifest, MergeSection, PartEntry, ShardManifest, SpecFile, now_unix,
 };
 use super::parts::{
-    self, list_files, parse_journal_name, parse_part_name, part_name, read_index, write_atomic,
+    self, MERGED_LABEL, Written, file_sha256, list_files, parse_journal_name, parse_part_name,
+    part_name, read_index, unique_tmp, write_atomic,
 };
 use super::schema::Layout;
 use super::{GEARSIM_VERSION, GIT_COMMIT, Status};
-use crate::error::SweepError;
+use crate::error::{LockHolder, SweepError};
 use crate::spec::Sweep;
 
 /// A table of the dataset: a directory of part files.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Table {
     /// `cases/`: one row per case.
     Cases,
@@ -42,6 +52,11 @@ impl Table {
             Table::Cases => super::schema::TABLE_CASES,
             Table::Waveforms => super::schema::TABLE_WAVEFORMS,
         }
+    }
+
+    /// The table named `name`.
+    pub fn from_name(name: &str) -> Option<Table> {
+        Table::ALL.into_iter().find(|t| t.name() == name)
     }
 }
 
@@ -78,15 +93,61 @@ pub struct DatasetIndex {
     pub duplicates: Vec<(u64, usize)>,
 }
 
+/// Where each waveform row is: case index -> the parts holding a row of it (one per row).
+#[derive(Debug, Clone, Default)]
+pub struct WaveIndex {
+    /// The waveform parts read.
+    pub parts: Vec<PathBuf>,
+    /// Case index -> parts (indices into `parts`), one entry per row.
+    pub rows: HashMap<u64, Vec<usize>>,
+}
+
+/// A part that failed its check.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Damage {
+    /// The part.
+    pub path: PathBuf,
+    /// Its table.
+    pub table: Table,
+    /// Its writer label.
+    pub label: String,
+    /// What is wrong.
+    pub reason: String,
+}
+
+/// What journal recovery did.
+#[derive(Debug, Clone, Default)]
+pub struct Recovery {
+    /// Case rows turned into parts.
+    pub rows: usize,
+    /// What was dropped or skipped, in words.
+    pub notes: Vec<String>,
+}
+
 /// A dataset directory.
 #[derive(Debug, Clone)]
 pub struct DatasetDir {
     root: PathBuf,
 }
 
-/// Entries a dataset directory may hold before its `_spec.json` exists (another writer may be
-/// creating it): anything else means the directory is not ours.
-const OWN_ENTRIES: [&str; 4] = ["cases", "waveforms", "_shards", "_manifest.json"];
+/// Entries a dataset directory may hold besides `_spec.json`, which may not exist yet while
+/// another writer creates it (names starting with `.` are temporary files): anything else means
+/// the directory is not a dataset.
+const OWN_ENTRIES: [&str; 8] = [
+    "cases",
+    "waveforms",
+    "_shards",
+    "_manifest.json",
+    "_locks",
+    "_damaged",
+    "_compaction.json",
+    ".compact",
+];
+
+/// The `I/N` (or `merged`) of a writer label `IofN`.
+pub fn shard_of_label(label: &str) -> String {
+    label.replace("of", "/")
+}
 
 impl DatasetDir {
     /// The dataset at `root`.
@@ -119,6 +180,26 @@ impl DatasetDir {
         self.shards_dir().join(format!("{label}.json"))
     }
 
+    /// `_locks/<label>.lock` (`merge.lock` for merges and shared-part rewrites).
+    pub fn lock_path(&self, label: &str) -> PathBuf {
+        self.root.join("_locks").join(format!("{label}.lock"))
+    }
+
+    /// `_compaction.json`.
+    pub fn compaction_path(&self) -> PathBuf {
+        self.root.join("_compaction.json")
+    }
+
+    /// `.compact/`, the staging directory of a compaction.
+    pub fn staging_dir(&self) -> PathBuf {
+        self.root.join(".compact")
+    }
+
+    /// `_damaged/`.
+    pub fn damaged_dir(&self) -> PathBuf {
+        self.root.join("_damaged")
+    }
+
     /// A table's directory.
     pub fn table_dir(&self, t: Table) -> PathBuf {
         self.root.join(t.name())
@@ -147,7 +228,7 @@ impl DatasetDir {
             .collect())
     }
 
-    /// The journals in `cases/`: (path, label, seq).
+    /// The journals in `cases/`.
     pub fn journals(&self) -> Result<Vec<PartFile>, SweepError> {
         Ok(list_files(&self.table_dir(Table::Cases), parse_journal_name)?
             .into_iter()
@@ -155,8 +236,8 @@ impl DatasetDir {
             .collect())
     }
 
-    /// The next free sequence number of writer `label`: above every part (in both tables) and
-    /// journal it has, so a new part never takes the name of an old one.
+    /// The next free sequence number of writer `label`: above every part (in both tables),
+    /// journal and recorded entry it has, so a new part never takes the name of an old one.
     pub fn next_seq(&self, label: &str) -> Result<u64, SweepError> {
         let mut seq = 0;
         for t in Table::ALL {
@@ -171,29 +252,32 @@ impl DatasetDir {
                 seq = seq.max(j.seq + 1);
             }
         }
+        if let Ok(Some(m)) = self.read_shard_manifest(label) {
+            for e in m.files.iter().chain(&m.waveform_files) {
+                let name = Path::new(&e.path).file_name().map(|n| n.to_string_lossy().into_owned());
+                if let Some((l, s)) = name.as_deref().and_then(parse_part_name)
+                    && l == label
+                {
+                    seq = seq.max(s + 1);
+                }
+            }
+        }
         Ok(seq)
     }
 
-    /// Prepares the directory for `sweep`: refuses a directory of another spec or one that is
-    /// not a dataset, creates the layout and writes `_spec.json`.
+    /// Prepares the directory for `sweep`, safely when many writers start at once: refuses a
+    /// directory of another spec or one that is not a dataset, creates the layout (idempotent)
+    /// and publishes `_spec.json` with a hard link, which fails if another writer published
+    /// first; that writer's spec must then be this one.
     pub fn prepare(&self, sweep: &Sweep) -> Result<(), SweepError> {
-        let spec_path = self.spec_path();
-        if spec_path.exists() {
-            let stored = self.read_spec_file()?;
-            if stored.spec_hash != sweep.hash {
-                return Err(SweepError::OtherSpec {
-                    dir: self.root.clone(),
-                    found_name: stored.spec.name,
-                    found_hash: stored.spec_hash,
-                    name: sweep.spec.name.clone(),
-                    hash: sweep.hash.clone(),
-                });
-            }
-        } else if self.root.exists() {
+        if !self.spec_path().exists() && self.root.exists() {
             let rd = fs::read_dir(&self.root).map_err(|e| SweepError::io(&self.root, e))?;
             for e in rd.flatten() {
                 let name = e.file_name().to_string_lossy().into_owned();
-                if !OWN_ENTRIES.contains(&name.as_str()) {
+                if !name.starts_with('.')
+                    && !OWN_ENTRIES.contains(&name.as_str())
+                    && name != "_spec.json"
+                {
                     return Err(SweepError::NotADataset { dir: self.root.clone(), entry: name });
                 }
             }
@@ -205,17 +289,54 @@ impl DatasetDir {
         for d in dirs {
             fs::create_dir_all(&d).map_err(|e| SweepError::io(&d, e))?;
         }
-        if !spec_path.exists() {
-            let doc = SpecFile {
-                spec_hash: sweep.hash.clone(),
-                spec: sweep.spec.clone(),
-                total_cases: sweep.plan.len(),
-                gearsim_version: GEARSIM_VERSION.into(),
-                git_commit: GIT_COMMIT.into(),
-            };
-            write_json(&spec_path, &doc)?;
+        if !self.spec_path().exists() {
+            self.publish_spec(sweep)?;
+        }
+        let stored = self.read_spec_file()?;
+        if stored.spec_hash != sweep.hash {
+            return Err(SweepError::OtherSpec {
+                dir: self.root.clone(),
+                found_name: stored.spec.name,
+                found_hash: stored.spec_hash,
+                name: sweep.spec.name.clone(),
+                hash: sweep.hash.clone(),
+            });
         }
         Ok(())
+    }
+
+    /// Writes `_spec.json` unless another writer has: a complete temporary file, linked to the
+    /// final name (atomic create-if-absent, unlike a rename, which would replace).
+    fn publish_spec(&self, sweep: &Sweep) -> Result<(), SweepError> {
+        let path = self.spec_path();
+        let doc = SpecFile {
+            spec_hash: sweep.hash.clone(),
+            spec: sweep.spec.clone(),
+            total_cases: sweep.plan.len(),
+            gearsim_version: GEARSIM_VERSION.into(),
+            git_commit: GIT_COMMIT.into(),
+        };
+        let tmp = unique_tmp(&path);
+        let text = serde_json::to_string_pretty(&doc).expect("json");
+        {
+            use std::io::Write;
+            let mut f = fs::File::create(&tmp).map_err(|e| SweepError::io(&tmp, e))?;
+            f.write_all(text.as_bytes())
+                .and_then(|_| f.sync_all())
+                .map_err(|e| SweepError::io(&tmp, e))?;
+        }
+        let result = match fs::hard_link(&tmp, &path) {
+            Ok(()) => Ok(()),
+            // Another writer published first: `prepare` compares its hash with ours.
+            Err(_) if path.exists() => Ok(()),
+            // A file system without hard links: rename. Two writers of different specs racing
+            // into one new directory there could both pass; of the same spec, they write the
+            // same bytes.
+            Err(_) => fs::rename(&tmp, &path).map_err(|e| SweepError::io(&path, e)),
+        };
+        let _ = fs::remove_file(&tmp);
+        result?;
+        parts::sync_dir(&self.root)
     }
 
     /// `_spec.json`, parsed.
@@ -240,77 +361,236 @@ impl DatasetDir {
         Ok(sweep)
     }
 
-    /// Deletes temporary part files of `label` (all labels: `None`) and turns its journals into
-    /// parts; returns the rows recovered.
+    /// Takes the lock of writer `label` (`merge` for the merge lock).
+    pub fn lock(
+        &self,
+        label: &str,
+        what: &str,
+        break_lock: bool,
+    ) -> Result<(Lock, Taken), SweepError> {
+        Lock::acquire(&self.lock_path(label), what, break_lock)
+    }
+
+    /// The writers whose locks are live: (label, holder).
+    pub fn live_locks(&self) -> Vec<(String, LockHolder)> {
+        let Ok(rd) = fs::read_dir(self.root.join("_locks")) else { return Vec::new() };
+        let mut out: Vec<(String, LockHolder)> = rd
+            .flatten()
+            .filter_map(|e| {
+                let name = e.file_name().to_string_lossy().into_owned();
+                let label = name.strip_suffix(".lock")?.to_string();
+                live_holder(&e.path()).map(|h| (label, h))
+            })
+            .collect();
+        out.sort_by(|a, b| a.0.cmp(&b.0));
+        out
+    }
+
+    /// Deletes temporary part files and turns journals into parts, for the writers `include`
+    /// accepts; returns the rows recovered and what was dropped.
     pub fn recover(
         &self,
+        sweep: &Sweep,
         layout: &Layout,
-        label: Option<&str>,
-        row_group: usize,
-    ) -> Result<usize, SweepError> {
+        include: &dyn Fn(&str) -> bool,
+    ) -> Result<Recovery, SweepError> {
         for t in Table::ALL {
             let Ok(rd) = fs::read_dir(self.table_dir(t)) else { continue };
             for e in rd.flatten() {
                 let n = e.file_name().to_string_lossy().into_owned();
-                if n.starts_with(".part-")
-                    && n.ends_with(".tmp")
-                    && label.is_none_or(|l| n.starts_with(&format!(".part-{l}-")))
-                {
+                let label =
+                    n.strip_prefix(".part-").and_then(|r| r.rsplit_once('-')).map(|(l, _)| l);
+                if n.ends_with(".tmp") && label.is_some_and(include) {
                     fs::remove_file(e.path()).map_err(|err| SweepError::io(&e.path(), err))?;
                 }
             }
         }
-        let mut recovered = 0;
+        let mut out = Recovery::default();
         for j in self.journals()? {
-            if label.is_none_or(|l| l == j.label) {
-                recovered += self.recover_journal(layout, &j, row_group)?;
+            if include(&j.label) {
+                self.recover_journal(sweep, layout, &j, &mut out)?;
             }
         }
-        Ok(recovered)
+        Ok(out)
     }
 
     fn recover_journal(
         &self,
+        sweep: &Sweep,
         layout: &Layout,
         j: &PartFile,
-        row_group: usize,
-    ) -> Result<usize, SweepError> {
-        let shard = j.label.replace("of", "/");
-        let mut cases = Vec::new();
-        let mut waves = Vec::new();
-        for rec in read_journal(&j.path)? {
+        out: &mut Recovery,
+    ) -> Result<(), SweepError> {
+        let read = read_journal(&j.path)?;
+        let name = self.rel(&j.path);
+        for r in &read.damaged {
+            out.notes.push(format!(
+                "{name}: {} damaged bytes at {}..{} failed their check and were dropped: the cases they held run again",
+                r.len(),
+                r.start,
+                r.end
+            ));
+        }
+        if let Some(r) = &read.torn {
+            out.notes.push(format!(
+                "{name}: the last record was cut short at byte {} (a killed run): dropped",
+                r.start
+            ));
+        }
+        let (mut cases, mut waves) = (Vec::new(), Vec::new());
+        for rec in read.records {
             match rec {
                 JournalRecord::Case(r) => cases.push(r),
                 JournalRecord::Wave(w) => waves.push(w),
             }
         }
-        // Keep only the waveforms of cases whose row made it into the journal.
-        let done: std::collections::HashSet<u64> = cases.iter().map(|r| r.index).collect();
-        waves.retain(|w| done.contains(&w.index));
-        let mut recovered = 0;
-        if !cases.is_empty() {
-            // Names are never reused (`next_seq`), so an existing part of this name was written
-            // from this very journal before the run died: keep it.
-            let wpath = self.part_path(Table::Waveforms, &j.label, j.seq);
-            if layout.waves.is_some() && !waves.is_empty() && !wpath.exists() {
-                let d = self.table_dir(Table::Waveforms);
-                fs::create_dir_all(&d).map_err(|e| SweepError::io(&d, e))?;
-                parts::write_wave_part(&wpath, layout, &mut waves, &shard, row_group)?;
-            }
-            let cpath = self.part_path(Table::Cases, &j.label, j.seq);
-            if !cpath.exists() {
-                recovered = cases.len();
-                parts::write_case_part(&cpath, layout, &mut cases, &shard, row_group)?;
+        // Waveforms follow their case: an ok case whose waveform record was lost runs again, and
+        // a waveform without its case row is dropped.
+        if layout.waves.is_some() {
+            let with_wave: std::collections::HashSet<u64> = waves.iter().map(|w| w.index).collect();
+            let before = cases.len();
+            cases.retain(|r| r.status != Status::Ok || with_wave.contains(&r.index));
+            if cases.len() < before {
+                out.notes.push(format!(
+                    "{name}: {} ok cases lost their waveform record: they run again",
+                    before - cases.len()
+                ));
             }
         }
-        fs::remove_file(&j.path).map_err(|e| SweepError::io(&j.path, e))?;
-        Ok(recovered)
+        let done: std::collections::HashSet<u64> = cases.iter().map(|r| r.index).collect();
+        waves.retain(|w| done.contains(&w.index));
+        let shard = shard_of_label(&j.label);
+        let mut written = Vec::new();
+        // Names are never reused (`next_seq`), so an existing part of this name was written from
+        // this very journal before the run died: keep it.
+        let wpath = self.part_path(Table::Waveforms, &j.label, j.seq);
+        let row_group = sweep.run.row_group_cases;
+        if layout.waves.is_some() && !waves.is_empty() && !wpath.exists() {
+            let d = self.table_dir(Table::Waveforms);
+            fs::create_dir_all(&d).map_err(|e| SweepError::io(&d, e))?;
+            written.push((
+                Table::Waveforms,
+                parts::write_wave_part(&wpath, layout, &mut waves, &shard, row_group)?,
+            ));
+        }
+        let cpath = self.part_path(Table::Cases, &j.label, j.seq);
+        if !cases.is_empty() && !cpath.exists() {
+            out.rows += cases.len();
+            written.push((
+                Table::Cases,
+                parts::write_case_part(&cpath, layout, &mut cases, &shard, row_group)?,
+            ));
+        }
+        self.commit_parts(sweep, &j.label, written)?;
+        fs::remove_file(&j.path).map_err(|e| SweepError::io(&j.path, e))
     }
 
-    /// Reads the index of every cases part, checking each part's spec hash.
-    pub fn index(&self, spec_hash: &str) -> Result<DatasetIndex, SweepError> {
+    /// Records written parts in writer `label`'s manifest, then publishes them in order: a part
+    /// that is visible is always recorded (with its digest).
+    pub fn commit_parts(
+        &self,
+        sweep: &Sweep,
+        label: &str,
+        written: Vec<(Table, Written)>,
+    ) -> Result<(), SweepError> {
+        if written.is_empty() {
+            return Ok(());
+        }
+        let mut m = self.read_shard_manifest(label).ok().flatten().unwrap_or_else(|| {
+            ShardManifest::empty(&shard_of_label(label), &sweep.hash, &sweep.spec.model_version)
+        });
+        for (t, w) in &written {
+            let entry = PartEntry {
+                path: self.rel(&w.path),
+                rows: w.rows,
+                bytes: w.bytes,
+                sha256: w.sha256.clone(),
+            };
+            let list = if *t == Table::Cases { &mut m.files } else { &mut m.waveform_files };
+            list.retain(|e| e.path != entry.path);
+            list.push(entry);
+            list.sort_by(|a, b| a.path.cmp(&b.path));
+        }
+        self.write_shard_manifest(label, &m)?;
+        for (_, w) in written {
+            w.publish()?;
+        }
+        Ok(())
+    }
+
+    /// Removes the entries of `paths` (relative) from writer `label`'s manifest.
+    pub fn forget_parts(&self, label: &str, paths: &[String]) -> Result<(), SweepError> {
+        let Ok(Some(mut m)) = self.read_shard_manifest(label) else { return Ok(()) };
+        m.files.retain(|e| !paths.contains(&e.path));
+        m.waveform_files.retain(|e| !paths.contains(&e.path));
+        self.write_shard_manifest(label, &m)
+    }
+
+    /// Checks every part (of the writers `include` accepts) against the digest recorded when it
+    /// was written. Parts are listed before manifests are read: a part recorded and published
+    /// after the listing is simply not checked this time.
+    pub fn check_parts(&self, include: &dyn Fn(&str) -> bool) -> Result<Vec<Damage>, SweepError> {
+        let mut all = Vec::new();
+        for t in Table::ALL {
+            all.extend(self.parts(t)?.into_iter().filter(|p| include(&p.label)).map(|p| (t, p)));
+        }
+        let mut manifests: HashMap<String, Result<ShardManifest, String>> = HashMap::new();
+        for (_, p) in &all {
+            manifests.entry(p.label.clone()).or_insert_with(|| {
+                match self.read_shard_manifest(&p.label) {
+                    Ok(Some(m)) => Ok(m),
+                    Ok(None) => Err(format!(
+                        "{} does not exist",
+                        self.rel(&self.shard_manifest_path(&p.label))
+                    )),
+                    Err(e) => Err(e.to_string()),
+                }
+            });
+        }
+        let checked: Vec<Option<Damage>> = all
+            .par_iter()
+            .map(|(t, p)| {
+                let rel = self.rel(&p.path);
+                let reason = match &manifests[&p.label] {
+                    Err(e) => Some(format!("cannot be checked: {e}")),
+                    Ok(m) => match m.entry(&rel) {
+                        None => Some(format!("not recorded in {}: cannot be checked", self.rel(&self.shard_manifest_path(&p.label)))),
+                        Some(e) => match file_sha256(&p.path) {
+                            Err(err) => Some(err.to_string()),
+                            Ok(got) if got != e.sha256 => Some(format!(
+                                "its content digest {} is not the {} recorded when it was written: the file changed on disk",
+                                &got[..12],
+                                &e.sha256[..e.sha256.len().min(12)]
+                            )),
+                            Ok(_) => None,
+                        },
+                    },
+                };
+                reason.map(|reason| Damage { path: p.path.clone(), table: *t, label: p.label.clone(), reason })
+            })
+            .collect();
+        Ok(checked.into_iter().flatten().collect())
+    }
+
+    /// Moves a damaged part out of its table into `_damaged/` and forgets its manifest entry:
+    /// its cases are then missing and run again.
+    pub fn quarantine(&self, d: &Damage) -> Result<PathBuf, SweepError> {
+        let dir = self.damaged_dir().join(d.table.name());
+        fs::create_dir_all(&dir).map_err(|e| SweepError::io(&dir, e))?;
+        let name = d.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let to = dir.join(format!("{name}.{}", (now_unix() * 1e3) as u64));
+        fs::rename(&d.path, &to).map_err(|e| SweepError::io(&d.path, e))?;
+        self.forget_parts(&d.label, &[self.rel(&d.path)])?;
+        Ok(to)
+    }
+
+    /// The index of every cases part not in `skip`, checking each part's spec hash.
+    pub fn index(&self, spec_hash: &str, skip: &[PathBuf]) -> Result<DatasetIndex, SweepError> {
         let mut index = DatasetIndex::default();
         for p in self.parts(Table::Cases)? {
+            if skip.contains(&p.path) {
+                continue;
+            }
             let (rows, hash) = read_index(&p.path)?;
             if hash.as_deref() != Some(spec_hash) {
                 return Err(SweepError::PartOfAnotherSpec {
@@ -337,41 +617,64 @@ impl DatasetDir {
         Ok(index)
     }
 
-    /// Removes the rows of `indices` (sorted) from the parts that hold them, rewriting each part
-    /// atomically (deleting it when no row is left).
-    pub fn drop_rows(
-        &self,
-        parts: &[PathBuf],
-        indices: &[u64],
-        row_group: usize,
-    ) -> Result<(), SweepError> {
-        for path in parts {
-            let b = parts::open_part(path)?;
-            let kv = parts::part_kv(&b);
-            let schema = b.schema().clone();
-            let reader = b.with_batch_size(8192).build().map_err(|e| SweepError::data(path, e))?;
-            let mut keep = Vec::new();
-            for batch in reader {
-                let batch = batch.map_err(|e| SweepError::data(path, e))?;
-                let idx = batch.column(0).as_primitive::<UInt64Type>();
-                let mask: BooleanArray =
-                    idx.values().iter().map(|i| Some(indices.binary_search(i).is_err())).collect();
-                keep.push(
-                    arrow_select::filter::filter_record_batch(&batch, &mask)
-                        .map_err(|e| SweepError::data(path, e))?,
-                );
-            }
-            if keep.iter().map(RecordBatch::num_rows).sum::<usize>() == 0 {
-                fs::remove_file(path).map_err(|e| SweepError::io(path, e))?;
+    /// The index of every waveform part not in `skip`.
+    pub fn wave_index(&self, spec_hash: &str, skip: &[PathBuf]) -> Result<WaveIndex, SweepError> {
+        let mut index = WaveIndex::default();
+        for p in self.parts(Table::Waveforms)? {
+            if skip.contains(&p.path) {
                 continue;
             }
-            let kv: Vec<_> = kv.into_iter().map(|(k, v)| KeyValue::new(k, v)).collect();
-            parts::write_part(path, schema, &keep, kv, row_group)?;
+            let (rows, hash) = read_index(&p.path)?;
+            if hash.as_deref() != Some(spec_hash) {
+                return Err(SweepError::PartOfAnotherSpec {
+                    path: p.path,
+                    found: hash,
+                    expected: spec_hash.to_string(),
+                });
+            }
+            let k = index.parts.len();
+            index.parts.push(p.path.clone());
+            for r in rows {
+                index.rows.entry(r.index).or_default().push(k);
+            }
+        }
+        Ok(index)
+    }
+
+    /// Removes the rows of `indices` (sorted) from the parts of table `t` that hold them: each
+    /// part is rewritten, recorded and published atomically, or forgotten and deleted when no
+    /// row is left.
+    pub fn drop_rows(
+        &self,
+        sweep: &Sweep,
+        parts: &[PathBuf],
+        indices: &[u64],
+    ) -> Result<(), SweepError> {
+        for path in parts {
+            let label = path
+                .file_name()
+                .and_then(|n| parse_part_name(&n.to_string_lossy()))
+                .map(|(l, _)| l)
+                .ok_or_else(|| SweepError::data(path, "not a part file name"))?;
+            match parts::filter_part(path, indices, sweep.run.row_group_cases)? {
+                Some(w) => {
+                    let t = if path.starts_with(self.table_dir(Table::Cases)) {
+                        Table::Cases
+                    } else {
+                        Table::Waveforms
+                    };
+                    self.commit_parts(sweep, &label, vec![(t, w)])?;
+                }
+                None => {
+                    self.forget_parts(&label, &[self.rel(path)])?;
+                    fs::remove_file(path).map_err(|e| SweepError::io(path, e))?;
+                }
+            }
         }
         Ok(())
     }
 
-    /// The manifest of shard `label`, if it exists and parses.
+    /// The manifest of writer `label`, if it exists.
     pub fn read_shard_manifest(&self, label: &str) -> Result<Option<ShardManifest>, SweepError> {
         let path = self.shard_manifest_path(label);
         if !path.exists() {
@@ -380,12 +683,14 @@ impl DatasetDir {
         read_json(&path).map(Some)
     }
 
-    /// Writes the manifest of shard `label`.
+    /// Writes the manifest of writer `label`.
     pub fn write_shard_manifest(&self, label: &str, m: &ShardManifest) -> Result<(), SweepError> {
+        let d = self.shards_dir();
+        fs::create_dir_all(&d).map_err(|e| SweepError::io(&d, e))?;
         write_json(&self.shard_manifest_path(label), m)
     }
 
-    /// `_manifest.json`, if it exists and parses.
+    /// `_manifest.json`, if it exists.
     pub fn read_manifest(&self) -> Result<Option<DatasetManifest>, SweepError> {
         let path = self.manifest_path();
         if !path.exists() {
@@ -394,7 +699,7 @@ impl DatasetDir {
         read_json(&path).map(Some)
     }
 
-    /// Writes `_manifest.json` from the shard manifests, plus the merge report if given.
+    /// Writes `_manifest.json` from the writer manifests, plus the merge report if given.
     pub fn write_manifest(
         &self,
         sweep: &Sweep,
@@ -403,10 +708,10 @@ impl DatasetDir {
         let mut shards = std::collections::BTreeMap::new();
         let dir = self.shards_dir();
         for e in fs::read_dir(&dir).map_err(|e| SweepError::io(&dir, e))?.flatten() {
-            let p = e.path();
             let name = e.file_name().to_string_lossy().into_owned();
-            if !name.starts_with('.') && p.extension().is_some_and(|x| x == "json") {
-                let m: ShardManifest = read_json(&p)?;
+            if let Some(label) = name.strip_suffix(".json").filter(|_| !name.starts_with('.'))
+                && let Ok(Some(m)) = self.read_shard_manifest(label)
+            {
                 shards.insert(m.shard.clone(), m);
             }
         }
@@ -425,6 +730,11 @@ impl DatasetDir {
         };
         write_json(&self.manifest_path(), &doc)
     }
+}
+
+/// Whether writer `label` is the compacted generation.
+pub fn is_merged(label: &str) -> bool {
+    label == MERGED_LABEL
 }
 
 /// Reads a JSON file into `T`; a file that does not parse is named with the reason.

@@ -1,6 +1,11 @@
 //! The crash journal: every finished row is appended at once (one `write` per record), so a
 //! killed run loses only the cases in flight. The next run of the shard (or `gearsim merge`)
 //! turns the journal into a part file.
+//!
+//! A record is `GSJ2`, a little-endian u32 payload length, the payload, and the first 8 bytes
+//! of SHA-256 over length and payload. A record whose check fails is dropped (its case is then
+//! missing and runs again) and reading resumes at the next record that checks; a record cut
+//! short at the end of the file is the torn write of a killed run.
 
 use std::fs::{self, File};
 use std::path::{Path, PathBuf};
@@ -11,7 +16,9 @@ use crate::error::SweepError;
 use crate::value::Value;
 
 /// Marks the start of every journal record.
-const JOURNAL_MAGIC: &[u8; 4] = b"GSJ1";
+const JOURNAL_MAGIC: &[u8; 4] = b"GSJ2";
+/// Bytes of the record check.
+const CHECK_LEN: usize = 8;
 
 /// One journal record.
 #[derive(Debug, Clone, PartialEq)]
@@ -27,19 +34,30 @@ fn put_str(out: &mut Vec<u8>, s: &str) {
     out.extend(s.as_bytes());
 }
 
-fn encode(rec: &JournalRecord) -> Vec<u8> {
-    let mut p = Vec::with_capacity(256);
+/// The check of a record: SHA-256 over its length field and payload, first 8 bytes.
+fn check(len_and_payload: &[u8]) -> [u8; CHECK_LEN] {
+    use sha2::Digest;
+    let d = sha2::Sha256::digest(len_and_payload);
+    d[..CHECK_LEN].try_into().expect("8 bytes")
+}
+
+/// Encodes `rec` into `out` (cleared first): magic, length, payload, check.
+fn encode(rec: &JournalRecord, out: &mut Vec<u8>) {
+    out.clear();
+    out.extend(JOURNAL_MAGIC);
+    out.extend([0u8; 4]);
+    let p = out;
     match rec {
         JournalRecord::Case(r) => {
             p.push(1);
             p.extend(r.index.to_le_bytes());
-            put_str(&mut p, &r.id);
+            put_str(p, &r.id);
             p.push(r.status as u8);
             match &r.error {
                 None => p.push(0),
                 Some(e) => {
                     p.push(1);
-                    put_str(&mut p, e);
+                    put_str(p, e);
                 }
             }
             p.extend(r.wall_s.to_bits().to_le_bytes());
@@ -51,7 +69,7 @@ fn encode(rec: &JournalRecord) -> Vec<u8> {
                     p.push(1);
                     p.extend(d.time_s.to_bits().to_le_bytes());
                     p.extend(d.step.to_le_bytes());
-                    put_str(&mut p, &d.location);
+                    put_str(p, &d.location);
                 }
             }
             p.extend((r.axes.len() as u32).to_le_bytes());
@@ -69,7 +87,7 @@ fn encode(rec: &JournalRecord) -> Vec<u8> {
                     }
                     Some(Value::Str(s)) => {
                         p.push(4);
-                        put_str(&mut p, s);
+                        put_str(p, s);
                     }
                 }
             }
@@ -87,7 +105,7 @@ fn encode(rec: &JournalRecord) -> Vec<u8> {
         JournalRecord::Wave(w) => {
             p.push(2);
             p.extend(w.index.to_le_bytes());
-            put_str(&mut p, &w.id);
+            put_str(p, &w.id);
             p.extend((w.waves.len() as u32).to_le_bytes());
             for l in &w.waves {
                 p.extend((l.len() as u32).to_le_bytes());
@@ -97,11 +115,10 @@ fn encode(rec: &JournalRecord) -> Vec<u8> {
             }
         }
     }
-    let mut out = Vec::with_capacity(p.len() + 8);
-    out.extend(JOURNAL_MAGIC);
-    out.extend((p.len() as u32).to_le_bytes());
-    out.extend(p);
-    out
+    let n = (p.len() - 8) as u32;
+    p[4..8].copy_from_slice(&n.to_le_bytes());
+    let c = check(&p[4..]);
+    p.extend(c);
 }
 
 /// Reads little-endian values from a record; `None` on a short record.
@@ -133,6 +150,12 @@ impl<'a> Cursor<'a> {
 
 fn decode(p: &[u8]) -> Option<JournalRecord> {
     let mut c = Cursor(p);
+    let rec = decode_from(&mut c)?;
+    // The whole payload, and nothing more, is the record.
+    c.0.is_empty().then_some(rec)
+}
+
+fn decode_from(c: &mut Cursor<'_>) -> Option<JournalRecord> {
     match c.u8()? {
         1 => {
             let index = c.u64()?;
@@ -199,19 +222,20 @@ fn decode(p: &[u8]) -> Option<JournalRecord> {
     }
 }
 
-/// An append-only file of finished rows (`.journal-<shard>-<seq>.bin`): each record is
-/// `GSJ1`, a little-endian u32 length and the encoded row.
+/// An append-only file of finished rows (`.journal-<shard>-<seq>.bin`), records as in the
+/// module documentation.
 pub struct Journal {
     path: PathBuf,
     file: File,
     last_sync: Instant,
+    buf: Vec<u8>,
 }
 
 impl Journal {
     /// Creates (truncates) a journal.
     pub fn create(path: &Path) -> Result<Journal, SweepError> {
         let file = File::create(path).map_err(|e| SweepError::io(path, e))?;
-        Ok(Journal { path: path.to_path_buf(), file, last_sync: Instant::now() })
+        Ok(Journal { path: path.to_path_buf(), file, last_sync: Instant::now(), buf: Vec::new() })
     }
 
     /// Appends a record with one `write` call: it reaches the operating system at once, so a
@@ -219,7 +243,8 @@ impl Journal {
     /// loses at most that much.
     pub fn append(&mut self, rec: &JournalRecord) -> Result<(), SweepError> {
         use std::io::Write;
-        self.file.write_all(&encode(rec)).map_err(|e| SweepError::io(&self.path, e))?;
+        encode(rec, &mut self.buf);
+        self.file.write_all(&self.buf).map_err(|e| SweepError::io(&self.path, e))?;
         if self.last_sync.elapsed().as_secs_f64() > 2.0 {
             self.file.sync_data().map_err(|e| SweepError::io(&self.path, e))?;
             self.last_sync = Instant::now();
@@ -233,20 +258,71 @@ impl Journal {
     }
 }
 
-/// The complete records of a journal, in order; a torn or damaged tail (the process died
-/// mid-write) ends the list.
-pub fn read_journal(path: &Path) -> Result<Vec<JournalRecord>, SweepError> {
+/// What a journal holds: its good records, and the byte ranges of what was dropped.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct JournalRead {
+    /// Records whose check passed, in order.
+    pub records: Vec<JournalRecord>,
+    /// Byte ranges dropped because their check failed (damaged, not torn).
+    pub damaged: Vec<std::ops::Range<usize>>,
+    /// Bytes of a record cut short at the end (the write of a killed run).
+    pub torn: Option<std::ops::Range<usize>>,
+}
+
+/// The record at `pos`, and where the next one starts, if it is whole and checks.
+fn record_at(bytes: &[u8], pos: usize) -> Option<(JournalRecord, usize)> {
+    let head = bytes.get(pos..pos + 8)?;
+    if &head[..4] != JOURNAL_MAGIC {
+        return None;
+    }
+    let n = u32::from_le_bytes(head[4..8].try_into().expect("4 bytes")) as usize;
+    let end = pos.checked_add(8 + n + CHECK_LEN).filter(|&e| e <= bytes.len())?;
+    let body = &bytes[pos + 4..end - CHECK_LEN];
+    if check(body) != bytes[end - CHECK_LEN..end] {
+        return None;
+    }
+    Some((decode(&body[4..])?, end))
+}
+
+/// Whether the bytes from `pos` are the start of one record cut short by the end of the file.
+fn torn_at(bytes: &[u8], pos: usize) -> bool {
+    let rest = &bytes[pos..];
+    if rest.len() < 8 {
+        return JOURNAL_MAGIC.starts_with(&rest[..rest.len().min(4)]);
+    }
+    let n = u32::from_le_bytes(rest[4..8].try_into().expect("4 bytes")) as usize;
+    &rest[..4] == JOURNAL_MAGIC && 8 + n + CHECK_LEN > rest.len()
+}
+
+/// Reads a journal: every record that checks, in order; damaged stretches are skipped to the
+/// next record that checks.
+pub fn read_journal(path: &Path) -> Result<JournalRead, SweepError> {
     let bytes = fs::read(path).map_err(|e| SweepError::io(path, e))?;
-    let mut out = Vec::new();
-    let mut rest = &bytes[..];
-    while rest.len() >= 8 && &rest[..4] == JOURNAL_MAGIC {
-        let n = u32::from_le_bytes(rest[4..8].try_into().expect("4 bytes")) as usize;
-        let Some(payload) = rest.get(8..8 + n) else { break };
-        match decode(payload) {
-            Some(r) => out.push(r),
-            None => break,
+    let mut out = JournalRead::default();
+    let mut pos = 0;
+    while pos < bytes.len() {
+        if let Some((rec, next)) = record_at(&bytes, pos) {
+            out.records.push(rec);
+            pos = next;
+            continue;
         }
-        rest = &rest[8 + n..];
+        let resync = (pos + 1..bytes.len())
+            .filter(|&q| bytes[q..].starts_with(JOURNAL_MAGIC))
+            .find(|&q| record_at(&bytes, q).is_some());
+        match resync {
+            Some(q) => {
+                out.damaged.push(pos..q);
+                pos = q;
+            }
+            None if torn_at(&bytes, pos) => {
+                out.torn = Some(pos..bytes.len());
+                break;
+            }
+            None => {
+                out.damaged.push(pos..bytes.len());
+                break;
+            }
+        }
     }
     Ok(out)
 }
@@ -285,6 +361,8 @@ mod tests {
         j.append(&JournalRecord::Case(CaseRow { index: 8, ..case.clone() })).unwrap();
         drop(j);
         let back = read_journal(&path).unwrap();
+        assert!(back.damaged.is_empty() && back.torn.is_none());
+        let back = back.records;
         assert_eq!(back.len(), 3);
         assert_eq!(back[0], JournalRecord::Wave(wave));
         match &back[1] {
@@ -298,7 +376,20 @@ mod tests {
         // A torn last record is dropped, the others are kept.
         let bytes = fs::read(&path).unwrap();
         fs::write(&path, &bytes[..bytes.len() - 5]).unwrap();
-        assert_eq!(read_journal(&path).unwrap().len(), 2);
+        let r = read_journal(&path).unwrap();
+        assert_eq!((r.records.len(), r.damaged.len()), (2, 0));
+        assert!(r.torn.is_some());
+        // A flipped byte anywhere in a record drops that record only; reading goes on after it.
+        let first = record_at(&bytes, 0).unwrap().1;
+        for k in 0..first {
+            let mut b = bytes.clone();
+            b[k] ^= 0x5a;
+            fs::write(&path, &b).unwrap();
+            let r = read_journal(&path).unwrap();
+            assert_eq!(r.records.len(), 2, "flip at byte {k}");
+            assert_eq!(format!("{:?}", r.records[0]), format!("{:?}", back[1]), "flip at byte {k}");
+            assert_eq!(r.damaged, vec![0..first], "flip at byte {k}");
+        }
         fs::remove_dir_all(&dir).unwrap();
     }
 }

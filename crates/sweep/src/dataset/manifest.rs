@@ -37,6 +37,9 @@ pub struct PartEntry {
     pub rows: u64,
     /// Size in bytes.
     pub bytes: u64,
+    /// SHA-256 of the file's bytes, recorded before the part became visible; `merge`,
+    /// `--resume` and `verify` check it.
+    pub sha256: String,
 }
 
 /// One run of a shard.
@@ -73,7 +76,9 @@ pub struct RunRecord {
     pub git_commit: String,
 }
 
-/// `_shards/<I>of<N>.json`: what one shard holds, rewritten by every run of it.
+/// `_shards/<I>of<N>.json`: what one shard holds, rewritten by every run of it
+/// (`_shards/merged.json` for the parts of `gearsim merge --compact`). `files` and
+/// `waveform_files` are updated each time a part is written, before it becomes visible.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShardManifest {
@@ -105,6 +110,63 @@ pub struct ShardManifest {
     pub runs: Vec<RunRecord>,
 }
 
+impl ShardManifest {
+    /// The manifest of a writer that has recorded nothing yet.
+    pub fn empty(shard: &str, spec_hash: &str, model_version: &str) -> Self {
+        ShardManifest {
+            shard: shard.to_string(),
+            spec_hash: spec_hash.to_string(),
+            selected_cases: 0,
+            rows: 0,
+            complete: false,
+            status_counts: BTreeMap::new(),
+            case_id_digest: String::new(),
+            files: Vec::new(),
+            waveform_files: Vec::new(),
+            gearsim_version: super::GEARSIM_VERSION.into(),
+            model_version: model_version.to_string(),
+            git_commit: super::GIT_COMMIT.into(),
+            runs: Vec::new(),
+        }
+    }
+
+    /// The recorded entry of part `path` (relative), in either table.
+    pub fn entry(&self, path: &str) -> Option<&PartEntry> {
+        self.files.iter().chain(&self.waveform_files).find(|e| e.path == path)
+    }
+}
+
+/// A part that failed its check.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DamagedPart {
+    /// Path relative to the dataset directory.
+    pub path: String,
+    /// What is wrong.
+    pub reason: String,
+}
+
+/// How the waveforms table agrees with the cases table.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WaveformCheck {
+    /// Waveform rows of a case that is missing or not ok.
+    pub orphans: u64,
+    /// Ok cases without a waveform row.
+    pub missing: u64,
+    /// Cases with more than one waveform row.
+    pub duplicates: u64,
+    /// The first few problems, in words.
+    pub examples: Vec<String>,
+}
+
+impl WaveformCheck {
+    /// No problem found.
+    pub fn clean(&self) -> bool {
+        self.orphans == 0 && self.missing == 0 && self.duplicates == 0
+    }
+}
+
 /// A case present more than once.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -125,16 +187,40 @@ pub struct Unexpected {
     pub case_id: String,
 }
 
-/// An interrupted-safe record of a compaction: the parts it wrote and those it replaced.
+/// The state of a compaction in `_compaction.json` (see `crate::compact`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CompactState {
+    /// New parts are being written into the staging directory: an interrupted compaction is
+    /// rolled back (the staging directory deleted).
+    Writing,
+    /// Every new part is written and recorded: an interrupted compaction is rolled forward
+    /// (the table directories switched, then the old generation deleted).
+    Switching,
+}
+
+/// A part of one table, as a compaction records it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Compaction {
-    /// New parts.
-    pub new: Vec<String>,
-    /// Replaced parts.
-    pub replaced: Vec<String>,
-    /// Whether the replaced parts are gone.
-    pub done: bool,
+pub struct TablePart {
+    /// `cases` or `waveforms`.
+    pub table: String,
+    /// The part; `path` is where it lives once the compaction is done.
+    pub entry: PartEntry,
+}
+
+/// `_compaction.json`: the intent record of a compaction in progress.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompactionIntent {
+    /// Where it got to.
+    pub state: CompactState,
+    /// When it started, seconds since 1970.
+    pub started_unix: f64,
+    /// The parts it replaces.
+    pub old: Vec<TablePart>,
+    /// The parts it wrote (set when `state` is `switching`).
+    pub new: Vec<TablePart>,
 }
 
 /// What `gearsim merge` found (the `merge` object of `_manifest.json`).
@@ -173,8 +259,16 @@ pub struct MergeSection {
     pub files: Vec<String>,
     /// Waveform parts after the merge.
     pub waveform_files: Vec<String>,
-    /// Set by `--compact`.
-    pub compaction: Option<Compaction>,
+    /// Parts that failed their check (left in place; `--resume` reruns their cases).
+    pub damaged: Vec<DamagedPart>,
+    /// Shards running during the merge (their journals were not touched).
+    pub running: Vec<String>,
+    /// The waveforms table against the cases table.
+    pub waveforms: WaveformCheck,
+    /// What `--compact` did (`compacted into 2 files`, `already compacted`, ...).
+    pub compaction: Option<String>,
+    /// What recovery and checks found, in words.
+    pub notes: Vec<String>,
 }
 
 /// `_manifest.json`: the dataset as a whole, written last.

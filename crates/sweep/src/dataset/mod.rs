@@ -22,6 +22,7 @@
 pub mod digest;
 pub mod dir;
 pub mod journal;
+pub mod lock;
 pub mod manifest;
 pub mod parts;
 pub mod schema;

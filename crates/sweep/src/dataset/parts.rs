@@ -121,12 +121,58 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SweepError> {
 /// Compression of the parts a running sweep writes (see [`PartWriter::create_with`]).
 pub const RUN_COMPRESSION: Compression = Compression::SNAPPY;
 
+/// A file that hashes (SHA-256) and counts what is written to it: a part's content digest
+/// costs no second read.
+struct HashingFile {
+    file: File,
+    hasher: sha2::Sha256,
+    bytes: u64,
+}
+
+impl std::io::Write for HashingFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        use sha2::Digest;
+        let n = self.file.write(buf)?;
+        self.hasher.update(&buf[..n]);
+        self.bytes += n as u64;
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush()
+    }
+}
+
 /// A part file being written under a temporary name.
 pub struct PartWriter {
     tmp: PathBuf,
     path: PathBuf,
-    writer: ArrowWriter<File>,
+    writer: ArrowWriter<HashingFile>,
     rows: u64,
+}
+
+/// A complete part under its temporary name, fsynced, with its digest: record it in a
+/// manifest, then [`Written::publish`] it, so a part that is visible is always recorded.
+#[derive(Debug)]
+#[must_use = "a written part is invisible until published"]
+pub struct Written {
+    tmp: PathBuf,
+    /// Where it goes.
+    pub path: PathBuf,
+    /// Rows.
+    pub rows: u64,
+    /// Size in bytes.
+    pub bytes: u64,
+    /// SHA-256 of its bytes, hex.
+    pub sha256: String,
+}
+
+impl Written {
+    /// Renames it into place and fsyncs the directory.
+    pub fn publish(self) -> Result<(), SweepError> {
+        fs::rename(&self.tmp, &self.path).map_err(|e| SweepError::io(&self.path, e))?;
+        sync_dir(self.path.parent().unwrap_or(Path::new(".")))
+    }
 }
 
 impl PartWriter {
@@ -164,7 +210,8 @@ impl PartWriter {
             .set_key_value_metadata(Some(kv))
             .set_created_by(format!("gearsim {GEARSIM_VERSION} (parquet-rs)"))
             .build();
-        let writer = ArrowWriter::try_new(file, schema, Some(props))
+        let sink = HashingFile { file, hasher: sha2::Sha256::default(), bytes: 0 };
+        let writer = ArrowWriter::try_new(sink, schema, Some(props))
             .map_err(|e| SweepError::data(&tmp, e))?;
         Ok(PartWriter { tmp, path: path.to_path_buf(), writer, rows: 0 })
     }
@@ -180,16 +227,40 @@ impl PartWriter {
         self.rows
     }
 
-    /// Closes, fsyncs and renames into place; returns `(rows, bytes)`.
-    pub fn finish(self) -> Result<(u64, u64), SweepError> {
-        let file = self.writer.into_inner().map_err(|e| SweepError::data(&self.tmp, e))?;
-        file.sync_all().map_err(|e| SweepError::io(&self.tmp, e))?;
-        let bytes = file.metadata().map(|m| m.len()).unwrap_or(0);
-        drop(file);
-        fs::rename(&self.tmp, &self.path).map_err(|e| SweepError::io(&self.path, e))?;
-        sync_dir(self.path.parent().unwrap_or(Path::new(".")))?;
-        Ok((self.rows, bytes))
+    /// Closes and fsyncs the temporary file; it is not visible until [`Written::publish`].
+    pub fn finish(self) -> Result<Written, SweepError> {
+        use sha2::Digest;
+        let sink = self.writer.into_inner().map_err(|e| SweepError::data(&self.tmp, e))?;
+        sink.file.sync_all().map_err(|e| SweepError::io(&self.tmp, e))?;
+        let sha256 = crate::hash::hex(&sink.hasher.finalize());
+        Ok(Written { tmp: self.tmp, path: self.path, rows: self.rows, bytes: sink.bytes, sha256 })
     }
+
+    /// [`PartWriter::finish`] and [`Written::publish`], for files no manifest records (a
+    /// single case's files); returns `(rows, bytes)`.
+    pub fn finish_and_publish(self) -> Result<(u64, u64), SweepError> {
+        let w = self.finish()?;
+        let out = (w.rows, w.bytes);
+        w.publish()?;
+        Ok(out)
+    }
+}
+
+/// SHA-256 of a file's bytes, hex.
+pub fn file_sha256(path: &Path) -> Result<String, SweepError> {
+    use sha2::Digest;
+    use std::io::Read;
+    let mut f = File::open(path).map_err(|e| SweepError::io(path, e))?;
+    let mut h = sha2::Sha256::default();
+    let mut buf = vec![0u8; 1 << 20];
+    loop {
+        let n = f.read(&mut buf).map_err(|e| SweepError::io(path, e))?;
+        if n == 0 {
+            break;
+        }
+        h.update(&buf[..n]);
+    }
+    Ok(crate::hash::hex(&h.finalize()))
 }
 
 /// Sorts a batch by its first column (`case_index`).
@@ -211,7 +282,7 @@ pub fn write_case_part(
     rows: &mut [CaseRow],
     shard: &str,
     row_group: usize,
-) -> Result<(u64, u64), SweepError> {
+) -> Result<Written, SweepError> {
     rows.sort_by_key(|r| r.index);
     let kv = layout.key_values(TABLE_CASES, shard);
     let mut w =
@@ -229,7 +300,7 @@ pub fn write_wave_part(
     rows: &mut [WaveRow],
     shard: &str,
     row_group: usize,
-) -> Result<(u64, u64), SweepError> {
+) -> Result<Written, SweepError> {
     rows.sort_by_key(|r| r.index);
     let schema = layout.waves.clone().expect("the spec has waveforms");
     let kv = layout.key_values(TABLE_WAVEFORMS, shard);
@@ -247,13 +318,41 @@ pub fn write_part(
     batches: &[RecordBatch],
     kv: Vec<KeyValue>,
     row_group: usize,
-) -> Result<(u64, u64), SweepError> {
+) -> Result<Written, SweepError> {
     let all = arrow_select::concat::concat_batches(&schema, batches)
         .map_err(|e| SweepError::data(path, e))?;
     let sorted = sort_by_index(&all)?;
     let mut w = PartWriter::create_with(path, schema, kv, row_group, RUN_COMPRESSION)?;
     w.write(&sorted)?;
     w.finish()
+}
+
+/// Part `path` without the rows of `indices` (sorted), written under its temporary name with
+/// the same metadata; `None` when no row is left.
+pub fn filter_part(
+    path: &Path,
+    indices: &[u64],
+    row_group: usize,
+) -> Result<Option<Written>, SweepError> {
+    let b = open_part(path)?;
+    let kv: Vec<KeyValue> = part_kv(&b).into_iter().map(|(k, v)| KeyValue::new(k, v)).collect();
+    let schema = b.schema().clone();
+    let reader = b.with_batch_size(8192).build().map_err(|e| SweepError::data(path, e))?;
+    let mut keep = Vec::new();
+    for batch in reader {
+        let batch = batch.map_err(|e| SweepError::data(path, e))?;
+        let idx = batch.column(0).as_primitive::<UInt64Type>();
+        let mask: arrow_array::BooleanArray =
+            idx.values().iter().map(|i| Some(indices.binary_search(i).is_err())).collect();
+        keep.push(
+            arrow_select::filter::filter_record_batch(&batch, &mask)
+                .map_err(|e| SweepError::data(path, e))?,
+        );
+    }
+    if keep.iter().map(RecordBatch::num_rows).sum::<usize>() == 0 {
+        return Ok(None);
+    }
+    write_part(path, schema, &keep, kv, row_group).map(Some)
 }
 
 /// Opens a Parquet file for reading.

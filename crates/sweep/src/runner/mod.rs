@@ -3,6 +3,7 @@
 //! without writing.
 
 mod dry_run;
+mod resume;
 mod writer;
 
 use std::collections::BTreeMap;
@@ -16,10 +17,8 @@ use rayon::prelude::*;
 
 pub use dry_run::{DryRun, dry_run};
 
-use crate::dataset::manifest::{PartEntry, RunRecord, ShardManifest, now_unix};
-use crate::dataset::{
-    self, CaseRow, DatasetDir, DatasetIndex, Divergence, Layout, Status, Table, WaveRow,
-};
+use crate::dataset::manifest::{RunRecord, ShardManifest, now_unix};
+use crate::dataset::{self, CaseRow, DatasetDir, Divergence, Layout, Status, WaveRow};
 use crate::error::SweepError;
 use crate::exec::{Outcome, Scratch, WaveformWindow, execute};
 use crate::spec::Sweep;
@@ -125,6 +124,8 @@ pub struct RunOptions {
     pub resume: bool,
     /// With resume: also rerun cases whose status is not `ok`.
     pub retry_failed: bool,
+    /// Take over the shard's lock even if its holder looks alive.
+    pub break_lock: bool,
 }
 
 /// A finished case, as the progress display sees it.
@@ -182,6 +183,9 @@ pub struct RunSummary {
     pub threads: usize,
     /// Part files written now.
     pub parts_written: usize,
+    /// What recovery and the checks found and did (locks taken over, damaged journal
+    /// records or parts, waveform rows dropped), in words.
+    pub notes: Vec<String>,
 }
 
 impl RunSummary {
@@ -193,53 +197,6 @@ impl RunSummary {
 
 /// Most worker threads a run may ask for.
 pub const MAX_THREADS: usize = 4096;
-
-/// The cases a run will compute: the shard's cases minus those present (and, with
-/// `retry_failed`, plus the present ones that are not ok, whose rows are dropped first).
-struct Todo {
-    selected: u64,
-    todo: Vec<u64>,
-    prior_not_ok: u64,
-}
-
-fn plan_todo(
-    dir: &DatasetDir,
-    sweep: &Sweep,
-    opts: &RunOptions,
-    index: &DatasetIndex,
-) -> Result<Todo, SweepError> {
-    let selected: Vec<u64> = (0..sweep.plan.len()).filter(|&i| opts.shard.contains(i)).collect();
-    let already: Vec<u64> =
-        selected.iter().copied().filter(|i| index.cases.contains_key(i)).collect();
-    if !opts.resume && !already.is_empty() {
-        return Err(SweepError::AlreadyHolds {
-            dir: dir.root().to_path_buf(),
-            held: already.len() as u64,
-            selected: selected.len() as u64,
-            shard: opts.shard.to_string(),
-        });
-    }
-    let mut rerun: Vec<u64> = Vec::new();
-    if opts.retry_failed {
-        rerun = already.iter().copied().filter(|i| index.cases[i].status != Status::Ok).collect();
-        rerun.sort_unstable();
-        let mut parts: Vec<PathBuf> =
-            rerun.iter().map(|i| index.parts[index.cases[i].part].clone()).collect();
-        parts.sort();
-        parts.dedup();
-        dir.drop_rows(&parts, &rerun, sweep.run.row_group_cases)?;
-    }
-    let todo: Vec<u64> = selected
-        .iter()
-        .copied()
-        .filter(|i| !index.cases.contains_key(i) || rerun.binary_search(i).is_ok())
-        .collect();
-    let prior_not_ok = already
-        .iter()
-        .filter(|i| rerun.binary_search(i).is_err() && index.cases[i].status != Status::Ok)
-        .count() as u64;
-    Ok(Todo { selected: selected.len() as u64, todo, prior_not_ok })
-}
 
 /// Runs `opts.shard` of `sweep` into `opts.out`.
 pub fn run(
@@ -264,32 +221,32 @@ pub fn run(
     let layout = Layout::new(sweep);
     let label = opts.shard.label();
     dir.prepare(sweep)?;
-    dir.recover(&layout, Some(&label), sweep.run.row_group_cases)?;
-    let index = dir.index(&sweep.hash)?;
-    let plan = plan_todo(&dir, sweep, opts, &index)?;
+    let ready = resume::ready(&dir, sweep, &layout, opts)?;
     let seq = dir.next_seq(&label)?;
-    let mut writer = Writer::new(&layout, &dir, label, opts.shard.to_string(), seq, &sweep.run);
-    progress.start(plan.todo.len() as u64, plan.selected);
-    let pooled = run_pool(sweep, &pool, &plan.todo, &mut writer, progress, stop);
+    let mut writer = Writer::new(sweep, &layout, &dir, label, opts.shard.to_string(), seq);
+    progress.start(ready.todo.len() as u64, ready.selected);
+    let pooled = run_pool(sweep, &pool, &ready.todo, &mut writer, progress, stop);
     let t_final = Instant::now();
     let result = pooled.result.and_then(|_| writer.roll());
     writer.busy += t_final.elapsed();
     progress.finish();
     result?;
-    let interrupted = stop.load(Ordering::Relaxed) && pooled.ran < plan.todo.len() as u64;
+    let interrupted = stop.load(Ordering::Relaxed) && pooled.ran < ready.todo.len() as u64;
     let summary = RunSummary {
-        selected: plan.selected,
-        skipped: plan.selected - plan.todo.len() as u64,
+        selected: ready.selected,
+        skipped: ready.selected - ready.todo.len() as u64,
         ran: pooled.ran,
         counts: pooled.counts,
-        not_ok: plan.prior_not_ok + pooled.not_ok,
+        not_ok: ready.prior_not_ok + pooled.not_ok,
         interrupted,
         wall_s: started.elapsed().as_secs_f64(),
         writer_s: writer.busy.as_secs_f64(),
         threads,
         parts_written: writer.parts,
+        notes: ready.notes,
     };
     write_shard_manifest(&dir, sweep, opts.shard, &summary, started_unix)?;
+    drop(ready.lock);
     Ok(summary)
 }
 
@@ -471,21 +428,6 @@ fn run_one(
     Some(Msg::Row(Box::new(row), wave))
 }
 
-/// The parts of one shard in table `t`, with row counts and bytes.
-fn shard_files(dir: &DatasetDir, t: Table, label: &str) -> Result<Vec<PartEntry>, SweepError> {
-    let mut out = Vec::new();
-    for p in dir.parts(t)? {
-        if p.label != label {
-            continue;
-        }
-        let b = dataset::open_part(&p.path)?;
-        let rows = b.metadata().file_metadata().num_rows() as u64;
-        let bytes = std::fs::metadata(&p.path).map(|m| m.len()).unwrap_or(0);
-        out.push(PartEntry { path: dir.rel(&p.path), rows, bytes });
-    }
-    Ok(out)
-}
-
 fn write_shard_manifest(
     dir: &DatasetDir,
     sweep: &Sweep,
@@ -494,20 +436,22 @@ fn write_shard_manifest(
     started_unix: f64,
 ) -> Result<(), SweepError> {
     let label = shard.label();
-    let files = shard_files(dir, Table::Cases, &label)?;
-    let waveform_files = shard_files(dir, Table::Waveforms, &label)?;
+    // The parts were recorded as they were written; forget those no longer there.
+    let mut m = dir.read_shard_manifest(&label)?.unwrap_or_else(|| {
+        ShardManifest::empty(&shard.to_string(), &sweep.hash, &sweep.spec.model_version)
+    });
+    m.files.retain(|e| dir.root().join(&e.path).exists());
+    m.waveform_files.retain(|e| dir.root().join(&e.path).exists());
     let mut ids = Vec::new();
     let mut status_counts: BTreeMap<String, u64> = BTreeMap::new();
-    for f in &files {
+    for f in &m.files {
         for r in dataset::read_index(&dir.root().join(&f.path))?.0 {
             *status_counts.entry(r.status.map_or("?", Status::as_str).to_string()).or_default() +=
                 1;
             ids.push(r.id);
         }
     }
-    // A manifest that does not parse loses its run history, not the run.
-    let mut runs =
-        dir.read_shard_manifest(&label).ok().flatten().map(|m| m.runs).unwrap_or_default();
+    let mut runs = std::mem::take(&mut m.runs);
     runs.push(RunRecord {
         started_unix,
         finished_unix: now_unix(),
@@ -524,7 +468,7 @@ fn write_shard_manifest(
         gearsim_version: dataset::GEARSIM_VERSION.into(),
         git_commit: dataset::GIT_COMMIT.into(),
     });
-    let m = ShardManifest {
+    m = ShardManifest {
         shard: shard.to_string(),
         spec_hash: sweep.hash.clone(),
         selected_cases: s.selected,
@@ -532,12 +476,11 @@ fn write_shard_manifest(
         complete: ids.len() as u64 == s.selected,
         status_counts,
         case_id_digest: dataset::case_id_digest(ids.iter().map(String::as_str)),
-        files,
-        waveform_files,
+        runs,
         gearsim_version: dataset::GEARSIM_VERSION.into(),
         model_version: sweep.spec.model_version.clone(),
         git_commit: dataset::GIT_COMMIT.into(),
-        runs,
+        ..m
     };
     dir.write_shard_manifest(&label, &m)?;
     dir.write_manifest(sweep, None)

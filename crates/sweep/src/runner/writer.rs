@@ -7,12 +7,14 @@ use std::time::{Duration, Instant};
 use crate::dataset::parts::{write_case_part, write_wave_part};
 use crate::dataset::{CaseRow, DatasetDir, Journal, JournalRecord, Layout, Table, WaveRow};
 use crate::error::SweepError;
+use crate::spec::Sweep;
 
 /// Most waveform bytes held before a part is closed.
 const MAX_WAVE_BYTES: usize = 256 << 20;
 
 /// The writer's state.
 pub(crate) struct Writer<'a> {
+    pub sweep: &'a Sweep,
     pub layout: &'a Layout,
     pub dir: &'a DatasetDir,
     /// File-name label of the shard (`0of3`).
@@ -37,14 +39,16 @@ pub(crate) struct Writer<'a> {
 impl<'a> Writer<'a> {
     /// A writer of shard `label` starting at part `seq`.
     pub fn new(
+        sweep: &'a Sweep,
         layout: &'a Layout,
         dir: &'a DatasetDir,
         label: String,
         shard: String,
         seq: u64,
-        run: &crate::spec::RunSettings,
     ) -> Self {
+        let run = &sweep.run;
         Writer {
+            sweep,
             layout,
             dir,
             label,
@@ -100,18 +104,25 @@ impl<'a> Writer<'a> {
         Ok(())
     }
 
-    /// Writes the buffered rows as part `seq` (waveforms first, cases last), then drops the
-    /// journal.
+    /// Writes the buffered rows as part `seq`, records both files (with their digests) in the
+    /// shard manifest, publishes them (waveforms first, cases last), then drops the journal.
     pub fn roll(&mut self) -> Result<(), SweepError> {
         if self.rows.is_empty() {
             return Ok(());
         }
+        let mut written = Vec::new();
         if self.layout.waves.is_some() && !self.waves.is_empty() {
             let path = self.dir.part_path(Table::Waveforms, &self.label, self.seq);
-            write_wave_part(&path, self.layout, &mut self.waves, &self.shard, self.row_group)?;
+            let w =
+                write_wave_part(&path, self.layout, &mut self.waves, &self.shard, self.row_group)?;
+            written.push((Table::Waveforms, w));
         }
         let path = self.dir.part_path(Table::Cases, &self.label, self.seq);
-        write_case_part(&path, self.layout, &mut self.rows, &self.shard, self.row_group)?;
+        let w = write_case_part(&path, self.layout, &mut self.rows, &self.shard, self.row_group)?;
+        written.push((Table::Cases, w));
+        crate::fault::point("writer.before-commit");
+        self.dir.commit_parts(self.sweep, &self.label, written)?;
+        crate::fault::point("writer.before-journal-removal");
         if let Some(j) = self.journal.take() {
             let p = j.path().to_path_buf();
             drop(j);

@@ -28,7 +28,7 @@ use toml::de::DeTable;
 pub use axes::{Axis, WELL_KNOWN_AXES};
 pub use cases::ResolvedCase;
 pub use raw::line_col;
-pub use run::RunSettings;
+pub use run::{RunSettings, check_warning_code};
 pub use values::MAX_AXIS_VALUES;
 pub use waveforms::WaveformSpec;
 
@@ -249,6 +249,16 @@ impl Sweep {
             .map_err(|e| format!("stored feature settings: {e}"))?;
         let base_json = serde_json::to_value(&spec.base).expect("config serialises");
         Ok(Sweep::assemble(spec, RunSettings::default(), base_json, cols, Vec::new()))
+    }
+
+    /// The warnings to print: all but those whose code `[run] allow_warnings` or `also` lists.
+    pub fn shown_warnings<'a>(
+        &'a self,
+        also: &'a [String],
+    ) -> impl Iterator<Item = &'a SpecWarning> + 'a {
+        self.warnings
+            .iter()
+            .filter(move |w| !self.run.allow_warnings.contains(&w.code) && !also.contains(&w.code))
     }
 
     /// The waveform window, if the spec asks for waveforms.

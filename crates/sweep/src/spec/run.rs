@@ -23,6 +23,10 @@ pub struct RunSettings {
     pub rows_per_part: usize,
     /// Longest time a finished case waits before its part file is closed, s. Default 600.
     pub part_interval_s: f64,
+    /// Warning codes not to print (`base-pitch-mismatch`, ...): known, accepted warnings.
+    pub allow_warnings: Vec<String>,
+    /// Most memory the shard's cases may need at once, GB (default: what the machine has).
+    pub memory_limit_gb: Option<f64>,
 }
 
 impl Default for RunSettings {
@@ -32,6 +36,8 @@ impl Default for RunSettings {
             row_group_cases: 256,
             rows_per_part: 4096,
             part_interval_s: 600.0,
+            allow_warnings: Vec::new(),
+            memory_limit_gb: None,
         }
     }
 }
@@ -112,8 +118,30 @@ pub(crate) fn run(cx: &Cx<'_>, node: Option<&Node<'_>>) -> Result<RunSettings, S
                 r.row_group_cases = raw::int_in(cx, v, &f, 1..=1_000_000)? as usize
             }
             "rows_per_part" => r.rows_per_part = raw::int_in(cx, v, &f, 1..=100_000_000)? as usize,
+            "memory_limit_gb" => r.memory_limit_gb = Some(positive(key, v)?),
+            "allow_warnings" => {
+                for (i, item) in raw::array(cx, v, &f)?.iter().enumerate() {
+                    let code = raw::string(cx, item, &format!("{f}.{i}"))?;
+                    check_warning_code(code).map_err(|e| cx.at(item, &format!("{f}.{i}"), e))?;
+                    r.allow_warnings.push(code.to_string());
+                }
+            }
             _ => unreachable!("keys checked above"),
         }
     }
     Ok(r)
+}
+
+/// Checks that `code` names a warning (of the model or of the sweep), listing them if not.
+pub fn check_warning_code(code: &str) -> Result<(), String> {
+    let known: Vec<&str> = gearsim_core::model::WARNING_CODES
+        .iter()
+        .chain(super::SWEEP_WARNING_CODES)
+        .map(|(c, _)| *c)
+        .collect();
+    if known.contains(&code) {
+        Ok(())
+    } else {
+        Err(format!("unknown warning code `{code}`; codes are: {}", known.join(", ")))
+    }
 }
