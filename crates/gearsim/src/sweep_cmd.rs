@@ -41,7 +41,7 @@ pub struct SweepArgs {
     /// Dataset directory (created; shards of one sweep share it).
     #[arg(long, required_unless_present = "dry_run")]
     pub out: Option<PathBuf>,
-    /// Worker threads [default: SLURM_CPUS_PER_TASK, else all cores].
+    /// Worker threads (default: SLURM_CPUS_PER_TASK, else all cores).
     #[arg(long)]
     pub threads: Option<usize>,
     /// Run shard I of N: the cases with case_index % N == I [default: from
@@ -64,6 +64,13 @@ pub struct SweepArgs {
     /// Progress display.
     #[arg(long, value_enum, default_value_t = ProgressMode::Auto)]
     pub progress: ProgressMode,
+    /// Take over the shard's lock even if its holder looks alive (a run on a node that died
+    /// less than 10 minutes ago; see docs/sweeps.md, "Locks").
+    #[arg(long)]
+    pub break_lock: bool,
+    /// Do not print warnings of this code (e.g. `base-pitch-mismatch`); repeatable.
+    #[arg(long = "allow-warning", value_name = "CODE")]
+    pub allow_warnings: Vec<String>,
 }
 
 /// Arguments of `gearsim merge`.
@@ -77,6 +84,17 @@ pub struct MergeArgs {
     /// Rows per compacted file.
     #[arg(long, default_value_t = 1_000_000)]
     pub rows_per_file: usize,
+    /// Take over the merge lock even if its holder looks alive.
+    #[arg(long)]
+    pub break_lock: bool,
+}
+
+/// Writes a line to stderr; a closed stderr must not stop a sweep, so errors are ignored.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr().lock(), $($arg)*);
+    }};
 }
 
 fn default_threads() -> usize {
@@ -171,7 +189,7 @@ impl LogProgress {
         let t = self.started.elapsed().as_secs_f64();
         let rate = self.done as f64 / t.max(1e-9);
         let eta = (self.todo - self.done) as f64 / rate;
-        eprintln!(
+        say!(
             "sweep: {}/{} cases ({:.1} %), {:.2} cases/s, elapsed {}, ETA {}, {} not ok",
             self.done,
             self.todo,
@@ -187,7 +205,7 @@ impl LogProgress {
 impl Progress for LogProgress {
     fn start(&mut self, todo: u64, selected: u64) {
         self.todo = todo;
-        eprintln!("sweep: running {todo} of the shard's {selected} cases");
+        say!("sweep: running {todo} of the shard's {selected} cases");
     }
 
     fn case_done(&mut self, r: &CaseReport) {
@@ -195,7 +213,7 @@ impl Progress for LogProgress {
         if r.status != Status::Ok {
             self.not_ok += 1;
             if self.not_ok <= MAX_FAILURE_LINES {
-                eprintln!("sweep: {}", failure_line(r));
+                say!("sweep: {}", failure_line(r));
             }
         }
         if self.last.elapsed().as_secs_f64() >= 10.0 {
@@ -211,9 +229,14 @@ impl Progress for LogProgress {
 
 /// Runs `gearsim sweep`.
 pub fn run_sweep(args: &SweepArgs) -> Result<ExitCode> {
+    for code in &args.allow_warnings {
+        sweep::spec::check_warning_code(code)
+            .map_err(anyhow::Error::msg)
+            .context("--allow-warning")?;
+    }
     let sweep = Sweep::load(&args.spec)?;
-    for w in &sweep.warnings {
-        eprintln!("warning: {w}");
+    for w in sweep.shown_warnings(&args.allow_warnings) {
+        say!("warning: {w} (silence with --allow-warning {} or [run] allow_warnings)", w.code);
     }
     let (shard, source) = shard_of(args)?;
     let threads = args.threads.unwrap_or_else(default_threads).max(1);
@@ -254,7 +277,7 @@ pub fn run_sweep(args: &SweepArgs) -> Result<ExitCode> {
         }
         _ => Box::new(sweep::runner::NoProgress),
     };
-    eprintln!(
+    say!(
         "sweep `{}`: {} cases, shard {shard} ({source}), {}, spec hash {}",
         sweep.spec.name,
         sweep.plan.len(),
@@ -267,10 +290,14 @@ pub fn run_sweep(args: &SweepArgs) -> Result<ExitCode> {
         shard,
         resume: args.resume || args.retry_failed,
         retry_failed: args.retry_failed,
+        break_lock: args.break_lock,
     };
     let s = sweep::run(&sweep, &opts, progress.as_mut(), &stop)?;
+    for n in &s.notes {
+        say!("sweep: {n}");
+    }
     let counts: Vec<String> = s.counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
-    eprintln!(
+    say!(
         "sweep: ran {} cases in {:.2} s ({:.3} cases/s on {}; writer {:.2} % of wall){}{}",
         s.ran,
         s.wall_s,
@@ -280,15 +307,15 @@ pub fn run_sweep(args: &SweepArgs) -> Result<ExitCode> {
         if counts.is_empty() { String::new() } else { format!(": {}", counts.join(", ")) },
         if s.skipped > 0 { format!("; {} already done", s.skipped) } else { String::new() },
     );
-    eprintln!("sweep: dataset {}", out.display());
+    say!("sweep: dataset {}", out.display());
     if s.interrupted {
-        eprintln!(
+        say!(
             "sweep: interrupted; the finished cases are saved: rerun with --resume to run the rest"
         );
         return Ok(ExitCode::from(EXIT_INTERRUPTED));
     }
     if s.not_ok > 0 {
-        eprintln!(
+        say!(
             "sweep: {} cases of this shard are not ok (see the status and error columns; --retry-failed reruns them)",
             s.not_ok
         );
@@ -299,70 +326,78 @@ pub fn run_sweep(args: &SweepArgs) -> Result<ExitCode> {
 
 fn dry_run(sweep: &Sweep, shard: Shard, source: &str, threads: usize) -> Result<ExitCode> {
     let d = sweep::dry_run(sweep, shard, threads, 10)?;
-    println!("spec `{}` (hash {}): {} cases", sweep.spec.name, &sweep.hash[..12], d.total);
-    println!("shard {shard} ({source}): {} cases", d.selected);
+    outln!("spec `{}` (hash {}): {} cases", sweep.spec.name, &sweep.hash[..12], d.total)?;
+    outln!("shard {shard} ({source}): {} cases", d.selected)?;
     let names: Vec<&str> = sweep.spec.axes.iter().map(|a| a.name.as_str()).collect();
-    println!("axes: {}", if names.is_empty() { "(none)".into() } else { names.join(", ") });
-    println!("feature columns: {}", sweep.feature_columns.len());
+    outln!("axes: {}", if names.is_empty() { "(none)".into() } else { names.join(", ") })?;
+    outln!("feature columns: {}", sweep.feature_columns.len())?;
     if let Some(w) = &sweep.spec.waveforms {
-        println!(
+        outln!(
             "waveforms: {} from {} s for {} s at {} Hz",
             w.signals.join(", "),
             w.start_s,
             w.duration_s,
             w.rate_hz
-        );
+        )?;
     }
-    println!("first cases:");
+    outln!("first cases:")?;
     for (i, id, desc) in &d.first {
-        println!("  case {i:>6}  {id}  {desc}");
+        outln!("  case {i:>6}  {id}  {desc}")?;
     }
     if d.selected > d.first.len() as u64 {
-        println!("  ... {} more", d.selected - d.first.len() as u64);
+        outln!("  ... {} more", d.selected - d.first.len() as u64)?;
     }
     if d.steps_per_s.is_finite() {
-        println!(
+        outln!(
             "calibration: {:.0} steps/s on one thread (a short run of the shard's first case)",
             d.steps_per_s
-        );
-        println!(
+        )?;
+        outln!(
             "estimate: {:.3e} steps in all -> about {} on {} (solver time; features and I/O add little)",
             d.total_steps,
             fmt_duration(d.estimate_s),
             threads_text(threads.min(d.selected.max(1) as usize))
-        );
+        )?;
     } else {
-        println!(
+        outln!(
             "calibration: the first case did not run to the end (diverged or failed): no estimate"
-        );
+        )?;
     }
-    println!("dry run: nothing written");
+    outln!("dry run: nothing written")?;
     Ok(ExitCode::SUCCESS)
 }
 
 /// Runs `gearsim merge`.
 pub fn run_merge(args: &MergeArgs) -> Result<ExitCode> {
-    let opts = MergeOptions { compact: args.compact, rows_per_file: args.rows_per_file.max(1) };
+    let opts = MergeOptions {
+        compact: args.compact,
+        rows_per_file: args.rows_per_file.max(1),
+        break_lock: args.break_lock,
+    };
     let r = sweep::merge(&args.dir, &opts)?;
     let sweep = sweep::merge::dataset_sweep(&args.dir)?;
-    println!("merge {}: {} of {} cases present", args.dir.display(), r.present, r.total);
+    outln!("merge {}: {} of {} cases present", args.dir.display(), r.present, r.total)?;
     if r.recovered > 0 {
-        println!("recovered {} rows from the journals of interrupted runs", r.recovered);
+        outln!("recovered {} rows from the journals of interrupted runs", r.recovered)?;
+    }
+    for n in &r.notes {
+        outln!("note: {n}")?;
     }
     let counts: Vec<String> = r.status_counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
     if !counts.is_empty() {
-        println!("status: {}", counts.join(", "));
+        outln!("status: {}", counts.join(", "))?;
     }
-    let show = |what: &str, list: Vec<String>| {
+    let show = |what: &str, list: Vec<String>| -> std::io::Result<()> {
         if !list.is_empty() {
-            println!("{what}: {}", list.len());
+            outln!("{what}: {}", list.len())?;
             for l in list.iter().take(20) {
-                println!("  {l}");
+                outln!("  {l}")?;
             }
             if list.len() > 20 {
-                println!("  ... {} more (all in _manifest.json)", list.len() - 20);
+                outln!("  ... {} more (all in _manifest.json)", list.len() - 20)?;
             }
         }
+        Ok(())
     };
     show(
         "missing cases",
@@ -370,7 +405,7 @@ pub fn run_merge(args: &MergeArgs) -> Result<ExitCode> {
             .iter()
             .map(|&i| format!("case {i}: {}", sweep.describe(&sweep.plan.case(i))))
             .collect(),
-    );
+    )?;
     show(
         "duplicate cases",
         r.duplicates
@@ -380,21 +415,39 @@ pub fn run_merge(args: &MergeArgs) -> Result<ExitCode> {
                 format!("case {i} in {}", names.join(", "))
             })
             .collect(),
-    );
+    )?;
     show(
         "unexpected rows (case id not of this spec)",
         r.unexpected.iter().map(|(i, id)| format!("case {i}: id {id}")).collect(),
-    );
+    )?;
+    show(
+        "damaged parts (left in place; `gearsim sweep SPEC --out DIR --resume` reruns their cases)",
+        r.damaged.iter().map(|(p, why)| format!("{}: {why}", p.display())).collect(),
+    )?;
+    show(
+        "running shards (incomplete: merge again when they have finished)",
+        r.running.iter().map(|(l, h)| format!("{l}: {h}")).collect(),
+    )?;
+    if !r.waveforms.clean() {
+        let w = &r.waveforms;
+        show(
+            &format!(
+                "waveform rows that do not follow their case ({} orphans, {} missing, {} duplicated; --resume fixes them)",
+                w.orphans, w.missing, w.duplicates
+            ),
+            w.examples.clone(),
+        )?;
+    }
     if let Some(d) = &r.values_digest {
-        println!("values digest: {d}");
+        outln!("values digest: {d}")?;
     }
     if let Some(d) = &r.waveforms_digest {
-        println!("waveforms digest: {d} ({} rows)", r.waveform_rows);
+        outln!("waveforms digest: {d} ({} rows)", r.waveform_rows)?;
     }
-    println!("case id digest: {}", r.case_id_digest);
+    outln!("case id digest: {}", r.case_id_digest)?;
     if r.compacted {
-        println!("compacted into {} files", r.files.len());
+        outln!("compacted: {} files", r.files.len())?;
     }
-    println!("manifest: {}", args.dir.join("_manifest.json").display());
+    outln!("manifest: {}", args.dir.join("_manifest.json").display())?;
     Ok(if r.complete() { ExitCode::SUCCESS } else { ExitCode::from(EXIT_NOT_OK) })
 }

@@ -1,20 +1,27 @@
-//! `gearsim merge`: check that a dataset holds every case of its spec exactly once, digest its
-//! values in canonical order, optionally compact the parts, and write the final manifest.
+//! `gearsim merge`: check that a dataset holds every case of its spec exactly once, with every
+//! part intact and every waveform row beside its ok case; digest its values in canonical order;
+//! optionally compact the parts ([`crate::compact`]); write the final manifest.
+//!
+//! It holds the merge lock. The journals of a shard whose lock is live are not touched (that
+//! shard is running: the merge reports the dataset incomplete); damaged parts are named and left
+//! in place for `--resume` to rerun; nothing is ever reported complete with a part that fails
+//! its digest.
 
 use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap, HashMap};
-use std::fs;
 use std::path::{Path, PathBuf};
 
 use arrow_array::RecordBatch;
 use arrow_schema::SchemaRef;
+use rayon::prelude::*;
 
-use crate::SweepError;
+use crate::dataset::manifest::{DamagedPart, Duplicate, MergeSection, Unexpected, WaveformCheck};
+use crate::dataset::parts::{MERGED_LABEL, part_name};
 use crate::dataset::{
-    self, Layout, PartCursor, PartWriter, ValueDigest, list_files, parse_part_name, part_name,
+    self, DatasetDir, Layout, PartCursor, PartWriter, Status, Table, ValueDigest,
 };
-use crate::runner::{load_dataset_spec, read_dataset_index, recover, write_manifest};
-use crate::spec::{Sweep, rel};
+use crate::error::SweepError;
+use crate::spec::Sweep;
 
 /// Merge options.
 #[derive(Debug, Clone)]
@@ -23,11 +30,13 @@ pub struct MergeOptions {
     pub compact: bool,
     /// Rows per compacted file.
     pub rows_per_file: usize,
+    /// Take over the merge lock even if its holder looks alive.
+    pub break_lock: bool,
 }
 
 impl Default for MergeOptions {
     fn default() -> Self {
-        Self { compact: false, rows_per_file: 1_000_000 }
+        Self { compact: false, rows_per_file: 1_000_000, break_lock: false }
     }
 }
 
@@ -58,24 +67,46 @@ pub struct MergeReport {
     pub case_id_digest: String,
     /// Case files after the merge.
     pub files: Vec<PathBuf>,
-    /// Whether the parts were compacted.
+    /// Whether the parts were compacted (or already were).
     pub compacted: bool,
+    /// Parts that failed their check: (path, reason).
+    pub damaged: Vec<(PathBuf, String)>,
+    /// Shards running during the merge: (shard label, holder).
+    pub running: Vec<(String, String)>,
+    /// The waveforms table against the cases table.
+    pub waveforms: WaveformCheck,
+    /// What recovery, the lock and compaction did, in words.
+    pub notes: Vec<String>,
 }
 
 impl MergeReport {
-    /// Every case present exactly once.
+    /// Every case present exactly once, every part intact, the waveforms consistent, and no
+    /// shard running.
     pub fn complete(&self) -> bool {
-        self.missing.is_empty() && self.duplicates.is_empty() && self.unexpected.is_empty()
+        self.missing.is_empty()
+            && self.duplicates.is_empty()
+            && self.unexpected.is_empty()
+            && self.damaged.is_empty()
+            && self.running.is_empty()
+            && self.waveforms.clean()
     }
 }
 
 /// Where compacted rows go.
-struct CompactTo<'a> {
-    dir: &'a Path,
-    kv: Vec<parquet::file::metadata::KeyValue>,
-    row_group: usize,
-    rows_per_file: usize,
-    seq: u64,
+pub(crate) struct CompactTo<'a> {
+    pub dir: &'a Path,
+    pub kv: Vec<parquet::file::metadata::KeyValue>,
+    pub row_group: usize,
+    pub rows_per_file: usize,
+    pub seq: u64,
+}
+
+/// A compacted part as written (published inside the staging directory).
+pub(crate) struct StagedPart {
+    pub path: PathBuf,
+    pub rows: u64,
+    pub bytes: u64,
+    pub sha256: String,
 }
 
 /// Receives merged rows in case order, in chunks.
@@ -84,17 +115,32 @@ struct Sink<'a> {
     digest: ValueDigest,
     out: Option<CompactTo<'a>>,
     writer: Option<PartWriter>,
-    written: Vec<PathBuf>,
+    written: Vec<StagedPart>,
 }
 
 impl Sink<'_> {
+    fn close(&mut self) -> Result<(), SweepError> {
+        if let Some(w) = self.writer.take() {
+            let w = w.finish()?;
+            let staged = StagedPart {
+                path: w.path.clone(),
+                rows: w.rows,
+                bytes: w.bytes,
+                sha256: w.sha256.clone(),
+            };
+            w.publish()?;
+            self.written.push(staged);
+            crate::fault::point("compact.part");
+        }
+        Ok(())
+    }
+
     fn add(&mut self, batch: &RecordBatch) -> Result<(), SweepError> {
         self.digest.add(batch);
         let Some(out) = self.out.as_mut() else { return Ok(()) };
         if self.writer.is_none() {
-            let path = out.dir.join(part_name("merged", out.seq));
+            let path = out.dir.join(part_name(MERGED_LABEL, out.seq));
             out.seq += 1;
-            self.written.push(path.clone());
             self.writer = Some(PartWriter::create(
                 &path,
                 self.schema.clone(),
@@ -105,7 +151,7 @@ impl Sink<'_> {
         let w = self.writer.as_mut().expect("writer");
         w.write(batch)?;
         if w.rows() >= out.rows_per_file as u64 {
-            self.writer.take().expect("writer").finish()?;
+            self.close()?;
         }
         Ok(())
     }
@@ -113,11 +159,11 @@ impl Sink<'_> {
 
 /// Reads parts in case order (a k-way merge of parts that are each sorted), digesting the
 /// values and, with `out`, writing them to compacted files.
-fn stream_sorted(
+pub(crate) fn stream_sorted(
     parts: &[PathBuf],
     schema: &SchemaRef,
     out: Option<CompactTo<'_>>,
-) -> Result<(String, u64, Vec<PathBuf>), SweepError> {
+) -> Result<(String, u64, Vec<StagedPart>), SweepError> {
     const CHUNK: usize = 1024;
     let mut cursors = Vec::new();
     for p in parts {
@@ -171,182 +217,252 @@ fn stream_sorted(
             break;
         }
     }
-    if let Some(w) = sink.writer.take() {
-        w.finish()?;
-    }
+    sink.close()?;
     let rows = sink.digest.rows;
     Ok((sink.digest.finish(), rows, sink.written))
 }
 
-/// Checks, digests and optionally compacts the dataset in `dir`. Assumes no sweep is writing
-/// to it.
-pub fn merge(dir: &Path, opts: &MergeOptions) -> Result<MergeReport, SweepError> {
-    let sweep = load_dataset_spec(dir)?;
-    let layout = Layout::new(&sweep);
-    let row_group = sweep.run.row_group_cases;
-    let mut report = MergeReport { total: sweep.plan.len(), ..Default::default() };
-
-    // An interrupted compaction left the replaced parts behind: finish it.
-    let manifest_path = dir.join("_manifest.json");
-    if let Some(m) = fs::read_to_string(&manifest_path)
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        && let Some(c) = m.pointer("/merge/compaction")
-        && c.get("done").and_then(|d| d.as_bool()) == Some(false)
-    {
-        let new: Vec<PathBuf> = c["new"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .filter_map(|p| p.as_str())
-            .map(|p| dir.join(p))
-            .collect();
-        if new.iter().all(|p| p.exists()) {
-            for p in c["replaced"].as_array().into_iter().flatten().filter_map(|p| p.as_str()) {
-                let _ = fs::remove_file(dir.join(p));
-            }
+/// Which cases are present, missing, duplicated or of another spec (parts in `skip` left out);
+/// then how the waveforms follow them.
+pub(crate) fn census(
+    dir: &DatasetDir,
+    sweep: &Sweep,
+    skip: &[PathBuf],
+    r: &mut MergeReport,
+) -> Result<(), SweepError> {
+    let index = dir.index(&sweep.hash, skip)?;
+    let mut dup: BTreeMap<u64, Vec<PathBuf>> = BTreeMap::new();
+    for (i, k) in &index.duplicates {
+        dup.entry(*i)
+            .or_insert_with(|| vec![index.parts[index.cases[i].part].clone()])
+            .push(index.parts[*k].clone());
+    }
+    r.duplicates = dup.into_iter().collect();
+    // Streamed over the case list: memory does not grow with the number of cases of the spec.
+    type Found = (Vec<u64>, Vec<(u64, String)>, BTreeMap<&'static str, u64>, u64);
+    let (missing, unexpected, counts, present) = (0..sweep.plan.len())
+        .into_par_iter()
+        .try_fold(
+            || (Vec::new(), Vec::new(), BTreeMap::new(), 0u64),
+            |mut acc: Found, i| {
+                let id =
+                    sweep.case(i).map_err(|message| SweepError::Case { index: i, message })?.id;
+                match index.cases.get(&i) {
+                    None => acc.0.push(i),
+                    Some(e) if e.id != id => acc.1.push((i, e.id.clone())),
+                    Some(e) => {
+                        acc.3 += 1;
+                        *acc.2.entry(e.status.as_str()).or_default() += 1;
+                    }
+                }
+                Ok::<Found, SweepError>(acc)
+            },
+        )
+        .try_reduce(
+            || (Vec::new(), Vec::new(), BTreeMap::new(), 0u64),
+            |mut a, b| {
+                a.0.extend(b.0);
+                a.1.extend(b.1);
+                for (k, v) in b.2 {
+                    *a.2.entry(k).or_default() += v;
+                }
+                a.3 += b.3;
+                Ok(a)
+            },
+        )?;
+    r.missing = missing;
+    r.missing.sort_unstable();
+    r.unexpected = unexpected;
+    r.status_counts = counts;
+    r.present = present;
+    for (i, e) in &index.cases {
+        if *i >= sweep.plan.len() {
+            r.unexpected.push((*i, e.id.clone()));
         }
     }
-    report.recovered = recover(dir, &layout, None, row_group)?;
-    let index = read_dataset_index(dir, &sweep.hash)?;
-    let mut dup: BTreeMap<u64, Vec<PathBuf>> = BTreeMap::new();
-    for (i, p) in &index.duplicates {
-        dup.entry(*i).or_insert_with(|| vec![index.cases[i].2.clone()]).push(p.clone());
+    r.unexpected.sort();
+    r.case_id_digest = dataset::case_id_digest(index.cases.values().map(|v| v.id.as_str()));
+    if sweep.spec.waveforms.is_some() {
+        r.waveforms = wave_census(dir, sweep, skip, &index)?;
     }
-    report.duplicates = dup.into_iter().collect();
-    let expected: Vec<(u64, String)> = {
-        use rayon::prelude::*;
-        (0..sweep.plan.len())
-            .into_par_iter()
-            .map(|i| sweep.case(i).map(|c| (i, c.id)).map_err(SweepError::Refused))
-            .collect::<Result<_, _>>()?
+    Ok(())
+}
+
+/// Waveform rows of missing or not-ok cases (orphans), ok cases without one, and duplicates.
+fn wave_census(
+    dir: &DatasetDir,
+    sweep: &Sweep,
+    skip: &[PathBuf],
+    index: &dataset::DatasetIndex,
+) -> Result<WaveformCheck, SweepError> {
+    let waves = dir.wave_index(&sweep.hash, skip)?;
+    let mut c = WaveformCheck::default();
+    let say = |c: &mut WaveformCheck, s: String| {
+        if c.examples.len() < 20 {
+            c.examples.push(s);
+        }
     };
-    for (i, id) in &expected {
+    let mut idx: Vec<&u64> = waves.rows.keys().collect();
+    idx.sort_unstable();
+    for i in idx {
+        let n = waves.rows[i].len() as u64;
         match index.cases.get(i) {
-            None => report.missing.push(*i),
-            Some((got, status, _)) => {
-                if got != id {
-                    report.unexpected.push((*i, got.clone()));
-                } else {
-                    report.present += 1;
-                    *report.status_counts.entry(status.as_str()).or_default() += 1;
+            Some(e) if e.status == Status::Ok => {
+                if n > 1 {
+                    c.duplicates += 1;
+                    say(&mut c, format!("case {i}: {n} waveform rows"));
                 }
             }
+            Some(e) => {
+                c.orphans += n;
+                say(&mut c, format!("case {i}: a waveform row but status {}", e.status.as_str()));
+            }
+            None => {
+                c.orphans += n;
+                say(&mut c, format!("case {i}: a waveform row but no case row"));
+            }
         }
     }
-    for (i, (got, _, _)) in &index.cases {
-        if *i >= sweep.plan.len() {
-            report.unexpected.push((*i, got.clone()));
-        }
+    let mut lacking: Vec<u64> = index
+        .cases
+        .iter()
+        .filter(|(i, e)| e.status == Status::Ok && !waves.rows.contains_key(i))
+        .map(|(i, _)| *i)
+        .collect();
+    lacking.sort_unstable();
+    c.missing = lacking.len() as u64;
+    for i in lacking.iter().take(5) {
+        say(&mut c, format!("case {i}: ok but no waveform row"));
     }
-    report.unexpected.sort();
-    report.case_id_digest = dataset::case_id_digest(index.cases.values().map(|v| v.0.as_str()));
-    if opts.compact && !(report.duplicates.is_empty() && report.unexpected.is_empty()) {
-        return Err(SweepError::Refused(format!(
-            "cannot compact {}: {} duplicate and {} unexpected cases (see `gearsim merge` without --compact)",
-            dir.display(),
-            report.duplicates.len(),
-            report.unexpected.len()
-        )));
-    }
-    let case_parts: Vec<PathBuf> =
-        list_files(&dir.join("cases"), parse_part_name)?.into_iter().map(|p| p.0).collect();
-    let wave_parts: Vec<PathBuf> =
-        list_files(&dir.join("waveforms"), parse_part_name)?.into_iter().map(|p| p.0).collect();
-    let next_seq = |parts: &[PathBuf]| {
-        parts
-            .iter()
-            .filter_map(|p| parse_part_name(&p.file_name()?.to_string_lossy()))
-            .filter(|(l, _)| l == "merged")
-            .map(|(_, s)| s + 1)
-            .max()
-            .unwrap_or(0)
-    };
-    let mut new_files: Vec<PathBuf> = Vec::new();
-    if report.duplicates.is_empty() && report.unexpected.is_empty() {
-        let cases_dir = dir.join("cases");
-        let out = opts.compact.then(|| CompactTo {
-            dir: &cases_dir,
-            kv: layout.key_values("cases", "merged"),
-            row_group,
-            rows_per_file: opts.rows_per_file,
-            seq: next_seq(&case_parts),
+    Ok(c)
+}
+
+/// Checks, digests and optionally compacts the dataset in `dir`.
+pub fn merge(dir: &Path, opts: &MergeOptions) -> Result<MergeReport, SweepError> {
+    let dir = DatasetDir::new(dir);
+    let sweep = dir.load_sweep()?;
+    let layout = Layout::new(&sweep);
+    let (_lock, taken) = dir.lock("merge", "merge", opts.break_lock)?;
+    let mut report = MergeReport { total: sweep.plan.len(), ..Default::default() };
+    report.notes.extend(taken.note("merge"));
+    report.notes.extend(crate::compact::resolve_pending(&dir, &sweep)?);
+    // Shards that run now: their journals and parts are theirs, the dataset is incomplete.
+    let running: Vec<(String, String)> = dir
+        .live_locks()
+        .into_iter()
+        .filter(|(l, _)| l != "merge")
+        .map(|(l, h)| (l, h.to_string()))
+        .collect();
+    let idle = |l: &str| !running.iter().any(|(r, _)| r == l);
+    let rec = dir.recover(&sweep, &layout, &idle)?;
+    report.recovered = rec.rows;
+    report.notes.extend(rec.notes);
+    let damaged = dir.check_parts(&idle)?;
+    let skip: Vec<PathBuf> = damaged.iter().map(|d| d.path.clone()).collect();
+    report.damaged = damaged.into_iter().map(|d| (d.path, d.reason)).collect();
+    report.running = running;
+    census(&dir, &sweep, &skip, &mut report)?;
+    let clean =
+        report.duplicates.is_empty() && report.unexpected.is_empty() && report.damaged.is_empty();
+    if opts.compact && !(clean && report.running.is_empty() && report.waveforms.clean()) {
+        return Err(SweepError::CompactRefused {
+            dir: dir.root().to_path_buf(),
+            duplicates: report.duplicates.len(),
+            unexpected: report.unexpected.len(),
+            damaged: report.damaged.len(),
+            running: report.running.len(),
+            waveform_problems: (report.waveforms.orphans
+                + report.waveforms.missing
+                + report.waveforms.duplicates) as usize,
         });
-        let (d, _, written) = stream_sorted(&case_parts, &layout.cases, out)?;
-        report.values_digest = Some(d);
-        new_files.extend(written);
-        if let Some(ws) = &layout.waves {
-            let waves_dir = dir.join("waveforms");
-            let out = opts.compact.then(|| CompactTo {
-                dir: &waves_dir,
-                kv: layout.key_values("waveforms", "merged"),
-                row_group,
-                rows_per_file: opts.rows_per_file,
-                seq: next_seq(&wave_parts),
-            });
-            let (d, rows, written) = stream_sorted(&wave_parts, ws, out)?;
-            report.waveforms_digest = Some(d);
-            report.waveform_rows = rows;
-            new_files.extend(written);
-        }
     }
-    let mut doc = report_json(&report, dir);
+    let mut compaction = None;
     if opts.compact {
-        // Record the swap before deleting, so an interrupted merge can finish it.
-        let replaced: Vec<PathBuf> = case_parts
-            .iter()
-            .chain(&wave_parts)
-            .filter(|p| !new_files.contains(p))
-            .cloned()
-            .collect();
-        doc["compaction"] = serde_json::json!({
-            "new": new_files.iter().map(|p| rel(dir, p)).collect::<Vec<_>>(),
-            "replaced": replaced.iter().map(|p| rel(dir, p)).collect::<Vec<_>>(),
-            "done": false,
-        });
-        write_manifest(dir, &sweep, Some(doc.clone()))?;
-        for p in &replaced {
-            fs::remove_file(p).map_err(|e| SweepError::io(p, e))?;
-        }
-        doc["compaction"]["done"] = serde_json::Value::Bool(true);
+        let c = crate::compact::compact(&dir, &sweep, &layout, opts.rows_per_file.max(1))?;
+        report.values_digest = Some(c.values_digest);
+        report.waveforms_digest = c.waveforms_digest;
+        report.waveform_rows = c.waveform_rows;
         report.compacted = true;
+        compaction = Some(c.note);
+    } else if clean {
+        digest(&dir, &layout, &skip, &mut report)?;
     }
-    report.files =
-        list_files(&dir.join("cases"), parse_part_name)?.into_iter().map(|p| p.0).collect();
-    doc["files"] = serde_json::json!(report.files.iter().map(|p| rel(dir, p)).collect::<Vec<_>>());
-    doc["waveform_files"] = serde_json::json!(
-        list_files(&dir.join("waveforms"), parse_part_name)?
-            .into_iter()
-            .map(|p| rel(dir, &p.0))
-            .collect::<Vec<_>>()
-    );
-    write_manifest(dir, &sweep, Some(doc))?;
+    let mut doc = report.section(&dir);
+    doc.compaction = compaction;
+    report.files = dir.parts(Table::Cases)?.into_iter().map(|p| p.path).collect();
+    doc.files = report.files.iter().map(|p| dir.rel(p)).collect();
+    doc.waveform_files = dir.parts(Table::Waveforms)?.iter().map(|p| dir.rel(&p.path)).collect();
+    dir.write_manifest(&sweep, Some(doc))?;
     Ok(report)
 }
 
-fn report_json(r: &MergeReport, dir: &Path) -> serde_json::Value {
-    serde_json::json!({
-        "complete": r.complete(),
-        "total_cases": r.total,
-        "cases_present": r.present,
-        "missing": r.missing.iter().take(10_000).collect::<Vec<_>>(),
-        "missing_count": r.missing.len(),
-        "duplicates": r.duplicates.iter().take(10_000).map(|(i, ps)| serde_json::json!({
-            "case_index": i,
-            "files": ps.iter().map(|p| rel(dir, p)).collect::<Vec<_>>(),
-        })).collect::<Vec<_>>(),
-        "duplicate_count": r.duplicates.len(),
-        "unexpected": r.unexpected.iter().take(10_000).map(|(i, id)| serde_json::json!({"case_index": i, "case_id": id})).collect::<Vec<_>>(),
-        "status_counts": r.status_counts,
-        "values_digest": r.values_digest,
-        "waveforms_digest": r.waveforms_digest,
-        "waveform_rows": r.waveform_rows,
-        "recovered_rows": r.recovered,
-        "case_id_digest": r.case_id_digest,
-    })
+/// The values and waveforms digests of the parts (those in `skip` left out).
+fn digest(
+    dir: &DatasetDir,
+    layout: &Layout,
+    skip: &[PathBuf],
+    r: &mut MergeReport,
+) -> Result<(), SweepError> {
+    let list = |t: Table| -> Result<Vec<PathBuf>, SweepError> {
+        Ok(dir.parts(t)?.into_iter().map(|p| p.path).filter(|p| !skip.contains(p)).collect())
+    };
+    r.values_digest = Some(stream_sorted(&list(Table::Cases)?, &layout.cases, None)?.0);
+    if let Some(ws) = &layout.waves {
+        let (d, rows, _) = stream_sorted(&list(Table::Waveforms)?, ws, None)?;
+        r.waveforms_digest = Some(d);
+        r.waveform_rows = rows;
+    }
+    Ok(())
+}
+
+impl MergeReport {
+    /// The report as `_manifest.json` stores it (lists cut at 10 000 entries).
+    fn section(&self, dir: &DatasetDir) -> MergeSection {
+        const SHOWN: usize = 10_000;
+        MergeSection {
+            complete: self.complete(),
+            total_cases: self.total,
+            cases_present: self.present,
+            missing: self.missing.iter().take(SHOWN).copied().collect(),
+            missing_count: self.missing.len() as u64,
+            duplicates: self
+                .duplicates
+                .iter()
+                .take(SHOWN)
+                .map(|(i, ps)| Duplicate {
+                    case_index: *i,
+                    files: ps.iter().map(|p| dir.rel(p)).collect(),
+                })
+                .collect(),
+            duplicate_count: self.duplicates.len() as u64,
+            unexpected: self
+                .unexpected
+                .iter()
+                .take(SHOWN)
+                .map(|(i, id)| Unexpected { case_index: *i, case_id: id.clone() })
+                .collect(),
+            status_counts: self.status_counts.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+            values_digest: self.values_digest.clone(),
+            waveforms_digest: self.waveforms_digest.clone(),
+            waveform_rows: self.waveform_rows,
+            recovered_rows: self.recovered as u64,
+            case_id_digest: self.case_id_digest.clone(),
+            files: Vec::new(),
+            waveform_files: Vec::new(),
+            damaged: self
+                .damaged
+                .iter()
+                .map(|(p, reason)| DamagedPart { path: dir.rel(p), reason: reason.clone() })
+                .collect(),
+            running: self.running.iter().map(|(l, h)| format!("{l}: {h}")).collect(),
+            waveforms: self.waveforms.clone(),
+            compaction: None,
+            notes: self.notes.clone(),
+        }
+    }
 }
 
 /// The sweep stored in a dataset directory.
 pub fn dataset_sweep(dir: &Path) -> Result<Sweep, SweepError> {
-    load_dataset_spec(dir)
+    DatasetDir::new(dir).load_sweep()
 }
