@@ -35,7 +35,7 @@ LEAD = [
 ]
 AXIS_TYPES = {"float64": pa.float64(), "int64": pa.int64(), "utf8": pa.string(), "boolean": pa.bool_()}
 DUCK_AXIS_TYPES = {"float64": "DOUBLE", "int64": "BIGINT", "utf8": "VARCHAR", "boolean": "BOOLEAN"}
-STATUSES = {"ok", "failed", "diverged", "timeout"}
+STATUSES = {"ok", "failed", "diverged", "timeout", "stalled"}
 FILE_KEYS = [
     "gearsim.spec",
     "gearsim.spec_hash",

@@ -76,15 +76,19 @@ def tsa_positions(theta, m, revolutions):
     return np.interp(targets, theta, np.arange(len(theta), dtype=float)), r
 
 
-def indicators(tsa, teeth, harmonics, shaft_orders, sidebands):
-    """FM0, FM4, NA4, ER from a TSA by zeroing order bins (docs/features.md)."""
+def indicators(tsa, teeth, harmonics, shaft_orders, sidebands, regular_harmonics, other_orders):
+    """FM0, FM4, NA4, ER from a TSA by zeroing order bins (docs/features.md): the regular
+    mesh lines are the harmonics of this gear's mesh and of every other synchronous mesh."""
     m = len(tsa)
     spec = np.fft.rfft(tsa)
     k = np.arange(len(spec))
-    mesh = np.isin(k, teeth * np.arange(1, harmonics + 1))
-    near = np.zeros_like(mesh)
-    for h in range(1, harmonics + 1):
-        near |= np.abs(k - h * teeth) <= sidebands
+    mesh = np.zeros(len(k), dtype=bool)
+    near = np.zeros(len(k), dtype=bool)
+    for order in [teeth, *other_orders]:
+        h_max = regular_harmonics if regular_harmonics is not None else len(k) // order + 1
+        for h in range(1, h_max + 1):
+            mesh |= k == h * order
+            near |= np.abs(k - h * order) <= sidebands
     shaft = (k >= 1) & (k <= shaft_orders)
     regular = np.fft.irfft(np.where((k > 0) & (shaft | near), spec, 0), n=m)
     difference = tsa - tsa.mean() - regular
@@ -178,7 +182,15 @@ def main(directory):
             ac = tsa_py - tsa_py.mean()
             rel = math.sqrt(np.mean((tsa_rust - spline) ** 2)) / math.sqrt(np.mean(ac**2))
             check(f"{name} tsa vs cubic-spline tsa (rel rms)", rel, 0.0, 1e-3, "abs")
-        ind = indicators(tsa_py, man["teeth"], man["mesh_harmonics"], man["tsa_shaft_orders"], man["tsa_sidebands"])
+        gear_hz = turns / ((len(theta) - 1) / fs)
+        other = sorted({
+            round(o) for o in (me["driving_teeth"] * me["driving_shaft_hz"] / gear_hz for me in man["meshes"])
+            if o >= 1 and abs(o - round(o)) < 0.01 and round(o) % man["teeth"] != 0
+        })
+        ind = indicators(
+            tsa_py, man["teeth"], man["mesh_harmonics"], man["tsa_shaft_orders"], man["tsa_sidebands"],
+            man["tsa_regular_harmonics"], other,
+        )
         for key, value in ind.items():
             check(f"{name} {key}", feats[key], value, 1e-7)
 

@@ -8,11 +8,12 @@ use crate::config::ModelConfig;
 use crate::error::{ConfigError, SimError};
 use crate::features::{
     CaseSignals, Feature, FeatureError, FeatureExtractor, FeatureSettings, MeshRef, SignalRef,
-    TachoRef,
+    TachoRef, TsaReference,
 };
 use crate::model::{Model, SignalSpec, Warning, mesh_name};
 use crate::signals::{Observer, SignalBuffer};
 use crate::solver::{self, RunStats};
+use std::borrow::Cow;
 
 /// Why a case produced no features.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -78,6 +79,13 @@ fn mesh_refs(model: &Model, buf: Option<(&SignalBuffer, usize)>) -> Vec<MeshRef>
         .collect()
 }
 
+/// The meshes of a finished case with their mean shaft speeds over its steady window, as its
+/// features saw them.
+pub fn mesh_refs_of(out: &CaseOutput) -> Vec<MeshRef> {
+    let from = out.signals.index_at(out.model.config.sim.steady_start_s);
+    mesh_refs(&out.model, Some((&out.signals, from)))
+}
+
 fn names_units(model: &Model) -> Vec<(&str, &str)> {
     model.signals.iter().map(|s| (s.name.as_str(), s.unit)).collect()
 }
@@ -124,15 +132,15 @@ pub fn case_features(
         .zip(&signals.columns)
         .map(|(s, c)| SignalRef { name: &s.name, unit: s.unit, samples: &c[from..] })
         .collect();
-    let angle_names: Vec<String> = model.gears.iter().map(|g| format!("{}_phi", g.name)).collect();
+    let angles = reference_angles(model, signals, from, extractor.settings().tsa_reference)?;
     let tachos: Vec<TachoRef> = model
         .gears
         .iter()
-        .zip(&angle_names)
+        .zip(&angles)
         .filter_map(|(g, a)| {
-            signals.get(a).map(|angle| TachoRef {
+            a.as_deref().map(|angle| TachoRef {
                 name: &g.name,
-                angle_rad: &angle[from..],
+                angle_rad: angle,
                 teeth: g.teeth() as u32,
             })
         })
@@ -148,6 +156,54 @@ pub fn case_features(
     let mut values = Vec::new();
     extractor.extract_values(&case, &mut values)?;
     Ok(values)
+}
+
+/// Each gear's TSA angle reference over the window from sample `from` (see
+/// [`TsaReference`]): the simulated hub angle, or the angle rebuilt from the tachometer
+/// pulses, a gear without its own tachometer taking the first one's times the nominal ratio.
+fn reference_angles<'a>(
+    model: &Model,
+    signals: &'a SignalBuffer,
+    from: usize,
+    reference: TsaReference,
+) -> Result<Vec<Option<Cow<'a, [f64]>>>, FeatureError> {
+    let use_tacho = match reference {
+        TsaReference::Angle => false,
+        TsaReference::Auto => !model.tachos.is_empty(),
+        TsaReference::Tacho if model.tachos.is_empty() => {
+            return Err(FeatureError::range(
+                "tsa_reference",
+                "tacho",
+                "`auto` or `angle` for a model without `[[tachos]]`",
+            ));
+        }
+        TsaReference::Tacho => true,
+    };
+    let gear_angle = |g: usize| {
+        signals.get(&format!("{}_phi", model.gears[g].name)).map(|a| Cow::Borrowed(&a[from..]))
+    };
+    if !use_tacho {
+        return Ok((0..model.gears.len()).map(gear_angle).collect());
+    }
+    let rebuilt = |g: usize, pulses: u32| {
+        let x = signals.get(&format!("tacho_{}", model.gears[g].name))?;
+        let mut angle = Vec::new();
+        crate::features::angle_from_pulses(&x[from..], pulses, &mut angle).then_some(angle)
+    };
+    let own: Vec<Option<Vec<f64>>> = (0..model.gears.len())
+        .map(|g| model.tachos.iter().find(|t| t.0 == g).and_then(|&(_, p)| rebuilt(g, p)))
+        .collect();
+    let (t0, _) = model.tachos[0];
+    let ratio = |g: usize| model.chain_speed_ratio[model.gears[g].chain];
+    Ok((0..model.gears.len())
+        .map(|g| match (&own[g], &own[t0], ratio(g), ratio(t0)) {
+            (Some(a), ..) => Some(Cow::Owned(a.clone())),
+            (None, Some(a), Some(rg), Some(rt)) => {
+                Some(Cow::Owned(a.iter().map(|v| v * rg / rt).collect()))
+            }
+            _ => None,
+        })
+        .collect())
 }
 
 /// An observer that keeps every sample and asks `cancel` whether to stop.
@@ -207,7 +263,8 @@ mod tests {
         cfg.sim.t_end_s = 0.3;
         cfg.sim.steady_start_s = 0.1;
         cfg.sim.output_rate_hz = 20_000.0;
-        let settings = FeatureSettings::default();
+        let settings =
+            FeatureSettings { signals: vec!["gear*_alpha".into()], ..Default::default() };
         let out = run_case(&cfg, &settings, 7, &|| false).unwrap();
         let extractor = FeatureExtractor::new(settings).unwrap();
         let cols = feature_columns(&out.model, &extractor);

@@ -36,6 +36,65 @@ pub struct ModelConfig {
     pub load: LoadConfig,
     /// Time step, duration, integrator and output sampling.
     pub sim: SimConfig,
+    /// The gearbox housing and its accelerometers: modes driven by the bearing forces of the
+    /// meshes, one-way coupled (the housing does not push back on the gears). `None`: no
+    /// housing signals.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub housing: Option<HousingConfig>,
+    /// Once-per-revolution (or N per revolution) tachometers: each gives a pulse signal
+    /// `tacho_<gear>` \[V\] that the TSA can take as its angle reference.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tachos: Vec<TachoConfig>,
+}
+
+/// A modal model of the gearbox housing (docs/model.md, "Housing and sensors"): each mode is
+/// a damped oscillator driven by the bearing force of every gear, along its mesh's line of
+/// action and across it (flank friction); each accelerometer reads a weighted sum of the
+/// modes' accelerations.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HousingConfig {
+    /// Accelerometer names; each gives a signal `housing_accel_<name>` \[m/s^2\].
+    pub sensors: Vec<String>,
+    /// The housing's modes.
+    pub modes: Vec<HousingModeConfig>,
+}
+
+/// One housing mode `m (x'' + 2 zeta w x' + w^2 x) = sum_g (phi_g F_g + psi_g T_g)`, read by
+/// sensor s as `chi_s x''`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HousingModeConfig {
+    /// Natural frequency \[Hz\], in (0, 1e6].
+    pub frequency_hz: f64,
+    /// Damping ratio zeta \[-\], in (0, 1).
+    pub damping_ratio: f64,
+    /// Modal mass \[kg\], > 0.
+    pub modal_mass_kg: f64,
+    /// Mode shape phi_g at each gear's bearing along its mesh's line of action \[-\], one per
+    /// gear in `[[gears]]` order.
+    pub line_of_action: Vec<f64>,
+    /// Mode shape psi_g at each gear's bearing across the line of action (the direction of
+    /// flank friction) \[-\], one per gear; empty: friction does not excite this mode.
+    #[serde(default)]
+    pub off_line: Vec<f64>,
+    /// Mode shape chi_s at each accelerometer \[-\], one per sensor in `sensors` order.
+    pub sensors: Vec<f64>,
+}
+
+/// A tachometer on a gear's shaft.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TachoConfig {
+    /// The gear whose rotation it counts.
+    pub gear: String,
+    /// Pulses per revolution, 1 to 10000. Default 1 (a once-per-rev key phasor).
+    #[serde(default = "one_pulse")]
+    pub pulses_per_rev: u32,
+}
+
+fn one_pulse() -> u32 {
+    1
 }
 
 /// The motor's steady torque-slip characteristic `M_s(s)`, `s = (w0 - w) / w0`, inside the

@@ -36,6 +36,7 @@ pub mod config;
 pub mod error;
 pub mod fe;
 pub mod features;
+pub mod housing;
 pub mod model;
 pub mod presets;
 pub mod rng;

@@ -125,6 +125,8 @@ pub fn paper() -> ModelConfig {
             steady_start_s: 1.0,
             freeze_pairs: false,
         },
+        housing: None,
+        tachos: Vec::new(),
     }
 }
 
@@ -170,5 +172,34 @@ pub fn rig() -> ModelConfig {
     c.load = LoadConfig { node: "brake".into(), torque_n_m: 30.0, ..LoadConfig::default() };
     c.sim.t_end_s = 2.0;
     c.sim.steady_start_s = 0.5;
+    c.housing = Some(rig_housing());
+    c.tachos = vec![TachoConfig { gear: "gear1".into(), pulses_per_rev: 1 }];
     c
+}
+
+/// The `rig` housing: two accelerometers (`top` over the input bearings, `side` over the
+/// output bearings) on four modes between 1.8 and 8.3 kHz, damping ratios 2 to 4 %, modal
+/// masses 2.5 to 6 kg. Illustrative, not measured: the first casing modes of small industrial
+/// gearboxes lie between 1 and 10 kHz and bolted cast housings damp them by a few percent
+/// (docs/model.md, "Housing and sensors"); the shapes give each bearing a different weight and
+/// sign in each mode, so the two sensors see the two stages differently.
+pub fn rig_housing() -> HousingConfig {
+    let mode =
+        |f: f64, z: f64, m: f64, loa: [f64; 4], off: [f64; 4], s: [f64; 2]| HousingModeConfig {
+            frequency_hz: f,
+            damping_ratio: z,
+            modal_mass_kg: m,
+            line_of_action: loa.to_vec(),
+            off_line: off.to_vec(),
+            sensors: s.to_vec(),
+        };
+    HousingConfig {
+        sensors: vec!["top".into(), "side".into()],
+        modes: vec![
+            mode(1850.0, 0.02, 6.0, [1.0, 0.8, 0.5, 0.3], [0.2, 0.2, 0.1, 0.1], [1.0, 0.3]),
+            mode(3400.0, 0.025, 4.0, [0.6, -0.4, 0.9, -0.7], [0.3, -0.2, 0.2, -0.1], [0.5, 1.0]),
+            mode(5600.0, 0.03, 3.0, [-0.5, 0.7, 0.6, 1.0], [-0.1, 0.3, 0.2, 0.3], [0.8, -0.6]),
+            mode(8300.0, 0.04, 2.5, [0.3, 0.5, -0.8, 0.6], [0.1, 0.1, -0.2, 0.2], [-0.4, 0.9]),
+        ],
+    }
 }

@@ -134,6 +134,11 @@ fn features_crosscheck_with_numpy_scipy() {
         "mesh_harmonics": settings.mesh_harmonics,
         "tsa_shaft_orders": settings.tsa_shaft_orders,
         "tsa_sidebands": settings.tsa_sidebands,
+        "tsa_regular_harmonics": settings.tsa_regular_harmonics,
+        "meshes": syn.meshes.iter().map(|m| serde_json::json!({
+            "driving_teeth": m.driving_teeth,
+            "driving_shaft_hz": m.driving_shaft_hz,
+        })).collect::<Vec<_>>(),
         "signals": entries,
     });
     fs::write(dir.join("manifest.json"), serde_json::to_string_pretty(&manifest).unwrap())

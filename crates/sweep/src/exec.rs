@@ -66,6 +66,12 @@ pub enum Outcome {
         /// The whole message.
         message: String,
     },
+    /// The motor stalled: the load exceeds its breakdown torque (a physical outcome of the
+    /// case, not an error of the tool).
+    Stalled {
+        /// The whole message (time and slip).
+        message: String,
+    },
     /// Any other error (invalid case config, feature error).
     Failed(String),
     /// `cancel` returned true (time limit or interruption).
@@ -107,6 +113,9 @@ pub fn execute(
             let (time_s, step, location) = e.place().expect("a divergence has a place");
             let location = location.to_string();
             return Outcome::Diverged { time_s, step, location, message: e.to_string() };
+        }
+        Err(CaseError::Sim(e @ SimError::Stalled { .. })) => {
+            return Outcome::Stalled { message: e.to_string() };
         }
         Err(CaseError::Config(e)) => return Outcome::Failed(format!("invalid case config: {e}")),
         Err(e) => return Outcome::Failed(e.to_string()),

@@ -314,7 +314,7 @@ pub fn tsa(
 }
 
 /// Which shaft orders make up the regular meshing signal of a TSA.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct OrderSets {
     /// Teeth of the reference gear: mesh harmonic h sits at order h x teeth.
     pub teeth: u32,
@@ -324,12 +324,50 @@ pub struct OrderSets {
     pub shaft_orders: u32,
     /// Sideband orders B either side of each mesh harmonic treated as regular.
     pub sidebands: u32,
+    /// Mesh harmonics counted as regular (removed from the difference and residual
+    /// signals); `None`: every harmonic the TSA resolves, as in Zakrajsek et al. ("the primary
+    /// meshing frequency and harmonics"). FM0 reads only the first [`Self::harmonics`].
+    pub regular_harmonics: Option<u32>,
+    /// Gear-mesh frequencies of the other stages that are whole orders of this gear, as
+    /// those orders: their harmonics and sidebands are regular too. In a box with integer
+    /// ratios another stage's mesh survives the TSA as a steady line; left in the difference
+    /// signal it would swamp a defect of this gear (a vibration engineer removes every known
+    /// mesh line before reading FM4 or ER).
+    pub other_mesh_orders: Vec<u32>,
 }
 
 impl OrderSets {
-    /// Highest order referred to.
+    /// Highest order referred to by FM0 and the sidebands of its harmonics: the TSA must
+    /// resolve it.
     pub fn max_order(&self) -> u32 {
         (self.harmonics * self.teeth + self.sidebands).max(self.shaft_orders)
+    }
+
+    /// Whether order `k` lies within `sidebands` orders of a regular harmonic of `order`.
+    fn regular_harmonic_near(&self, k: usize, order: u32, sidebands: usize) -> bool {
+        let o = order as usize;
+        if o == 0 {
+            return false;
+        }
+        let h = (k + o / 2) / o;
+        let h_max = self.regular_harmonics.map_or(usize::MAX, |h| h as usize);
+        h >= 1 && h <= h_max && k.abs_diff(h * o) <= sidebands
+    }
+
+    fn mesh_orders(&self) -> impl Iterator<Item = u32> + '_ {
+        std::iter::once(self.teeth).chain(self.other_mesh_orders.iter().copied())
+    }
+
+    /// Whether order `k` lies within the sidebands of a regular harmonic of a mesh order.
+    fn near_mesh(&self, k: usize) -> bool {
+        let b = self.sidebands as usize;
+        self.mesh_orders().any(|o| self.regular_harmonic_near(k, o, b))
+    }
+
+    /// Whether order `k` is a regular harmonic of a mesh order (this gear's or another
+    /// stage's).
+    fn is_mesh(&self, k: usize) -> bool {
+        self.mesh_orders().any(|o| self.regular_harmonic_near(k, o, 0))
     }
 }
 
@@ -461,7 +499,7 @@ impl OrderAnalyzer {
     /// Computes the regular, difference and residual signals of `tsa` and its indicators.
     /// Orders at or above the Nyquist order (M / 2) cannot be represented: then every
     /// indicator is NaN, as it would be meaningless.
-    pub fn analyze(&mut self, tsa: &[f64], sets: OrderSets) -> ConditionIndicators {
+    pub fn analyze(&mut self, tsa: &[f64], sets: &OrderSets) -> ConditionIndicators {
         let m = tsa.len();
         if m < 16 || tsa.iter().any(|v| !v.is_finite()) || sets.max_order() as usize + 1 >= m / 2 {
             return ConditionIndicators::NAN;
@@ -472,25 +510,16 @@ impl OrderAnalyzer {
         fwd.process_with_scratch(&mut self.input, &mut self.spectrum, &mut self.scratch)
             .expect("buffer sizes come from the plan");
         let z = sets.teeth as usize;
-        let h_max = sets.harmonics as usize;
         let s_max = sets.shaft_orders as usize;
-        let b = sets.sidebands as usize;
         self.mesh_amplitudes.clear();
-        for h in 1..=h_max {
+        for h in 1..=sets.harmonics as usize {
             self.mesh_amplitudes.push(2.0 * self.spectrum[h * z].norm() / m as f64);
         }
         let is_shaft = |k: usize| (1..=s_max).contains(&k);
-        let is_mesh = |k: usize| k > 0 && z > 0 && k.is_multiple_of(z) && k / z <= h_max;
-        let near_mesh = |k: usize| {
-            (1..=h_max).any(|h| {
-                let c = h * z;
-                k + b >= c && k <= c + b
-            })
-        };
         // Regular: shaft orders, mesh harmonics and their sidebands (DC excluded).
-        self.synthesize(|k| k > 0 && (is_shaft(k) || near_mesh(k)), 0);
+        self.synthesize(|k| k > 0 && (is_shaft(k) || sets.near_mesh(k)), 0);
         // Residual: remove DC, shaft orders and mesh harmonics (sidebands stay).
-        self.synthesize(|k| k == 0 || is_shaft(k) || is_mesh(k), 1);
+        self.synthesize(|k| k == 0 || is_shaft(k) || sets.is_mesh(k), 1);
         let mean = self.spectrum[0].re / m as f64;
         for i in 0..m {
             self.residual[i] = tsa[i] - self.residual[i];
@@ -604,16 +633,23 @@ mod tests {
         // Test 5 of issue 3. M = 4096 points: FM4 of Gaussian noise is 3 with a standard error
         // of sqrt(24 / M) = 0.077; allow 4 of them.
         let m = 4096;
-        let sets = OrderSets { teeth: 30, harmonics: 3, shaft_orders: 2, sidebands: 1 };
+        let sets = OrderSets {
+            teeth: 30,
+            harmonics: 3,
+            shaft_orders: 2,
+            sidebands: 1,
+            regular_harmonics: Some(3),
+            ..Default::default()
+        };
         let mut an = OrderAnalyzer::new();
-        let healthy = an.analyze(&gear_tsa(m, 0.0, 0.01, 1), sets);
+        let healthy = an.analyze(&gear_tsa(m, 0.0, 0.01, 1), &sets);
         // The mesh amplitudes are read exactly from the order spectrum.
         assert!(
             (an.mesh_amplitudes[0] - 1.0).abs() < 0.01
                 && (an.mesh_amplitudes[1] - 0.4).abs() < 0.01
         );
-        let small = an.analyze(&gear_tsa(m, 0.8, 0.01, 1), sets);
-        let large = an.analyze(&gear_tsa(m, 4.0, 0.01, 1), sets);
+        let small = an.analyze(&gear_tsa(m, 0.8, 0.01, 1), &sets);
+        let large = an.analyze(&gear_tsa(m, 4.0, 0.01, 1), &sets);
         eprintln!("healthy:        {healthy:?}");
         eprintln!("impulse 0.8 x:  {small:?}");
         eprintln!("impulse 4 x:    {large:?}");
@@ -637,10 +673,17 @@ mod tests {
         // docs/features.md: with no noise and only regular content, the difference signal is
         // round-off and its moments are reported as NaN instead of as noise statistics.
         let m = 4096;
-        let sets = OrderSets { teeth: 30, harmonics: 3, shaft_orders: 2, sidebands: 1 };
+        let sets = OrderSets {
+            teeth: 30,
+            harmonics: 3,
+            shaft_orders: 2,
+            sidebands: 1,
+            regular_harmonics: Some(3),
+            ..Default::default()
+        };
         let clean: Vec<f64> =
             (0..m).map(|j| (30.0 * 2.0 * PI * j as f64 / m as f64).sin() + 2.0).collect();
-        let ind = OrderAnalyzer::new().analyze(&clean, sets);
+        let ind = OrderAnalyzer::new().analyze(&clean, &sets);
         assert!(ind.fm4.is_nan() && ind.m6a.is_nan() && ind.na4.is_nan());
         assert!(ind.er < 1e-10);
         assert!((ind.fm0 - 2.0).abs() < 1e-9); // p2p 2 over amplitude 1

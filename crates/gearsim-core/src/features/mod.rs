@@ -32,8 +32,8 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 pub use gear::{AngleGrid, ConditionIndicators, MeshLines, OrderAnalyzer, OrderSets, tsa};
-pub use sensor::{Resampler, add_noise, resample, tacho_pulses};
-pub use settings::{Band, FeatureSettings};
+pub use sensor::{Resampler, add_noise, angle_from_pulses, resample, tacho_pulses};
+pub use settings::{Band, DEFAULT_SIGNALS, FeatureSettings, TsaReference};
 pub use spectrum::{Peak, Spectrum, SpectrumAnalyzer, WindowKind, find_peaks};
 pub use time_domain::{TimeStats, time_stats};
 
@@ -502,10 +502,16 @@ impl FeatureExtractor {
                 harmonics: s.mesh_harmonics,
                 shaft_orders: s.tsa_shaft_orders,
                 sidebands: s.tsa_sidebands,
+                regular_harmonics: s.tsa_regular_harmonics,
+                other_mesh_orders: synchronous_mesh_orders(
+                    case,
+                    &tacho.angle_rad[start..start + len],
+                    tacho.teeth,
+                ),
             };
             let slots: Vec<usize> = members().map(|(slot, _)| slot).collect();
             for (slot, tsa) in slots.into_iter().zip(tsa_bufs.iter()) {
-                let ci = orders.analyze(tsa, sets);
+                let ci = orders.analyze(tsa, &sets);
                 records[slot].tsa = Some(TsaResult { revolutions: grid.revolutions as f64, ci });
             }
         }
@@ -780,6 +786,32 @@ pub fn amplitude_spectrum(
         &mut spec,
     )?;
     Ok(spec)
+}
+
+/// The gear-mesh frequencies of `case` that are whole orders of the gear whose unwrapped
+/// angle over the window is `angle_rad` (and not harmonics of its own `teeth`), as those
+/// orders. A mesh counts as synchronous when its frequency is within 0.01 of a whole order of
+/// the gear's mean speed: integer tooth ratios make it exact up to the shafts' elastic drift.
+fn synchronous_mesh_orders(case: &CaseSignals, angle_rad: &[f64], teeth: u32) -> Vec<u32> {
+    let (Some(first), Some(last)) = (angle_rad.first(), angle_rad.last()) else {
+        return Vec::new();
+    };
+    let duration_s = (angle_rad.len() - 1) as f64 / case.sample_rate_hz;
+    let gear_hz = (last - first).abs() / (2.0 * std::f64::consts::PI * duration_s);
+    if !(gear_hz.is_finite() && gear_hz > 0.0) {
+        return Vec::new();
+    }
+    let mut orders: Vec<u32> = case
+        .meshes
+        .iter()
+        .map(|m| m.driving_teeth as f64 * m.driving_shaft_hz / gear_hz)
+        .filter(|o| o.is_finite() && *o >= 1.0 && (o - o.round()).abs() < 0.01)
+        .map(|o| o.round() as u32)
+        .filter(|&o| teeth == 0 || o % teeth != 0)
+        .collect();
+    orders.sort_unstable();
+    orders.dedup();
+    orders
 }
 
 #[cfg(test)]

@@ -252,10 +252,81 @@ pub fn tacho_pulses(angle_rad: &[f64], pulses_per_rev: u32, out: &mut Vec<f64>) 
     }));
 }
 
+/// The unwrapped shaft angle \[rad\] at every sample of a tachometer pulse signal, as a
+/// vibration analyst reconstructs it: rising edges found at the half-level crossing
+/// (interpolated between samples), edge k at angle `2 pi k / pulses_per_rev`, the angle linear
+/// in time between edges (constant speed over each pulse period) and extrapolated with the
+/// nearest period's speed before the first and after the last edge. `false` (and `out`
+/// cleared) when fewer than two rising edges are found.
+pub fn angle_from_pulses(pulses: &[f64], pulses_per_rev: u32, out: &mut Vec<f64>) -> bool {
+    out.clear();
+    let (lo, hi) =
+        pulses.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+    if !(hi > lo) {
+        return false;
+    }
+    let th = 0.5 * (lo + hi);
+    let edges: Vec<f64> = pulses
+        .windows(2)
+        .enumerate()
+        .filter(|(_, w)| w[0] < th && w[1] >= th)
+        .map(|(i, w)| i as f64 + (th - w[0]) / (w[1] - w[0]))
+        .collect();
+    if edges.len() < 2 {
+        return false;
+    }
+    let step = std::f64::consts::TAU / f64::from(pulses_per_rev);
+    let mut k = 0;
+    out.extend((0..pulses.len()).map(|i| {
+        let t = i as f64;
+        while k + 2 < edges.len() && t >= edges[k + 1] {
+            k += 1;
+        }
+        let (t0, t1) = (edges[k], edges[k + 1]);
+        step * (k as f64 + (t - t0) / (t1 - t0))
+    }));
+    true
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use std::f64::consts::PI;
+
+    /// A shaft with a once-per-rev speed ripple: the angle rebuilt from 1 and from 30 pulses
+    /// per revolution against the true angle. With N pulses the speed is piecewise constant
+    /// over 1/N of a revolution, so the error falls with N; the edges themselves are exact to
+    /// the half-sample of the square wave.
+    #[test]
+    fn tacho_angle_follows_the_shaft() {
+        let fs = 100_000.0;
+        let f_shaft = 24.5;
+        let n = 200_000;
+        let angle: Vec<f64> = (0..n)
+            .map(|i| {
+                let t = i as f64 / fs;
+                2.0 * PI * f_shaft * t + 0.002 * (2.0 * PI * f_shaft * t).sin()
+            })
+            .collect();
+        let mut errs = Vec::new();
+        for ppr in [1u32, 30] {
+            let mut pulses = Vec::new();
+            tacho_pulses(&angle, ppr, &mut pulses);
+            let mut rebuilt = Vec::new();
+            assert!(angle_from_pulses(&pulses, ppr, &mut rebuilt));
+            // The rebuilt angle counts from the first rising edge: compare increments.
+            let (a0, r0) = (angle[n / 4], rebuilt[n / 4]);
+            let err = (n / 4..3 * n / 4)
+                .map(|i| ((angle[i] - a0) - (rebuilt[i] - r0)).abs())
+                .fold(0.0, f64::max);
+            errs.push(err);
+        }
+        // One sample of timing is 2 pi 24.5 / 1e5 = 1.5e-3 rad; the ripple is 2e-3 rad.
+        assert!(errs[0] < 5e-3, "{errs:?}");
+        assert!(errs[1] < 2e-3 && errs[1] < errs[0], "{errs:?}");
+        let mut out = vec![1.0];
+        assert!(!angle_from_pulses(&[0.0; 100], 1, &mut out) && out.is_empty());
+    }
 
     /// Amplitude of the component at exactly `f` by least squares on sin and cos.
     fn amplitude_at(x: &[f64], fs: f64, f: f64) -> f64 {

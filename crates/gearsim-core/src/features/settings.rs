@@ -79,6 +79,11 @@ pub struct FeatureSettings {
     /// Sideband orders either side of each mesh harmonic counted as regular (removed from the
     /// difference signal only). Default 1 (first-order sidebands, Lebold et al.). Allowed 0 to 10.
     pub tsa_sidebands: u32,
+    /// Mesh harmonics counted as regular in the TSA decomposition (removed from the
+    /// difference and residual signals); `None`: every harmonic the TSA resolves (Zakrajsek et
+    /// al.: "the primary meshing frequency and harmonics"). Default `None`, allowed 1 to 1000.
+    /// FM0 and the spectral mesh features use `mesh_harmonics`.
+    pub tsa_regular_harmonics: Option<u32>,
     /// Additive white Gaussian noise at this signal-to-noise ratio \[dB\] (signal variance over
     /// noise variance), seeded by (case seed, signal name); `None`: no noise. Default `None`.
     /// Allowed -20 to 200.
@@ -90,14 +95,35 @@ pub struct FeatureSettings {
     /// Pulses per revolution of the tachometer signal
     /// ([`super::FeatureExtractor::tacho_signal`]). Default 1, allowed 1 to 10000.
     pub tacho_pulses_per_rev: u32,
+    /// Angle reference of the TSA. Default `auto`.
+    pub tsa_reference: TsaReference,
 }
+
+/// Where the TSA takes each gear's angle from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum TsaReference {
+    /// `tacho` when the model has a tachometer (`[[tachos]]`), `angle` when it has none.
+    #[default]
+    Auto,
+    /// The angle a vibration analyst rebuilds from the tachometer pulses
+    /// (`sensor::angle_from_pulses`): a gear's own tachometer, or the first tachometer's
+    /// angle times the nominal gear ratio for a gear without one. An error on a model
+    /// without a tachometer.
+    Tacho,
+    /// The simulated hub angle: an ideal encoder on every shaft.
+    Angle,
+}
+
+/// The default feature signals: what a test rig measures (housing accelerometers, the motor's
+/// torque and speed). The model's internal signals (`gear*_alpha`, `mesh*_force`, `mesh*_te`,
+/// `defect_tooth_*`) are there by name, never by default: no sensor sees them.
+pub const DEFAULT_SIGNALS: [&str; 3] = ["housing_accel_*", "motor_torque", "motor_omega"];
 
 impl Default for FeatureSettings {
     fn default() -> Self {
         Self {
-            signals: ["motor_torque", "gear*_alpha", "mesh*_force", "defect_tooth_accel"]
-                .map(String::from)
-                .to_vec(),
+            signals: DEFAULT_SIGNALS.map(String::from).to_vec(),
             skip_s: 0.0,
             duration_s: None,
             window: WindowKind::Hann,
@@ -116,9 +142,11 @@ impl Default for FeatureSettings {
             tsa_samples_per_rev: None,
             tsa_shaft_orders: 2,
             tsa_sidebands: 1,
+            tsa_regular_harmonics: None,
             noise_snr_db: None,
             resample_hz: None,
             tacho_pulses_per_rev: 1,
+            tsa_reference: TsaReference::Auto,
         }
     }
 }
@@ -220,6 +248,9 @@ impl FeatureSettings {
         }
         check_int("tsa_shaft_orders", self.tsa_shaft_orders.into(), 0, 20)?;
         check_int("tsa_sidebands", self.tsa_sidebands.into(), 0, 10)?;
+        if let Some(h) = self.tsa_regular_harmonics {
+            check_int("tsa_regular_harmonics", h.into(), 1, 1000)?;
+        }
         if let Some(s) = self.noise_snr_db {
             check("noise_snr_db", s, -20.0, 200.0)?;
         }
@@ -274,7 +305,11 @@ mod tests {
 
     #[test]
     fn features_settings_select() {
+        // The defaults are what a rig measures; the model's internal states are there by name.
         let s = FeatureSettings::default();
-        assert!(s.selects("defect_tooth_accel") && !s.selects("gear1_phi"));
+        assert!(s.selects("housing_accel_top") && s.selects("motor_torque"));
+        assert!(
+            !s.selects("defect_tooth_accel") && !s.selects("gear1_alpha") && !s.selects("mesh1_te")
+        );
     }
 }

@@ -19,6 +19,13 @@ fn case_of<'a>(
     }
 }
 
+/// The synthetic gearbox's internal signals, the selection these tests were written for (the
+/// default selection is the measurable signals, which the synthetic case does not have).
+fn internal() -> FeatureSettings {
+    let signals = ["motor_torque", "gear*_alpha", "mesh*_force", "defect_tooth_accel"];
+    FeatureSettings { signals: signals.map(String::from).to_vec(), ..Default::default() }
+}
+
 fn value(features: &[Feature], name: &str) -> f64 {
     features.iter().find(|f| f.name == name).unwrap_or_else(|| panic!("no feature {name}")).value
 }
@@ -29,7 +36,7 @@ fn features_names_depend_only_on_settings_signals_and_meshes() {
     let b = SyntheticCase::gearbox(20_000.0, 1.5, 0.7, 0.2, 2);
     let (sa, sb) = (a.signals(), b.signals());
     let ta = a.tachos();
-    let mut ex = FeatureExtractor::new(FeatureSettings::default()).unwrap();
+    let mut ex = FeatureExtractor::new(internal()).unwrap();
     let fa = ex.extract(&case_of(&a, &sa, &ta, 1)).unwrap();
     // No tachos at all: same names, TSA values NaN.
     let fb = ex.extract(&case_of(&b, &sb, &[], 9)).unwrap();
@@ -64,7 +71,7 @@ fn features_gearbox_defaults_are_finite_and_physical() {
     let syn = SyntheticCase::gearbox(50_000.0, 2.0, 0.0, 0.02, 3);
     let sigs = syn.signals();
     let tachos = syn.tachos();
-    let f = extract(&case_of(&syn, &sigs, &tachos, 3), &FeatureSettings::default()).unwrap();
+    let f = extract(&case_of(&syn, &sigs, &tachos, 3), &internal()).unwrap();
     for feat in &f {
         // 5_20khz is within the 25 kHz Nyquist: every default feature is defined here.
         assert!(feat.value.is_finite(), "{} = {}", feat.name, feat.value);
@@ -120,7 +127,7 @@ fn features_fm4_fm0_er_rise_with_a_tooth_defect_end_to_end() {
 fn features_noise_is_reproducible_per_case_seed_and_signal_name() {
     let syn = SyntheticCase::gearbox(20_000.0, 0.5, 0.0, 0.0, 1);
     let sigs = syn.signals();
-    let settings = FeatureSettings { noise_snr_db: Some(10.0), ..Default::default() };
+    let settings = FeatureSettings { noise_snr_db: Some(10.0), ..internal() };
     let mut ex = FeatureExtractor::new(settings.clone()).unwrap();
     let mut a = Vec::new();
     let mut b = Vec::new();
@@ -135,7 +142,7 @@ fn features_noise_is_reproducible_per_case_seed_and_signal_name() {
     let v2 = extract(&case_of(&syn, &sigs, &[], 42), &settings).unwrap();
     assert!(v1.iter().zip(&v2).all(|(x, y)| x.value.to_bits() == y.value.to_bits()));
     // SNR 10 dB on the variance: kurtosis of a sine-like signal moves towards 3.
-    let clean = extract(&case_of(&syn, &sigs, &[], 42), &FeatureSettings::default()).unwrap();
+    let clean = extract(&case_of(&syn, &sigs, &[], 42), &internal()).unwrap();
     assert!(value(&v1, "gear4_alpha__kurtosis") > value(&clean, "gear4_alpha__kurtosis"));
 }
 
@@ -172,10 +179,10 @@ fn features_case_errors_name_the_problem() {
     let mut sigs = syn.signals();
     let short = [0.0; 100];
     sigs[3].samples = &short;
-    let e = extract(&case_of(&syn, &sigs, &[], 0), &FeatureSettings::default()).unwrap_err();
+    let e = extract(&case_of(&syn, &sigs, &[], 0), &internal()).unwrap_err();
     assert!(matches!(e, FeatureError::LengthMismatch { len: 100, expected: 2000, .. }), "{e}");
     let sigs = syn.signals();
-    let settings = FeatureSettings { skip_s: 0.199, ..Default::default() };
+    let settings = FeatureSettings { skip_s: 0.199, ..internal() };
     let e = extract(&case_of(&syn, &sigs, &[], 0), &settings).unwrap_err();
     assert!(matches!(e, FeatureError::TooShort { len: 10, .. }), "{e}");
     let mut meshes = syn.meshes.clone();
@@ -187,7 +194,7 @@ fn features_case_errors_name_the_problem() {
         tachos: &[],
         seed: 0,
     };
-    let e = extract(&case, &FeatureSettings::default()).unwrap_err();
+    let e = extract(&case, &internal()).unwrap_err();
     assert_eq!(e.to_string(), "`meshes.1.driven_shaft_hz` = -1: a finite frequency > 0 Hz");
 }
 
@@ -200,7 +207,7 @@ fn features_welch_and_fixed_tsa_settings() {
         welch_segment: Some(8192),
         tsa_revolutions: Some(20),
         tsa_samples_per_rev: Some(1024),
-        ..Default::default()
+        ..internal()
     };
     let f = extract(&case_of(&syn, &sigs, &tachos, 4), &settings).unwrap();
     assert_eq!(value(&f, "gear1_alpha__tsa_revolutions"), 20.0);
@@ -210,11 +217,8 @@ fn features_welch_and_fixed_tsa_settings() {
     assert!(value(&f, "gear4_alpha__mesh2_h1_lsb_driven").is_nan());
     assert!((value(&f, "gear1_alpha__mesh1_h1_amp") / 800.0 - 1.0).abs() < 0.02);
     // More revolutions than the case has: NaN indicators, same names.
-    let too_many = FeatureSettings { tsa_revolutions: Some(1000), ..Default::default() };
+    let too_many = FeatureSettings { tsa_revolutions: Some(1000), ..internal() };
     let g = extract(&case_of(&syn, &sigs, &tachos, 4), &too_many).unwrap();
-    assert_eq!(
-        g.len(),
-        extract(&case_of(&syn, &sigs, &tachos, 4), &FeatureSettings::default()).unwrap().len()
-    );
+    assert_eq!(g.len(), extract(&case_of(&syn, &sigs, &tachos, 4), &internal()).unwrap().len());
     assert!(value(&g, "gear1_alpha__fm4").is_nan());
 }

@@ -8,7 +8,7 @@
 //! the value and what is allowed; legal-but-suspicious input produces [`Warning`]s. Warnings
 //! about the time step belong to the integrators ([`crate::solver::dt_warnings`]).
 
-mod check;
+pub(crate) mod check;
 pub mod gears;
 pub mod meshes;
 pub mod signal_list;
@@ -157,6 +157,13 @@ pub struct Model {
     pub decimation: u64,
     /// Output signals, in output order.
     pub signals: Vec<SignalSpec>,
+    /// The housing and its accelerometers, if configured.
+    pub housing: Option<crate::housing::Housing>,
+    /// Tachometers `(gear, pulses per revolution)`.
+    pub tachos: Vec<(usize, u32)>,
+    /// Each chain's nominal speed per unit motor speed (base-radius ratios across the
+    /// meshes); `None` for a chain no mesh path reaches from the motor.
+    pub chain_speed_ratio: Vec<Option<f64>>,
 }
 
 impl Model {
@@ -188,7 +195,20 @@ impl Model {
             })
             .collect();
         drifting_defects(config, &topo, &meshes, &mut warnings);
-        let signals = signal_list::signal_list(&gears, &rotors, &meshes, watched_tooth);
+        let housing = match &config.housing {
+            Some(h) => Some(crate::housing::Housing::new(h, gears.len())?),
+            None => None,
+        };
+        let tachos = check_tachos(config, &topo)?;
+        let chain_speed_ratio = speed_ratios(topo.chains.len(), &gears, &meshes, motor.chain);
+        let signals = signal_list::signal_list(&signal_list::Parts {
+            gears: &gears,
+            rotors: &rotors,
+            meshes: &meshes,
+            watched: watched_tooth,
+            housing: housing.as_ref(),
+            tachos: &tachos,
+        });
         let model = Model {
             config: config.clone(),
             chains: topo.chains,
@@ -200,6 +220,9 @@ impl Model {
             steps,
             decimation,
             signals,
+            housing,
+            tachos,
+            chain_speed_ratio,
         };
         Ok((model, warnings))
     }
@@ -360,6 +383,27 @@ fn speed_ratios(
         }
     }
     ratio
+}
+
+/// Resolves `[[tachos]]`: a gear name each, 1 to 10000 pulses per revolution, one per gear.
+fn check_tachos(
+    cfg: &ModelConfig,
+    topo: &topology::Topology,
+) -> Result<Vec<(usize, u32)>, ConfigError> {
+    let mut out: Vec<(usize, u32)> = Vec::new();
+    for (i, t) in cfg.tachos.iter().enumerate() {
+        let g = topo.gear(&format!("tachos.{i}.gear"), &t.gear)?;
+        check::count_in(&format!("tachos.{i}.pulses_per_rev"), t.pulses_per_rev, 1, 10_000)?;
+        if out.iter().any(|o| o.0 == g) {
+            return Err(ConfigError::BadReference {
+                field: format!("tachos.{i}.gear"),
+                value: t.gear.clone(),
+                reason: "this gear already has a tachometer".into(),
+            });
+        }
+        out.push((g, t.pulses_per_rev));
+    }
+    Ok(out)
 }
 
 /// Checks the `\[sim\]` table; returns the number of steps and the steps per output sample.

@@ -37,6 +37,33 @@ pub enum Source {
         /// Tooth index, 0-based.
         tooth: usize,
     },
+    /// Acceleration of a housing accelerometer \[m/s^2\] (index into the housing's sensors);
+    /// filled by the run loop, which owns the housing's state.
+    HousingAccel(usize),
+    /// A tachometer's pulse signal \[V\]: 5 V during the first half of each of its pulses'
+    /// angular periods, 0 V during the second.
+    Tacho {
+        /// Gear index.
+        gear: usize,
+        /// Pulses per revolution.
+        pulses: u32,
+    },
+}
+
+impl Source {
+    /// Whether a test rig can measure it (an accelerometer on the housing, a tachometer, the
+    /// motor's torque or speed, a brake's speed): the default feature signals. The others are
+    /// internal states of the model (tooth bodies, hub angles and accelerations, mesh forces
+    /// and transmission error) that no sensor sees.
+    pub fn measurable(&self) -> bool {
+        matches!(
+            self,
+            Source::HousingAccel(_)
+                | Source::Tacho { .. }
+                | Source::MotorTorque
+                | Source::MotorOmega
+        )
+    }
 }
 
 /// Name, unit and source of an output signal.
@@ -58,13 +85,25 @@ pub fn mesh_name(index: usize) -> String {
 /// A family of signals: name suffix, unit, and the source for an index.
 type Family = (&'static str, &'static str, fn(usize) -> Source);
 
+/// What the signal list is made from.
+pub struct Parts<'a> {
+    /// Gears.
+    pub gears: &'a [Gear],
+    /// Rotors without teeth.
+    pub rotors: &'a [Rotor],
+    /// Meshes.
+    pub meshes: &'a [Mesh],
+    /// The watched tooth `(gear, tooth)`.
+    pub watched: (usize, usize),
+    /// The housing, if any.
+    pub housing: Option<&'a crate::housing::Housing>,
+    /// Tachometers `(gear, pulses per revolution)`.
+    pub tachos: &'a [(usize, u32)],
+}
+
 /// The signal list of a model, in output order.
-pub fn signal_list(
-    gears: &[Gear],
-    rotors: &[Rotor],
-    meshes: &[Mesh],
-    watched: (usize, usize),
-) -> Vec<SignalSpec> {
+pub fn signal_list(parts: &Parts) -> Vec<SignalSpec> {
+    let Parts { gears, rotors, meshes, watched, housing, tachos } = *parts;
     let sig = |name: String, unit, source| SignalSpec { name, unit, source };
     let mut s = vec![
         sig("motor_torque".into(), "N m", Source::MotorTorque),
@@ -98,5 +137,13 @@ pub fn signal_list(
     let (gear, tooth) = watched;
     s.push(sig("defect_tooth_q".into(), "m", Source::ToothDeflection { gear, tooth }));
     s.push(sig("defect_tooth_accel".into(), "m/s^2", Source::ToothAccel { gear, tooth }));
+    if let Some(h) = housing {
+        s.extend(h.sensors.iter().enumerate().map(|(i, name)| {
+            sig(format!("housing_accel_{name}"), "m/s^2", Source::HousingAccel(i))
+        }));
+    }
+    s.extend(tachos.iter().map(|&(gear, pulses)| {
+        sig(format!("tacho_{}", gears[gear].name), "V", Source::Tacho { gear, pulses })
+    }));
     s
 }

@@ -55,6 +55,10 @@ pub struct ContactState {
     /// direction positive (0 without a damper); `sign force + hub_n` is the flank's load on
     /// the gears, never pulling.
     pub hub_n: f64,
+    /// Coulomb friction force across the line of action \[N\], on the driven tooth (the
+    /// driving one gets its reaction); its sign follows the sliding, reversing at the pitch
+    /// point. 0 on the coast flank and without friction.
+    pub friction_n: f64,
 }
 
 /// One flank of a pair in the contact zone, touching or not.
@@ -152,12 +156,25 @@ pub fn hub_torques(
     if let (Flank::Drive, Some(p)) = (fl.flank, mesh.path.filter(|_| mesh.friction > 0.0)) {
         let rho_a = p.start_m + fl.sigma * mesh.base_pitch_m;
         let rho_b = p.tangents_m - rho_a;
-        let slide = (fl.sigma - p.pitch_point_pitches).signum() * omega_a.signum();
-        let f = mesh.friction * normal_n * slide;
+        let f = friction_force(mesh, fl, normal_n, omega_a);
         t_a -= f * rho_a;
         t_b += f * rho_b;
     }
     (t_a, t_b)
+}
+
+/// The Coulomb friction force \[N\] of a flank whose normal load is `normal_n`: `mu F`,
+/// signed by the direction of sliding (reversing at the pitch point); 0 on the coast flank
+/// and without a path of contact.
+#[inline]
+pub fn friction_force(mesh: &Mesh, fl: &FlankState, normal_n: f64, omega_a: f64) -> f64 {
+    match (fl.flank, mesh.path) {
+        (Flank::Drive, Some(p)) if mesh.friction > 0.0 => {
+            let slide = (fl.sigma - p.pitch_point_pitches).signum() * omega_a.signum();
+            mesh.friction * normal_n * slide
+        }
+        _ => 0.0,
+    }
 }
 
 /// Linearised stiffness of a pair in contact \[N/m\]: the two teeth's bending springs in

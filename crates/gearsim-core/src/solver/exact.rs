@@ -670,6 +670,7 @@ impl<'m> ExactSplit<'m> {
                     delta: fl.delta,
                     force,
                     hub_n: 0.0,
+                    friction_n: 0.0,
                 };
                 work[n] = ContactWork { damping_n: force - fe, mean_rate_m_s: mean_rate };
                 flanks[n] = Some(fl);
@@ -714,6 +715,7 @@ impl<'m> ExactSplit<'m> {
             ct.hub_n = d;
             damper_sum += d;
             let fl = flanks[i].as_ref().expect("a flank per contact");
+            ct.friction_n = contact::friction_force(mesh, fl, ct.force + ct.sign * d, omega_a);
             let (a, b) =
                 contact::hub_torques(model, mesh, fl, ct.force, ct.force + ct.sign * d, omega_a);
             let ra = self.gears[mesh.driving].r;

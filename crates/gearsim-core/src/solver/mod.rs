@@ -302,6 +302,13 @@ fn signal_value<V: StateView + ?Sized>(model: &Model, view: &V, source: Source) 
             let (a, b) = (&model.gears[mesh.driving], &model.gears[mesh.driven]);
             a.base_radius_m * gear_dof(mesh.driving).0 - b.base_radius_m * gear_dof(mesh.driven).0
         }
+        // The run loop owns the housing's state and overwrites these.
+        Source::HousingAccel(_) => 0.0,
+        Source::Tacho { gear, pulses } => {
+            let phase =
+                (gear_dof(gear).0 * f64::from(pulses) / std::f64::consts::TAU).rem_euclid(1.0);
+            if phase < 0.5 { TACHO_HIGH_V } else { 0.0 }
+        }
         Source::ToothDeflection { gear, tooth } => {
             let t = first_tooth(model, gear) + tooth;
             view.sampled_tooth(t).map_or_else(|| view.tooth_deflection(t).0, |s| s.0)
@@ -322,6 +329,9 @@ fn signal_value<V: StateView + ?Sized>(model: &Model, view: &V, source: Source) 
         }
     }
 }
+
+/// High level of a tachometer pulse \[V\] (TTL).
+pub const TACHO_HIGH_V: f64 = 5.0;
 
 /// Writes the current values of [`Model::signals`] into `out`, in order; fails (as a
 /// divergence naming the signal) when a value is not finite.
@@ -381,6 +391,56 @@ pub fn simulate(model: &Model, observer: &mut dyn Observer) -> Result<RunStats, 
     run(integ.as_mut(), observer)
 }
 
+/// The housing driven by an integrator's contacts at every step boundary (one-way coupling:
+/// it reads the state, never changes it), and the signal columns it fills.
+struct HousingProbe {
+    housing: crate::housing::Housing,
+    run: crate::housing::HousingRun,
+    meshes: Vec<(usize, usize)>,
+    along: Vec<f64>,
+    across: Vec<f64>,
+    /// `(column, sensor)` of every housing signal.
+    columns: Vec<(usize, usize)>,
+}
+
+impl HousingProbe {
+    fn new(model: &Model, housing: &crate::housing::Housing) -> Self {
+        Self {
+            housing: housing.clone(),
+            run: crate::housing::HousingRun::new(housing, model.dt_s()),
+            meshes: model.meshes.iter().map(|m| (m.driving, m.driven)).collect(),
+            along: vec![0.0; model.gears.len()],
+            across: vec![0.0; model.gears.len()],
+            columns: model
+                .signals
+                .iter()
+                .enumerate()
+                .filter_map(|(i, s)| match s.source {
+                    Source::HousingAccel(k) => Some((i, k)),
+                    _ => None,
+                })
+                .collect(),
+        }
+    }
+
+    fn push(&mut self, view: &dyn Integrator) {
+        crate::housing::bearing_forces(
+            &self.meshes,
+            |m| view.contacts(m).iter().map(|c| c.sign * c.force + c.hub_n).sum(),
+            |m| view.contacts(m).iter().map(|c| c.friction_n).sum(),
+            &mut self.along,
+            &mut self.across,
+        );
+        self.run.push(&self.housing, &self.along, &self.across);
+    }
+
+    fn write(&self, row: &mut [f64]) {
+        for &(i, k) in &self.columns {
+            row[i] = self.run.accel(&self.housing, k);
+        }
+    }
+}
+
 /// The run loop over a given integrator (which may have been given initial conditions).
 pub fn run(integ: &mut dyn Integrator, observer: &mut dyn Observer) -> Result<RunStats, SimError> {
     let model = integ.model();
@@ -388,8 +448,13 @@ pub fn run(integ: &mut dyn Integrator, observer: &mut dyn Observer) -> Result<Ru
     let decimation = model.decimation;
     observer.start(&model.signals, samples);
     let mut row = vec![0.0; model.signals.len()];
+    let mut housing = model.housing.as_ref().map(|h| HousingProbe::new(model, h));
     let started = std::time::Instant::now();
     integ.write_sample(&mut row)?;
+    if let Some(h) = &mut housing {
+        h.push(integ);
+        h.write(&mut row);
+    }
     observer.sample(integ.time_s(), &row);
     let mut steps = 0u64;
     let mut next_check = CHECK_EVERY_STEPS;
@@ -402,6 +467,9 @@ pub fn run(integ: &mut dyn Integrator, observer: &mut dyn Observer) -> Result<Ru
                 energy_start = Some(integ.energy_j());
             }
             integ.step()?;
+            if let Some(h) = &mut housing {
+                h.push(integ);
+            }
             steps += 1;
         }
         if steps >= next_check {
@@ -409,6 +477,9 @@ pub fn run(integ: &mut dyn Integrator, observer: &mut dyn Observer) -> Result<Ru
             next_check = steps + CHECK_EVERY_STEPS;
         }
         integ.write_sample(&mut row)?;
+        if let Some(h) = &housing {
+            h.write(&mut row);
+        }
         observer.sample(integ.time_s(), &row);
         if observer.cancelled() {
             return Err(SimError::Cancelled { time_s: integ.time_s() });

@@ -237,6 +237,7 @@ impl<'m> Rk4<'m> {
                 delta: fl.delta,
                 force: f,
                 hub_n: 0.0,
+                friction_n: 0.0,
             };
             flanks[mi][c.n] = Some(fl);
             c.n += 1;
@@ -315,6 +316,7 @@ impl<'m> Rk4<'m> {
                 };
                 ct.hub_n = d;
                 let fl = flanks[mi][i].as_ref().expect("a flank per contact");
+                ct.friction_n = contact::friction_force(mesh, fl, ct.force + ct.sign * d, omega_a);
                 let (a, b) = contact::hub_torques(
                     model,
                     mesh,

@@ -78,11 +78,14 @@ pub enum Status {
     Diverged = 2,
     /// Over the per-case time limit.
     Timeout = 3,
+    /// The motor stalled: the load is above its breakdown torque (`SimError::Stalled`).
+    Stalled = 4,
 }
 
 impl Status {
     /// Every status, in code order.
-    pub const ALL: [Status; 4] = [Status::Ok, Status::Failed, Status::Diverged, Status::Timeout];
+    pub const ALL: [Status; 5] =
+        [Status::Ok, Status::Failed, Status::Diverged, Status::Timeout, Status::Stalled];
 
     /// The stored string.
     pub fn as_str(self) -> &'static str {
@@ -91,6 +94,7 @@ impl Status {
             Status::Failed => "failed",
             Status::Diverged => "diverged",
             Status::Timeout => "timeout",
+            Status::Stalled => "stalled",
         }
     }
 

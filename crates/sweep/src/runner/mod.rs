@@ -409,6 +409,9 @@ fn run_one(
             row.diverged = Some(Divergence { time_s, step, location });
         }
         Ok(Outcome::Failed(m)) => (row.status, row.error) = (Status::Failed, Some(m)),
+        Ok(Outcome::Stalled { message }) => {
+            (row.status, row.error) = (Status::Stalled, Some(message))
+        }
         Ok(Outcome::Cancelled) if timed_out.load(Ordering::Relaxed) => {
             row.status = Status::Timeout;
             let limit = timeout.map_or(0.0, |t| t.as_secs_f64());

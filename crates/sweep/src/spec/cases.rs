@@ -95,16 +95,27 @@ impl Sweep {
         let params = self.plan.case(i);
         match self.try_config(&params) {
             Err((axis, msg)) => Some((axis, msg, params)),
-            Ok(cfg) => match Model::new(&cfg) {
-                Ok(_) => None,
-                Err(e) => {
-                    let field = config_error_field(&e).unwrap_or("").to_string();
-                    let axis = self.spec.axes.iter().enumerate().position(|(k, a)| {
-                        params.values[k].is_some() && a.paths.iter().any(|p| path_covers(p, &field))
-                    });
-                    Some((axis, e.to_string(), params))
+            Ok(cfg) => {
+                let axis_of = |field: &str| {
+                    self.spec.axes.iter().enumerate().position(|(k, a)| {
+                        params.values[k].is_some() && a.paths.iter().any(|p| path_covers(p, field))
+                    })
+                };
+                match Model::new(&cfg) {
+                    // A defect that drifts against its own gear makes rows whose labels are
+                    // wrong for every gear-synchronous feature: in a dataset it is an error.
+                    Ok((_, warnings)) => {
+                        warnings.iter().find(|w| w.code == "driven-defect-drift").map(|w| {
+                            let msg = format!("`{}`: {} (an error in a sweep)", w.field, w.message);
+                            (axis_of(&w.field), msg, params.clone())
+                        })
+                    }
+                    Err(e) => {
+                        let field = config_error_field(&e).unwrap_or("").to_string();
+                        Some((axis_of(&field), e.to_string(), params))
+                    }
                 }
-            },
+            }
         }
     }
 }

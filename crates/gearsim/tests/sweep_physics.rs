@@ -1,0 +1,63 @@
+//! Physical outcomes a sweep must keep apart from tool errors: a defect that would drift
+//! against its own gear is refused before anything runs (it would mislabel every
+//! gear-synchronous feature), and a load above the motor's breakdown torque gives the status
+//! `stalled` with its message, not a silent run or a `failed` row.
+
+mod sweep_common;
+
+use sweep_common::*;
+
+#[test]
+fn a_defect_on_a_driven_gear_with_unequal_base_pitches_is_a_sweep_error() {
+    let d = scratch("driven-drift");
+    // The paper's radii do not mesh with its teeth counts: gear 2 is driven through unequal
+    // base pitches.
+    let spec = write_spec(
+        &d,
+        "s.toml",
+        &format!(
+            "{}[[design]]\nkind = \"grid\"\naxes.defect_gear = [\"gear1\", \"gear2\"]\n",
+            head(0.01)
+        ),
+    );
+    let out = d.join("out");
+    let (code, err) = sweep(&spec, &out, &[]);
+    assert_ne!(code, 0, "a drifting defect must be refused");
+    for needle in ["defect_gear", "gear2", "defects.0.gear", "base radii", "rig"] {
+        assert!(err.contains(needle), "`{needle}` missing from: {err}");
+    }
+    assert!(!out.join("_spec.json").exists(), "nothing may be written: {err}");
+    // The same axis on the `rig` preset (equal base pitches) runs.
+    let spec = write_spec(
+        &d,
+        "r.toml",
+        "master_seed = 1\n[base]\npreset = \"rig\"\n[sim]\nt_end_s = 0.02\nsteady_start_s = 0.01\noutput_rate_hz = 20000\n[[design]]\nkind = \"grid\"\naxes.defect_gear = [\"gear1\", \"gear2\"]\n",
+    );
+    let (code, err) = sweep(&spec, &d.join("rig"), &[]);
+    assert_eq!(code, 0, "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_load_above_breakdown_gives_the_stalled_status() {
+    let d = scratch("stall");
+    // Output torque x (30/20)^2 at the motor: 30 N m is 67.5 N m, 100 N m is 225 N m, over the
+    // 130 N m breakdown torque.
+    let spec = write_spec(
+        &d,
+        "s.toml",
+        "master_seed = 1\n[base]\npreset = \"rig\"\n[sim]\nt_end_s = 1.0\nsteady_start_s = 0.5\noutput_rate_hz = 20000\n[[design]]\nkind = \"grid\"\naxes.load_torque = [30.0, 100.0]\n",
+    );
+    let out = d.join("out");
+    let (code, err) = sweep(&spec, &out, &[]);
+    let rows = rows(&out);
+    assert_eq!(rows.len(), 2, "{err}");
+    let status = |i: u64| rows.iter().find(|r| r.0 == i).map(|r| r.1.clone()).unwrap();
+    assert_eq!(status(0), "ok", "{err}");
+    assert_eq!(status(1), "stalled", "{err}");
+    assert!(err.contains("stalled"), "the summary must count it: {err}");
+    // A stalled case is an outcome of the physics, reported by the exit code like any case
+    // that did not end ok.
+    assert_ne!(code, 0);
+    let _ = std::fs::remove_dir_all(&d);
+}
