@@ -1,6 +1,9 @@
 #!/usr/bin/env python3
 """Reads a gearsim sweep dataset with pyarrow and DuckDB and checks it against docs/dataset.md:
-the documented columns and types, the row count, the keys and file key-value metadata.
+the documented columns and types, the row count, the keys and file key-value metadata; then
+points every reader at the dataset folder with no options (pyarrow, pandas, Polars, DuckDB
+`DIR/**/*.parquet`, Hugging Face `datasets`) and checks each returns exactly the case rows.
+Polars, pandas and `datasets` are optional (skipped with a message) unless GEARSIM_REQUIRE_PY=1.
 
     python3 tests/python/check_dataset.py DIR
 
@@ -12,6 +15,7 @@ import glob
 import json
 import os
 import sys
+import tempfile
 
 try:
     import duckdb
@@ -87,7 +91,10 @@ def main(root):
         col = names[len(LEAD) + k]
         check(col == a["name"], f"axis column {len(LEAD) + k} is {a['name']} (got {col})")
         check(schema.field(col).type == AXIS_TYPES[a["type"]], f"axis {col} is {a['type']}")
-    feature_cols = names[len(LEAD) + len(axes):]
+    split_at = len(LEAD) + len(axes)
+    check(names[split_at] == "split" and schema.field("split").type == pa.string(), "the split column follows the axes")
+    check(set(table.column("split").to_pylist()) <= {"train", "val", "test"}, "split is train, val or test")
+    feature_cols = names[split_at + 1:]
     meta = pq.read_metadata(files[0]).metadata
     units = json.loads(meta[b"gearsim.feature_units"])
     check(sorted(feature_cols) == sorted(units), "feature columns are those of gearsim.feature_units")
@@ -134,20 +141,44 @@ def main(root):
 
     # --- waveforms
     wspec = spec.get("waveforms")
-    wfiles = parts(os.path.join(root, "waveforms"))
+    wdir = os.path.normpath(root) + ".waveforms"
+    wfiles = parts(wdir)
+    check(not os.path.exists(os.path.join(root, "waveforms")), "no waveforms/ inside the dataset folder")
     if wspec and not wfiles:
         check(not ok_rows, "no waveform files only when no case is ok")
     elif wspec:
         w = pq.read_table(wfiles)
-        check(w.num_rows == len(ok_rows), f"one waveform row per ok case ({w.num_rows} vs {len(ok_rows)})")
         check(w.schema.names[:2] == ["case_index", "case_id"], "waveforms keyed by case_index, case_id")
         check(w.schema.field("case_id").type == pa.string(), "waveform case_id is a string")
         n = round(wspec["duration_s"] * wspec["rate_hz"])
+        win = wspec.get("window")
+        if win:
+            length = round(win["length_s"] * wspec["rate_hz"])
+            hop = round(win["hop_s"] * wspec["rate_hz"])
+            per_case = (n - length) // hop + 1 if n >= length else 0
+            check(w.num_rows == per_case * len(ok_rows), f"{per_case} windows per ok case ({w.num_rows} rows)")
+            names_w = w.schema.names
+            check(names_w[2:4] == ["window_index", "t_start_s"], f"window columns follow the keys ({names_w[:4]})")
+            for a in axes:
+                check(a["name"] in names_w, f"windows carry the axis {a['name']}")
+            check("split" in names_w, "windows carry the split")
+            wi = w.column("window_index").to_pylist()
+            ci = w.column("case_index").to_pylist()
+            check(all(wi[k] == (wi[k - 1] + 1 if ci[k] == ci[k - 1] else 0) for k in range(1, len(wi))) and (not wi or wi[0] == 0),
+                  "window_index counts 0.. within each case")
+            ts = w.column("t_start_s").to_pylist()
+            check(all(abs(t - (wspec["start_s"] + i * hop / wspec["rate_hz"])) < 1e-9 for t, i in zip(ts, wi)),
+                  "t_start_s = start_s + window_index * hop")
+            c_split = dict(zip(table.column("case_index").to_pylist(), table.column("split").to_pylist()))
+            check(all(c_split[c] == sp for c, sp in zip(ci, w.column("split").to_pylist())), "a window has its case's split")
+            n = length
+        else:
+            check(w.num_rows == len(ok_rows), f"one waveform row per ok case ({w.num_rows} vs {len(ok_rows)})")
         for s in wspec["signals"]:
             f = w.schema.field(s)
             check(pa.types.is_list(f.type) and f.type.value_type == pa.float32(), f"waveform {s} is List<Float32>")
             lens = set(len(x) for x in w.column(s).to_pylist())
-            check(lens == {n}, f"waveform {s}: {n} samples per case (got {lens})")
+            check(lens == {n}, f"waveform {s}: {n} samples per row (got {lens})")
         check(set(w.column("case_id").to_pylist()) <= set(ids), "waveform case ids are case ids")
     else:
         check(not wfiles, "no waveform files without [waveforms]")
@@ -179,20 +210,96 @@ def main(root):
         a = axes[0]["name"]
         con.execute(f'SELECT "{a}", avg("{feature_cols[0]}") FROM read_parquet(\'{glob_cases}\') GROUP BY 1').fetchall()
     if wspec and wfiles:
-        glob_w = os.path.join(root, "waveforms", "*.parquet")
+        glob_w = os.path.join(wdir, "*.parquet")
         wtypes = dict((r[0], r[1]) for r in con.execute(f"DESCRIBE SELECT * FROM read_parquet('{glob_w}')").fetchall())
         for s in wspec["signals"]:
             check(wtypes.get(s) == "FLOAT[]", f"DuckDB: waveform {s} is FLOAT[] (got {wtypes.get(s)})")
         joined = con.execute(
             f"SELECT count(*) FROM read_parquet('{glob_w}') w JOIN read_parquet('{glob_cases}') c USING (case_id)"
         ).fetchone()[0]
-        check(joined == len(ok_rows), "DuckDB: waveforms join the cases on case_id")
+        per = w_rows_per_case(wspec)
+        check(joined == len(ok_rows) * per, "DuckDB: waveforms join the cases on case_id")
+
+    readers(root, total, wspec, len(ok_rows) * w_rows_per_case(wspec) if wspec and wfiles else 0)
 
     print(f"check_dataset: {passed} passed, {len(failures)} failed")
     return 1 if failures else 0
 
 
+def w_rows_per_case(wspec):
+    """Waveform rows per ok case: 1, or the number of windows."""
+    win = wspec.get("window") if wspec else None
+    if not win:
+        return 1
+    n = round(wspec["duration_s"] * wspec["rate_hz"])
+    length, hop = round(win["length_s"] * wspec["rate_hz"]), round(win["hop_s"] * wspec["rate_hz"])
+    return (n - length) // hop + 1 if n >= length else 0
+
+
+def optional(name):
+    """Imports an optional reader; missing is a failure only with GEARSIM_REQUIRE_PY=1."""
+    try:
+        return __import__(name)
+    except ImportError:
+        if os.environ.get("GEARSIM_REQUIRE_PY") == "1":
+            check(False, f"python module {name} is installed (GEARSIM_REQUIRE_PY=1)")
+        else:
+            print(f"check_dataset: skipped the {name} checks: not installed")
+        return None
+
+
+def readers(root, total, wspec, wave_rows):
+    """Every reader, pointed at the dataset folder with no options, sees exactly the cases."""
+    glob_all = os.path.join(root, "**", "*.parquet")
+    t = pq.read_table(root)
+    check(t.num_rows == total, f"pq.read_table(DIR): {t.num_rows} rows == {total} cases")
+    check(t.column("status").null_count == 0, "pq.read_table(DIR): no all-null rows")
+    md = t.schema.metadata or {}
+    for k in ["gearsim.spec", "gearsim.spec_hash", "gearsim.version", "gearsim.model_version", "gearsim.git_commit"]:
+        check(k.encode() in md, f"pq.read_table(DIR).schema.metadata has {k}")
+    check(json.loads(md.get(b"gearsim.spec", b"{}")).get("axes") is not None, "schema metadata gearsim.spec is the spec JSON")
+    wall = t.schema.field("wall_s").metadata or {}
+    check(wall.get(b"unit") == b"s" and wall.get(b"description"), "wall_s field metadata: unit s and a description")
+    feats = [c for c in t.schema.names if "__" in c and not c.startswith("quality__")]
+    fm = t.schema.field(feats[0]).metadata or {}
+    check(b"unit" in fm and fm.get(b"description"), f"feature {feats[0]} field metadata: unit and description")
+    check(not [c for c in t.schema.names if c.endswith("__tsa_revolutions") and not c.startswith("quality__")],
+          "no *__tsa_revolutions feature columns (bookkeeping is quality__*)")
+    con = duckdb.connect()
+    n = con.execute(f"SELECT count(*), count(status) FROM read_parquet('{glob_all}')").fetchone()
+    check(n == (total, total), f"DuckDB read_parquet('DIR/**/*.parquet'): {n} == {total} rows")
+    pd = optional("pandas")
+    if pd is not None:
+        df = pd.read_parquet(root)
+        check(len(df) == total, f"pandas.read_parquet(DIR): {len(df)} rows == {total}")
+        check(df.attrs.get("gearsim", {}).get("spec_hash") is not None, "pandas df.attrs['gearsim'] holds the spec hash")
+    pl = optional("polars")
+    if pl is not None:
+        df = pl.read_parquet(glob_all)
+        check(df.height == total, f"pl.read_parquet('DIR/**/*.parquet'): {df.height} rows == {total}")
+        lz = pl.scan_parquet(glob_all).select(pl.len()).collect().item()
+        check(lz == total, f"pl.scan_parquet('DIR/**/*.parquet'): {lz} rows == {total}")
+    hf = optional("datasets")
+    if hf is not None:
+        with tempfile.TemporaryDirectory() as cache:
+            ds = hf.load_dataset(root, cache_dir=cache)
+            rows = sum(len(v) for v in ds.values())
+            check(rows == total, f"datasets.load_dataset(DIR): {rows} rows == {total}")
+            if wspec and wave_rows:
+                w = hf.load_dataset(root, "waveforms", cache_dir=cache)
+                wr = sum(len(v) for v in w.values())
+                check(wr == wave_rows, f"load_dataset(DIR, 'waveforms'): {wr} rows == {wave_rows}")
+    card = os.path.join(root, "_README.md")
+    check(os.path.exists(card), "the dataset card _README.md exists")
+    if os.path.exists(card):
+        text = open(card).read()
+        check(text.startswith("---\nconfigs:") and "config_name: cases" in text, "card: YAML front matter with configs")
+        check("gearsim" in text and "commit" in text, "card: version and commit")
+
+
 if __name__ == "__main__":
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
     if len(sys.argv) != 2:
         print(__doc__)
         sys.exit(2)

@@ -16,6 +16,7 @@ macro_rules! outln {
 
 mod plots;
 mod preset;
+mod report;
 mod reproduce;
 mod simulate;
 mod sweep_cmd;
@@ -50,6 +51,8 @@ enum Command {
     Merge(sweep_cmd::MergeArgs),
     /// Check a sweep dataset (digests, journals, cases, waveforms) without changing it.
     Verify(verify::VerifyArgs),
+    /// Write an HTML report of a sweep dataset: counts, responses, detectability, failures.
+    Report(report::ReportArgs),
     /// Reproduce the paper's study: four defect sizes, figures and a report.
     Reproduce(reproduce::ReproduceArgs),
     /// Print a built-in model as a commented TOML file.
@@ -121,6 +124,7 @@ fn run() -> Result<ExitCode> {
         Command::Sweep(args) => sweep_cmd::run_sweep(&args),
         Command::Merge(args) => sweep_cmd::run_merge(&args),
         Command::Verify(args) => verify::run(&args),
+        Command::Report(args) => report::run(&args),
         Command::Reproduce(args) => reproduce::run(&args),
         Command::Preset { name } => preset::run(&name),
     }

@@ -89,7 +89,7 @@ pub(crate) fn compact(
     let mut old = recorded(dir, Table::Cases)?;
     old.extend(recorded(dir, Table::Waveforms)?);
     let list = |t: &str| -> Vec<PathBuf> {
-        old.iter().filter(|p| p.table == t).map(|p| dir.root().join(&p.entry.path)).collect()
+        old.iter().filter(|p| p.table == t).map(|p| dir.resolve(&p.entry.path)).collect()
     };
     let (old_cases, old_waves) = (list(TABLE_CASES), list(TABLE_WAVEFORMS));
     let paths = |t: &str| if t == TABLE_CASES { old_cases.clone() } else { old_waves.clone() };

@@ -23,13 +23,41 @@ pub fn select_signals(model: &Model, patterns: &[String]) -> Vec<usize> {
         .collect()
 }
 
-/// The feature columns `(name, unit)` a model gives with `features`, known before running.
+/// The prefix of quality columns: bookkeeping of the feature computation (how many
+/// revolutions a time-synchronous average covered), kept apart from the features so a model
+/// trained on `*__*` columns does not learn it (it leaks the load and the run length).
+pub const QUALITY_PREFIX: &str = "quality__";
+
+/// Features of the core that are counts about the computation, not measurements of the signal:
+/// their dataset columns are `quality__<signal>__<name>`.
+pub const QUALITY_FEATURES: [&str; 1] = ["tsa_revolutions"];
+
+/// The dataset column of a core feature column (`<signal>__<feature>`): the name itself, or
+/// `quality__<signal>__<feature>` for the [`QUALITY_FEATURES`].
+pub fn dataset_column(name: &str) -> String {
+    match name.rsplit_once("__") {
+        Some((_, f)) if QUALITY_FEATURES.contains(&f) => format!("{QUALITY_PREFIX}{name}"),
+        _ => name.to_string(),
+    }
+}
+
+/// Whether a dataset column is a quality column.
+pub fn is_quality_column(name: &str) -> bool {
+    name.starts_with(QUALITY_PREFIX)
+}
+
+fn dataset_columns(cols: Vec<(String, String)>) -> Vec<(String, String)> {
+    cols.into_iter().map(|(n, u)| (dataset_column(&n), u)).collect()
+}
+
+/// The feature columns `(name, unit)` of the dataset a model gives with `features`, known
+/// before running (quality columns renamed, [`dataset_column`]; values keep the core's order).
 pub fn feature_columns(
     model: &Model,
     features: &FeatureConfig,
 ) -> Result<Vec<(String, String)>, FeatureError> {
     let extractor = FeatureExtractor::new(features.clone())?;
-    Ok(gearsim_core::case::feature_columns(model, &extractor))
+    Ok(dataset_columns(gearsim_core::case::feature_columns(model, &extractor)))
 }
 
 /// Where the waveform window of a case sits in the solver's output samples.
@@ -114,7 +142,7 @@ pub fn execute(
     let extractor = scratch.extractor.as_ref().expect("extractor built above");
     let key = feature_key(&out.model, extractor);
     if !scratch.verified.contains(&key) {
-        if case_columns(&out.model, extractor) != expected {
+        if dataset_columns(case_columns(&out.model, extractor)) != expected {
             return Outcome::Failed(
                 "the case's feature columns differ from the dataset schema".into(),
             );

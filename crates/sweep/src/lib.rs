@@ -32,6 +32,7 @@ pub mod hash;
 pub mod merge;
 pub mod runner;
 pub mod spec;
+pub mod table;
 pub mod value;
 pub mod verify;
 

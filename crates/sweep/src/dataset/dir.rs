@@ -10,8 +10,15 @@
 //! DIR/_locks/<I>of<N>.lock   _locks/merge.lock          holders (host, pid, start)
 //! DIR/_damaged/...                                      parts that failed their check
 //! DIR/.compact/                                         a compaction's staging directory
-//! DIR/cases/  DIR/waveforms/                            the tables
+//! DIR/_README.md  DIR/.huggingface.yaml                 dataset card, Hugging Face configs
+//! DIR/cases/                                            the cases table
+//! DIR.waveforms/                                        the waveforms table (a sibling)
 //! ```
+//!
+//! The waveforms table lives *beside* the dataset directory, not in it: every reader pointed
+//! at `DIR` (pyarrow's directory discovery, a `DIR/**/*.parquet` glob in Polars or DuckDB,
+//! Hugging Face `datasets`) then sees exactly the cases. Manifests name its files
+//! `waveforms/<part>` all the same; [`DatasetDir::resolve`] and [`DatasetDir::rel`] translate.
 
 use std::collections::HashMap;
 use std::fs;
@@ -93,7 +100,8 @@ pub struct DatasetIndex {
     pub duplicates: Vec<(u64, usize)>,
 }
 
-/// Where each waveform row is: case index -> the parts holding a row of it (one per row).
+/// Where each waveform row is: case index -> the parts holding a row of it (one per row, or one
+/// per run of consecutive windows of the case).
 #[derive(Debug, Clone, Default)]
 pub struct WaveIndex {
     /// The waveform parts read.
@@ -128,6 +136,25 @@ pub struct Recovery {
 #[derive(Debug, Clone)]
 pub struct DatasetDir {
     root: PathBuf,
+    waves: PathBuf,
+}
+
+/// The prefix of waveform parts' paths in manifests (`waveforms/<part>`), whatever the name of
+/// the sibling directory that holds them.
+const WAVES_PREFIX: &str = "waveforms/";
+
+/// `DIR.waveforms`, the sibling of `root` (`results/x/` -> `results/x.waveforms`).
+pub fn waveforms_sibling(root: &Path) -> PathBuf {
+    let named = if root.file_name().is_some() {
+        root.to_path_buf()
+    } else {
+        fs::canonicalize(root)
+            .or_else(|_| std::path::absolute(root))
+            .unwrap_or_else(|_| root.to_path_buf())
+    };
+    let name =
+        named.file_name().map_or_else(|| "dataset".into(), |n| n.to_string_lossy().into_owned());
+    named.with_file_name(format!("{name}.waveforms"))
 }
 
 /// Entries a dataset directory may hold besides `_spec.json`, which may not exist yet while
@@ -135,7 +162,7 @@ pub struct DatasetDir {
 /// the directory is not a dataset.
 const OWN_ENTRIES: [&str; 8] = [
     "cases",
-    "waveforms",
+    "_README.md",
     "_shards",
     "_manifest.json",
     "_locks",
@@ -152,7 +179,9 @@ pub fn shard_of_label(label: &str) -> String {
 impl DatasetDir {
     /// The dataset at `root`.
     pub fn new(root: impl Into<PathBuf>) -> Self {
-        DatasetDir { root: root.into() }
+        let root = root.into();
+        let waves = waveforms_sibling(&root);
+        DatasetDir { root, waves }
     }
 
     /// The directory.
@@ -200,9 +229,32 @@ impl DatasetDir {
         self.root.join("_damaged")
     }
 
-    /// A table's directory.
+    /// `_README.md`, the dataset card (Hugging Face format). Not `README.md`: pyarrow reads
+    /// every file of a directory whose name does not start with `_` or `.` as Parquet.
+    pub fn card_path(&self) -> PathBuf {
+        self.root.join("_README.md")
+    }
+
+    /// `.huggingface.yaml`: the card's `configs:`, which Hugging Face `datasets` reads from a
+    /// local folder (and the Hub) beside or instead of `README.md`.
+    pub fn hf_yaml_path(&self) -> PathBuf {
+        self.root.join(".huggingface.yaml")
+    }
+
+    /// A table's directory: `DIR/cases`, or the sibling `DIR.waveforms`.
     pub fn table_dir(&self, t: Table) -> PathBuf {
-        self.root.join(t.name())
+        match t {
+            Table::Cases => self.root.join(t.name()),
+            Table::Waveforms => self.waves.clone(),
+        }
+    }
+
+    /// The file a manifest path (as [`DatasetDir::rel`] wrote it) names.
+    pub fn resolve(&self, rel: &str) -> PathBuf {
+        match rel.strip_prefix(WAVES_PREFIX) {
+            Some(rest) => self.waves.join(rest),
+            None => self.root.join(rel),
+        }
     }
 
     /// Part `seq` of writer `label` in table `t`.
@@ -217,6 +269,9 @@ impl DatasetDir {
 
     /// A path relative to the directory, as manifests store it.
     pub fn rel(&self, path: &Path) -> String {
+        if let Ok(rest) = path.strip_prefix(&self.waves) {
+            return format!("{WAVES_PREFIX}{}", rest.display());
+        }
         path.strip_prefix(&self.root).unwrap_or(path).display().to_string()
     }
 
@@ -302,7 +357,7 @@ impl DatasetDir {
                 hash: sweep.hash.clone(),
             });
         }
-        Ok(())
+        super::card::write_card(self, sweep)
     }
 
     /// Writes `_spec.json` unless another writer has: a complete temporary file, linked to the
@@ -634,8 +689,14 @@ impl DatasetDir {
             }
             let k = index.parts.len();
             index.parts.push(p.path.clone());
+            // A windowed table holds one row per window: the consecutive rows of a case (a part
+            // is sorted by case index, the windows of a case are written together) are one.
+            let mut last = None;
             for r in rows {
-                index.rows.entry(r.index).or_default().push(k);
+                if last != Some(r.index) {
+                    index.rows.entry(r.index).or_default().push(k);
+                }
+                last = Some(r.index);
             }
         }
         Ok(index)

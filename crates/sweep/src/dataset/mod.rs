@@ -7,8 +7,12 @@
 //! DIR/_shards/<I>of<N>.json              one shard's manifest (shards finish independently)
 //! DIR/cases/part-<I>of<N>-<seq>.parquet  one row per case, sorted by case_index
 //! DIR/cases/.journal-<I>of<N>-<seq>.bin  rows not yet in a part (append-only journal)
-//! DIR/waveforms/part-<I>of<N>-<seq>.parquet  optional: one List<Float32> column per signal
+//! DIR/_README.md, DIR/.huggingface.yaml   dataset card, Hugging Face configs
+//! DIR.waveforms/part-<I>of<N>-<seq>.parquet  optional, a sibling folder: one List<Float32>
+//!                                        column per signal (or one row per window)
 //! ```
+//!
+//! Only the cases are inside `DIR`, so every reader pointed at it reads exactly the cases.
 //!
 //! Every finished case is appended to the journal at once, so a run killed with SIGKILL loses
 //! only the cases in flight; the journal becomes a part file when the part is full, at the end
@@ -19,6 +23,7 @@
 //! reading), [`journal`], [`digest`] (value digests), [`manifest`] (the JSON files), [`dir`]
 //! (paths, preparation, recovery, the index of finished cases).
 
+pub mod card;
 pub mod digest;
 pub mod dir;
 pub mod journal;

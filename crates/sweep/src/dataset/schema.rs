@@ -92,14 +92,32 @@ impl Lead {
         matches!(self, Lead::WallS | Lead::DivergedTS).then_some("s")
     }
 
-    /// The Arrow field.
+    /// What the column means (its field metadata `description`).
+    pub fn description(self) -> &'static str {
+        match self {
+            Lead::CaseIndex => "position of the case in the spec's case order (0-based), unique",
+            Lead::CaseId => {
+                "16 hex digits of SHA-256 over the resolved config, feature settings, model version and seed"
+            }
+            Lead::Status => "ok, failed, diverged or timeout",
+            Lead::Error => "what failed and where; null when ok",
+            Lead::WallS => "wall time of the case on its worker (varies from run to run)",
+            Lead::Seed => "case seed (sensor noise)",
+            Lead::Repeat => "repeat number, 0..repeats",
+            Lead::DivergedTS => "simulated time of the divergence; null unless diverged",
+            Lead::DivergedStep => "solver step of the divergence; null unless diverged",
+            Lead::DivergedAt => "degree of freedom that diverged; null unless diverged",
+        }
+    }
+
+    /// The Arrow field, with its `description` (and `unit`) in the field metadata.
     pub fn field(self) -> Field {
         let (ty, nullable) = self.data_type();
-        let f = Field::new(self.name(), ty, nullable);
-        match self.unit() {
-            Some(u) => f.with_metadata(meta(&[("unit", u.to_string())])),
-            None => f,
+        let mut m = vec![("description", self.description().to_string())];
+        if let Some(u) = self.unit() {
+            m.push(("unit", u.to_string()));
         }
+        Field::new(self.name(), ty, nullable).with_metadata(meta(&m))
     }
 
     /// The column of `rows`.
@@ -150,6 +168,9 @@ pub const LEAD_COLUMNS: [&str; 10] = {
     out
 };
 
+/// The split column (train / val / test), after the axes.
+pub const SPLIT_COLUMN: &str = "split";
+
 /// Columns left out of value comparisons: they measure the machine, not the case.
 pub const VOLATILE_COLUMNS: [&str; 1] = ["wall_s"];
 
@@ -171,6 +192,22 @@ pub const TABLE_CASES: &str = "cases";
 /// See [`TABLE_CASES`].
 pub const TABLE_WAVEFORMS: &str = "waveforms";
 
+/// How waveforms are cut into windows.
+#[derive(Debug, Clone)]
+struct Windowed {
+    len: usize,
+    hop: usize,
+    n: usize,
+    start_s: f64,
+    rate_hz: f64,
+    plan: Arc<crate::design::Plan>,
+}
+
+/// `window_index` column of a windowed waveforms table.
+pub const WINDOW_INDEX: &str = "window_index";
+/// `t_start_s` column of a windowed waveforms table.
+pub const WINDOW_START: &str = "t_start_s";
+
 /// Schemas and metadata of a sweep's tables.
 #[derive(Debug, Clone)]
 pub struct Layout {
@@ -179,6 +216,8 @@ pub struct Layout {
     /// Waveforms table schema, when the spec asks for waveforms.
     pub waves: Option<SchemaRef>,
     axis_types: Vec<ColumnType>,
+    splits: Arc<Vec<u8>>,
+    windowed: Option<Windowed>,
     n_features: usize,
     common: Vec<(String, String)>,
     wave_json: String,
@@ -189,35 +228,77 @@ impl Layout {
     pub fn new(sweep: &Sweep) -> Layout {
         let mut fields: Vec<Field> = Lead::ALL.iter().map(|l| l.field()).collect();
         for a in &sweep.spec.axes {
-            fields.push(
-                Field::new(&a.name, arrow_type(a.ty), true)
-                    .with_metadata(meta(&[("gearsim.paths", a.paths.join(","))])),
-            );
+            fields.push(Field::new(&a.name, arrow_type(a.ty), true).with_metadata(meta(&[
+                ("gearsim.paths", a.paths.join(",")),
+                ("unit", axis_unit(&a.name).to_string()),
+                (
+                    "description",
+                    format!("sweep axis (label): the value of `{}`", a.paths.join("`, `")),
+                ),
+            ])));
         }
+        let split = sweep.split_spec();
+        fields.push(Field::new(SPLIT_COLUMN, DataType::Utf8, false).with_metadata(meta(&[(
+            "description",
+            format!(
+                "train, val or test, by group of ({}) with fractions {:?} (docs/dataset.md, Splits)",
+                split.by.join(", "),
+                split.fractions
+            ),
+        )])));
+        let sim = &sweep.spec.base.sim;
         for (name, unit) in &sweep.feature_columns {
-            fields.push(
-                Field::new(name, DataType::Float64, true)
-                    .with_metadata(meta(&[("unit", unit.clone())])),
-            );
+            fields.push(Field::new(name, DataType::Float64, true).with_metadata(meta(&[
+                ("unit", unit.clone()),
+                ("description", feature_description(name, sim.steady_start_s, sim.t_end_s)),
+            ])));
         }
-        let cases = Arc::new(Schema::new(fields));
         let waves = sweep.spec.waveforms.as_ref().map(|w| {
             let mut f = vec![Lead::CaseIndex.field(), Lead::CaseId.field()];
+            if w.window.is_some() {
+                f.push(Field::new(WINDOW_INDEX, DataType::UInt32, false).with_metadata(meta(&[(
+                    "description",
+                    "window number within the case, from 0".to_string(),
+                )])));
+                f.push(Field::new(WINDOW_START, DataType::Float64, false).with_metadata(meta(&[
+                    ("unit", "s".to_string()),
+                    ("description", "simulated time of the window's first sample".to_string()),
+                ])));
+                // The labels: the axes and the split, as in the cases table.
+                f.extend(
+                    fields[Lead::ALL.len()..=Lead::ALL.len() + sweep.spec.axes.len()]
+                        .iter()
+                        .cloned(),
+                );
+            }
+            let (count, what) = match w.windows() {
+                Some((len, _, _)) => (len, "one window of"),
+                None => (w.count(), "samples of"),
+            };
             for (s, u) in w.signals.iter().zip(sweep.waveform_units()) {
                 let item = Arc::new(Field::new("item", DataType::Float32, true));
                 f.push(Field::new(s, DataType::List(item), false).with_metadata(meta(&[
                     ("unit", u),
                     ("rate_hz", w.rate_hz.to_string()),
                     ("start_s", w.start_s.to_string()),
+                    ("samples", count.to_string()),
+                    (
+                        "description",
+                        format!(
+                            "{what} signal `{s}` ({count} samples at {} Hz, docs/model.md)",
+                            w.rate_hz
+                        ),
+                    ),
                 ])));
             }
-            Arc::new(Schema::new(f))
+            f
         });
         let units: serde_json::Map<String, serde_json::Value> = sweep
             .feature_columns
             .iter()
             .map(|(n, u)| (n.clone(), serde_json::Value::String(u.clone())))
             .collect();
+        let units_json = serde_json::Value::Object(units);
         let common = vec![
             (keys::SPEC.to_string(), sweep.canonical_json.clone()),
             (keys::SPEC_HASH.to_string(), sweep.hash.clone()),
@@ -225,13 +306,44 @@ impl Layout {
             (keys::VERSION.to_string(), GEARSIM_VERSION.to_string()),
             (keys::MODEL_VERSION.to_string(), sweep.spec.model_version.clone()),
             (keys::GIT_COMMIT.to_string(), GIT_COMMIT.to_string()),
-            (keys::FEATURE_UNITS.to_string(), serde_json::Value::Object(units).to_string()),
+            (keys::FEATURE_UNITS.to_string(), units_json.to_string()),
             (keys::AXES.to_string(), json(&sweep.spec.axes)),
         ];
+        let schema_meta = |table: &str| -> HashMap<String, String> {
+            let mut m: HashMap<String, String> = common.iter().cloned().collect();
+            m.insert(keys::TABLE.to_string(), table.to_string());
+            // pandas (>= 2.1) turns this key into `DataFrame.attrs`.
+            let attrs = serde_json::json!({ "gearsim": {
+                "name": sweep.spec.name,
+                "table": table,
+                "spec_hash": sweep.hash,
+                "version": GEARSIM_VERSION,
+                "model_version": sweep.spec.model_version,
+                "git_commit": GIT_COMMIT,
+                "feature_units": units_json,
+            }});
+            m.insert("PANDAS_ATTRS".to_string(), attrs.to_string());
+            m
+        };
+        let cases = Arc::new(Schema::new_with_metadata(fields, schema_meta(TABLE_CASES)));
+        let waves =
+            waves.map(|f| Arc::new(Schema::new_with_metadata(f, schema_meta(TABLE_WAVEFORMS))));
         Layout {
             cases,
             waves,
             axis_types: sweep.spec.axes.iter().map(|a| a.ty).collect(),
+            splits: Arc::new(sweep.splits()),
+            windowed: sweep.spec.waveforms.as_ref().and_then(|w| {
+                let (len, hop, n) = w.windows()?;
+                Some(Windowed {
+                    len,
+                    hop,
+                    n,
+                    start_s: w.start_s,
+                    rate_hz: w.rate_hz,
+                    plan: Arc::new(sweep.plan.clone()),
+                })
+            }),
             n_features: sweep.feature_columns.len(),
             common,
             wave_json: json(&sweep.spec.waveforms),
@@ -259,6 +371,12 @@ impl Layout {
             let vals = rows.iter().map(|r| r.axes.get(k).and_then(|v| v.as_ref()));
             cols.push(axis_column(*ty, n, vals));
         }
+        let mut split = StringBuilder::new();
+        for r in rows {
+            let k = self.splits.get(r.index as usize).copied().unwrap_or(2);
+            split.append_value(crate::spec::split::SPLITS[k as usize]);
+        }
+        cols.push(Arc::new(split.finish()));
         for k in 0..self.n_features {
             let mut b = Float64Builder::with_capacity(n);
             for r in rows {
@@ -270,8 +388,11 @@ impl Layout {
             .map_err(|e| SweepError::data("cases batch", e))
     }
 
-    /// Waveform rows as a batch of the waveforms schema.
+    /// Waveform rows as a batch of the waveforms schema (one row per window when windowed).
     pub fn wave_batch(&self, rows: &[WaveRow]) -> Result<RecordBatch, SweepError> {
+        if let Some(w) = &self.windowed {
+            return self.window_batch(w, rows);
+        }
         let schema = self.waves.clone().expect("the spec has waveforms");
         let mut index = UInt64Builder::with_capacity(rows.len());
         let mut id = StringBuilder::new();
@@ -289,6 +410,64 @@ impl Layout {
         let mut cols: Vec<ArrayRef> = vec![Arc::new(index.finish()), Arc::new(id.finish())];
         cols.extend(lists.into_iter().map(|mut b| Arc::new(b.finish()) as ArrayRef));
         RecordBatch::try_new(schema, cols).map_err(|e| SweepError::data("waveforms batch", e))
+    }
+}
+
+impl Layout {
+    fn window_batch(&self, w: &Windowed, rows: &[WaveRow]) -> Result<RecordBatch, SweepError> {
+        let schema = self.waves.clone().expect("the spec has waveforms");
+        let total = rows.len() * w.n;
+        let mut index = UInt64Builder::with_capacity(total);
+        let mut id = StringBuilder::new();
+        let mut win = UInt32Builder::with_capacity(total);
+        let mut start = Float64Builder::with_capacity(total);
+        let mut split = StringBuilder::new();
+        let mut axis_vals: Vec<Vec<Option<Value>>> =
+            vec![Vec::with_capacity(total); self.axis_types.len()];
+        let n_sig = rows.first().map_or(0, |r| r.waves.len());
+        let mut lists: Vec<ListBuilder<Float32Builder>> =
+            (0..n_sig).map(|_| ListBuilder::new(Float32Builder::new())).collect();
+        for r in rows {
+            let params = w.plan.case(r.index);
+            let k = self.splits.get(r.index as usize).copied().unwrap_or(2);
+            for j in 0..w.n {
+                let from = j * w.hop;
+                index.append_value(r.index);
+                id.append_value(&r.id);
+                win.append_value(j as u32);
+                start.append_value(w.start_s + from as f64 / w.rate_hz);
+                split.append_value(crate::spec::split::SPLITS[k as usize]);
+                for (a, v) in axis_vals.iter_mut().zip(&params.values) {
+                    a.push(v.clone());
+                }
+                for (b, wave) in lists.iter_mut().zip(&r.waves) {
+                    let to = (from + w.len).min(wave.len());
+                    b.values().append_slice(&wave[from.min(to)..to]);
+                    b.append(true);
+                }
+            }
+        }
+        let mut cols: Vec<ArrayRef> = vec![
+            Arc::new(index.finish()),
+            Arc::new(id.finish()),
+            Arc::new(win.finish()),
+            Arc::new(start.finish()),
+        ];
+        for (ty, vals) in self.axis_types.iter().zip(&axis_vals) {
+            cols.push(axis_column(*ty, total, vals.iter().map(Option::as_ref)));
+        }
+        cols.push(Arc::new(split.finish()));
+        if n_sig == 0 {
+            let n = schema.fields().len() - cols.len();
+            cols.extend(
+                (0..n).map(|_| {
+                    Arc::new(ListBuilder::new(Float32Builder::new()).finish()) as ArrayRef
+                }),
+            );
+        }
+        cols.extend(lists.into_iter().map(|mut b| Arc::new(b.finish()) as ArrayRef));
+        RecordBatch::try_new(schema, cols)
+            .map_err(|e| SweepError::data("waveform windows batch", e))
     }
 }
 
@@ -329,6 +508,35 @@ fn axis_column<'a>(
             });
             Arc::new(b.finish())
         }
+    }
+}
+
+/// The unit of a well-known axis (docs/sweeps.md, "Axes"); `""` for a plain config path.
+pub fn axis_unit(name: &str) -> &'static str {
+    match name {
+        "defect_size" | "restitution" => "-",
+        "gap_m" | "coast_gap_m" => "m",
+        "tooth_damping" => "N s/m",
+        "hertz_k" => "N/m^n",
+        "load_torque" => "N m",
+        "shaft_beta" => "s",
+        _ if name.ends_with("_m") => "m",
+        _ if name.ends_with("_s") => "s",
+        _ => "",
+    }
+}
+
+/// The `description` of a feature column `<signal>__<feature>` (or `quality__...`).
+fn feature_description(name: &str, from_s: f64, to_s: f64) -> String {
+    let plain = name.strip_prefix(crate::exec::QUALITY_PREFIX);
+    let (signal, feature) = plain.unwrap_or(name).split_once("__").unwrap_or((name, ""));
+    match plain {
+        Some(_) => format!(
+            "quality (bookkeeping, not a feature): `{feature}` of the computation on signal `{signal}` over [{from_s}, {to_s}] s"
+        ),
+        None => format!(
+            "feature `{feature}` of signal `{signal}` over the steady-state window [{from_s}, {to_s}] s (docs/features.md)"
+        ),
     }
 }
 

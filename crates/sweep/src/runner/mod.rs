@@ -440,12 +440,12 @@ fn write_shard_manifest(
     let mut m = dir.read_shard_manifest(&label)?.unwrap_or_else(|| {
         ShardManifest::empty(&shard.to_string(), &sweep.hash, &sweep.spec.model_version)
     });
-    m.files.retain(|e| dir.root().join(&e.path).exists());
-    m.waveform_files.retain(|e| dir.root().join(&e.path).exists());
+    m.files.retain(|e| dir.resolve(&e.path).exists());
+    m.waveform_files.retain(|e| dir.resolve(&e.path).exists());
     let mut ids = Vec::new();
     let mut status_counts: BTreeMap<String, u64> = BTreeMap::new();
     for f in &m.files {
-        for r in dataset::read_index(&dir.root().join(&f.path))?.0 {
+        for r in dataset::read_index(&dir.resolve(&f.path))?.0 {
             *status_counts.entry(r.status.map_or("?", Status::as_str).to_string()).or_default() +=
                 1;
             ids.push(r.id);

@@ -16,6 +16,7 @@ mod designs;
 mod features;
 mod raw;
 pub mod run;
+pub mod split;
 mod values;
 pub mod waveforms;
 
@@ -29,6 +30,7 @@ pub use axes::{Axis, WELL_KNOWN_AXES};
 pub use cases::ResolvedCase;
 pub use raw::line_col;
 pub use run::{RunSettings, check_warning_code};
+pub use split::SplitSpec;
 pub use values::MAX_AXIS_VALUES;
 pub use waveforms::WaveformSpec;
 
@@ -104,6 +106,10 @@ pub struct Spec {
     pub axes: Vec<Axis>,
     /// Design blocks.
     pub designs: Vec<Design>,
+    /// `[split]`, if given (else [`SplitSpec::default_for`] the axes; absent from the canonical
+    /// JSON so that specs without it keep their hash).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub split: Option<SplitSpec>,
 }
 
 /// A loaded and validated sweep.
@@ -195,6 +201,8 @@ impl Sweep {
                     )
                 })?;
         }
+        let axis_names: Vec<String> = d.axes.iter().map(|a| a.axis.name.clone()).collect();
+        let split = node("split").map(|n| split::resolve(&cx, n, &axis_names)).transpose()?;
         let spec = Spec {
             format: FORMAT.into(),
             name: top.name.unwrap_or_else(|| default_name.to_string()),
@@ -208,6 +216,7 @@ impl Sweep {
             waveforms,
             axes: d.axes.iter().map(|a| a.axis.clone()).collect(),
             designs: d.blocks.iter().map(|(b, _)| b.clone()).collect(),
+            split,
         };
         let mut sweep = Sweep::assemble(spec, run, base.json, feature_cols, warnings);
         let spans: Vec<_> = d.axes.iter().map(|a| (a.span.clone(), a.field.clone())).collect();
@@ -230,6 +239,21 @@ impl Sweep {
         let names: Vec<String> = spec.axes.iter().map(|a| a.name.clone()).collect();
         let plan = Plan::new(&spec.designs, &names, spec.repeats, spec.master_seed);
         Sweep { spec, run, canonical_json, hash, plan, feature_columns, warnings, base_json }
+    }
+
+    /// The split settings: `[split]`, or the default (group by every axis).
+    pub fn split_spec(&self) -> SplitSpec {
+        self.spec.split.clone().unwrap_or_else(|| {
+            SplitSpec::default_for(
+                &self.spec.axes.iter().map(|a| a.name.clone()).collect::<Vec<_>>(),
+            )
+        })
+    }
+
+    /// The split of every case (an index into [`split::SPLITS`]), in case order.
+    pub fn splits(&self) -> Vec<u8> {
+        let axes: Vec<String> = self.spec.axes.iter().map(|a| a.name.clone()).collect();
+        self.split_spec().assign(&self.plan, &axes, self.spec.master_seed)
     }
 
     /// Rebuilds a sweep from its canonical JSON (as stored in a dataset's parts).

@@ -52,6 +52,7 @@ pub(crate) const TOP_KEYS: &[&str] = &[
     "sim",
     "features",
     "waveforms",
+    "split",
     "run",
     "design",
 ];

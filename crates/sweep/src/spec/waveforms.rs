@@ -24,6 +24,30 @@ pub struct WaveformSpec {
     /// Sample rate, Hz: the solver output rate divided by a whole number (plain decimation,
     /// no anti-alias filter).
     pub rate_hz: f64,
+    /// Cut into fixed-length windows, one row each (`window = { length_s, hop_s }`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window: Option<WindowSpec>,
+}
+
+/// Fixed-length windows of the waveforms, one row each (for deep-learning loaders).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WindowSpec {
+    /// Window length, s.
+    pub length_s: f64,
+    /// Start-to-start distance of consecutive windows, s (default: `length_s`, no overlap).
+    pub hop_s: f64,
+}
+
+impl WaveformSpec {
+    /// Samples per window and hop, and windows per case (`None` without windows).
+    pub fn windows(&self) -> Option<(usize, usize, usize)> {
+        let w = self.window.as_ref()?;
+        let len = (w.length_s * self.rate_hz).round().max(1.0) as usize;
+        let hop = (w.hop_s * self.rate_hz).round().max(1.0) as usize;
+        let n = self.count();
+        Some((len, hop, if n < len { 0 } else { (n - len) / hop + 1 }))
+    }
 }
 
 impl WaveformSpec {
@@ -79,7 +103,12 @@ pub(crate) fn resolve(
     sim: &SimConfig,
 ) -> Result<WaveformSpec, SpecError> {
     let t = raw::table(cx, node, "waveforms", "a table: [waveforms]")?;
-    raw::check_keys(cx, t, "waveforms", &["signals", "start_s", "duration_s", "rate_hz"])?;
+    raw::check_keys(
+        cx,
+        t,
+        "waveforms",
+        &["signals", "start_s", "duration_s", "rate_hz", "window"],
+    )?;
     let (_, sig) = raw::get(t, "signals")
         .ok_or_else(|| cx.at(node, "waveforms.signals", "missing: name the signals to keep"))?;
     let signals = signals(cx, sig, model)?;
@@ -129,5 +158,44 @@ pub(crate) fn resolve(
             format!("{count} samples per signal is more than {MAX_WAVEFORM_SAMPLES:e}"),
         ));
     }
-    Ok(WaveformSpec { signals, start_s, duration_s, rate_hz })
+    let window =
+        raw::get(t, "window").map(|(_, v)| window(cx, v, duration_s, rate_hz)).transpose()?;
+    Ok(WaveformSpec { signals, start_s, duration_s, rate_hz, window })
+}
+
+/// Reads `waveforms.window = { length_s, hop_s }`.
+fn window(
+    cx: &Cx<'_>,
+    node: &Node<'_>,
+    duration_s: f64,
+    rate_hz: f64,
+) -> Result<WindowSpec, SpecError> {
+    let t = raw::table(cx, node, "waveforms.window", "a table: { length_s = .., hop_s = .. }")?;
+    raw::check_keys(cx, t, "waveforms.window", &["length_s", "hop_s"])?;
+    let (_, l) = raw::get(t, "length_s").ok_or_else(|| {
+        cx.at(node, "waveforms.window.length_s", "missing: the window length in s")
+    })?;
+    let length_s = raw::number(cx, l, "waveforms.window.length_s")?;
+    if !(length_s * rate_hz >= 1.0 && length_s <= duration_s * (1.0 + 1e-9)) {
+        return Err(cx.at(
+            l,
+            "waveforms.window.length_s",
+            format!("{length_s}: must hold at least one sample at {rate_hz} Hz and be <= waveforms.duration_s = {duration_s}"),
+        ));
+    }
+    let hop_s = match raw::get(t, "hop_s") {
+        None => length_s,
+        Some((_, h)) => {
+            let hop_s = raw::number(cx, h, "waveforms.window.hop_s")?;
+            if !(hop_s * rate_hz >= 1.0) {
+                return Err(cx.at(
+                    h,
+                    "waveforms.window.hop_s",
+                    format!("{hop_s}: must be at least one sample (1 / {rate_hz} s)"),
+                ));
+            }
+            hop_s
+        }
+    };
+    Ok(WindowSpec { length_s, hop_s })
 }

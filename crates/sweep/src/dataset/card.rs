@@ -1,0 +1,154 @@
+//! The dataset card: `_README.md` (Hugging Face card format: YAML front matter with `configs:`,
+//! then the spec, the columns with their units, the label columns, versions) and the same
+//! `configs:` in `.huggingface.yaml`, which `datasets.load_dataset(DIR)` reads.
+//!
+//! The card is not called `README.md` because pyarrow's directory discovery
+//! (`pq.read_table(DIR)`, pandas) reads every file whose name does not start with `_` or `.`
+//! as Parquet, and would fail on it. Copy it to `README.md` when publishing on the Hub.
+
+use std::fmt::Write as _;
+
+use arrow_schema::Schema;
+
+use super::dir::DatasetDir;
+use super::parts::write_atomic;
+use super::schema::Layout;
+use super::{GEARSIM_VERSION, GIT_COMMIT};
+use crate::error::SweepError;
+use crate::spec::Sweep;
+
+/// The name of the split that holds every row in the Hugging Face configs (the `split`
+/// column, not the Hugging Face split, says train/val/test).
+pub const HF_SPLIT: &str = "all_rows";
+
+/// The `configs:` YAML: `cases` (the default) and, with waveforms, `waveforms`.
+pub fn hf_configs(dir: &DatasetDir, sweep: &Sweep) -> String {
+    let mut y = String::from("configs:\n");
+    let _ = writeln!(y, "- config_name: cases\n  default: true\n  data_files:");
+    let _ = writeln!(y, "  - split: {HF_SPLIT}\n    path: \"cases/*.parquet\"");
+    if sweep.spec.waveforms.is_some() {
+        let name = dir
+            .table_dir(super::Table::Waveforms)
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let _ = writeln!(y, "- config_name: waveforms\n  data_files:");
+        let _ = writeln!(y, "  - split: {HF_SPLIT}\n    path: \"../{name}/*.parquet\"");
+    }
+    y
+}
+
+fn column_table(out: &mut String, schema: &Schema) {
+    out.push_str("| column | type | unit | description |\n|---|---|---|---|\n");
+    for f in schema.fields() {
+        let md = f.metadata();
+        let unit = md.get("unit").map_or("-", String::as_str);
+        let desc = md.get("description").map_or("", String::as_str);
+        let _ = writeln!(
+            out,
+            "| `{}` | {} | {} | {} |",
+            f.name(),
+            f.data_type(),
+            if unit.is_empty() { "-" } else { unit },
+            desc.replace('|', "\\|")
+        );
+    }
+}
+
+/// The card's text.
+pub fn card_text(dir: &DatasetDir, sweep: &Sweep, layout: &Layout) -> String {
+    let s = &sweep.spec;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "---\n{}pretty_name: {}\ntags:\n- gearsim\n- vibration\n- fault-diagnosis\n- simulation\n---",
+        hf_configs(dir, sweep),
+        s.name
+    );
+    let _ = writeln!(out, "# {}\n", s.name);
+    if !s.description.is_empty() {
+        let _ = writeln!(out, "{}\n", s.description);
+    }
+    let _ = writeln!(
+        out,
+        "A [gearsim](https://github.com/gearsim/gearsim) sweep: {} cases of the `{}` model. \
+         Written by gearsim {GEARSIM_VERSION} (commit `{GIT_COMMIT}`, model version `{}`); spec hash `{}`.\n",
+        sweep.plan.len(),
+        s.base_source,
+        s.model_version,
+        sweep.hash
+    );
+    out.push_str("## Reading it\n\n");
+    out.push_str(
+        "Every reader pointed at this folder sees the cases table, one row per case:\n\n\
+         ```python\n\
+         import pyarrow.parquet as pq; t = pq.read_table(\"DIR\")            # or pandas.read_parquet(\"DIR\")\n\
+         import polars as pl; df = pl.read_parquet(\"DIR/**/*.parquet\")\n\
+         import duckdb; duckdb.sql(\"SELECT * FROM read_parquet('DIR/**/*.parquet')\")\n\
+         from datasets import load_dataset; ds = load_dataset(\"DIR\")     # config `cases`\n\
+         ```\n\n",
+    );
+    if let Some(w) = &s.waveforms {
+        let name = dir
+            .table_dir(super::Table::Waveforms)
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let _ = writeln!(
+            out,
+            "Waveforms (`{}` from {} s for {} s at {} Hz) are a second table in the sibling folder \
+             `../{name}/`, joined on `case_id`: `pq.read_table(\"{name}\")`, \
+             `load_dataset(\"DIR\", \"waveforms\")`.\n",
+            w.signals.join("`, `"),
+            w.start_s,
+            w.duration_s,
+            w.rate_hz
+        );
+    }
+    out.push_str("## Spec\n\n");
+    let _ = writeln!(
+        out,
+        "- master seed {}, {} repeat(s) per parameter point\n- simulation: dt {} s, {} s, features over [{} s, {} s], output rate {} Hz",
+        s.master_seed,
+        s.repeats,
+        s.base.sim.dt_s,
+        s.base.sim.t_end_s,
+        s.base.sim.steady_start_s,
+        s.base.sim.t_end_s,
+        s.base.sim.output_rate_hz
+    );
+    out.push_str("\nAxes (the label columns: each case's parameters, typed):\n\n| axis | sets | type |\n|---|---|---|\n");
+    for a in &s.axes {
+        let _ = writeln!(out, "| `{}` | `{}` | {:?} |", a.name, a.paths.join("`, `"), a.ty);
+    }
+    let designs = serde_json::to_string_pretty(&s.designs).unwrap_or_default();
+    let _ = writeln!(
+        out,
+        "\nDesigns (expanded; the full resolved spec is in `_spec.json` and in every file's metadata `gearsim.spec`):\n\n```json\n{designs}\n```\n"
+    );
+    out.push_str("## Columns of `cases`\n\n");
+    out.push_str(
+        "Label columns: the axes above (and `seed`, `repeat`). `status` is `ok` when the case ran; \
+         features are null otherwise. Columns `quality__*` are bookkeeping of the feature \
+         computation, not features.\n\n",
+    );
+    column_table(&mut out, &layout.cases);
+    if let Some(ws) = &layout.waves {
+        out.push_str("\n## Columns of `waveforms`\n\n");
+        column_table(&mut out, ws);
+    }
+    out.push_str(
+        "\n## Files\n\n`_spec.json` (canonical spec), `_manifest.json` (after a run or merge: files, \
+         rows, digests, timings), `_shards/` (one manifest per shard), `_locks/`: bookkeeping, \
+         skipped by every Parquet reader.\n",
+    );
+    out
+}
+
+/// Writes `_README.md` and `.huggingface.yaml` (atomically; the same bytes for the same spec
+/// and binary, so concurrent writers agree).
+pub fn write_card(dir: &DatasetDir, sweep: &Sweep) -> Result<(), SweepError> {
+    let layout = Layout::new(sweep);
+    write_atomic(&dir.card_path(), card_text(dir, sweep, &layout).as_bytes())?;
+    write_atomic(&dir.hf_yaml_path(), hf_configs(dir, sweep).as_bytes())
+}
