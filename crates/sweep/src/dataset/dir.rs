@@ -337,6 +337,17 @@ impl DatasetDir {
                 }
             }
         }
+        // Waveforms left by an earlier dataset of this name (its folder deleted, not the sibling).
+        if !self.spec_path().exists()
+            && let Ok(rd) = fs::read_dir(&self.waves)
+            && let Some(name) = rd
+                .flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .find(|n| !n.starts_with('.'))
+            && !self.spec_path().exists()
+        {
+            return Err(SweepError::NotADataset { dir: self.waves.clone(), entry: name });
+        }
         let mut dirs = vec![self.table_dir(Table::Cases), self.shards_dir()];
         if sweep.spec.waveforms.is_some() {
             dirs.push(self.table_dir(Table::Waveforms));
