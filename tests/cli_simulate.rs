@@ -82,7 +82,7 @@ fn simulate_text_summary_names_speeds_torque_and_tooth() {
 fn preset_round_trips_through_a_config_file() {
     let (code, toml_text, _) = gearsim(&["preset", "paper"]);
     assert_eq!(code, 0);
-    assert!(toml_text.contains("# base radius R [m]"));
+    assert!(toml_text.contains("# Base radius R [m]"));
     let dir = std::env::temp_dir().join(format!("gearsim-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("paper.toml");

@@ -343,8 +343,16 @@ pub struct SimConfig {
 
 impl ModelConfig {
     /// Parses a TOML document.
+    ///
+    /// A NaN or infinite number is an error naming its field (TOML allows `nan` and `inf`,
+    /// which no field of a model accepts).
     pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
-        toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))
+        let doc: toml::Value =
+            toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        if let Some((field, x)) = first_non_finite(&doc, String::new()) {
+            return Err(non_finite(field, x));
+        }
+        doc.try_into().map_err(|e: toml::de::Error| ConfigError::Parse(e.to_string()))
     }
 
     /// Parses a JSON document.
@@ -369,9 +377,39 @@ impl ModelConfig {
                 path: item.to_string(),
                 reason: "expected PATH=VALUE".into(),
             })?;
-            set_path(&mut value, path.trim(), parse_scalar(raw.trim()))?;
+            let (path, raw) = (path.trim(), raw.trim());
+            if let Ok(x) = raw.parse::<f64>()
+                && !x.is_finite()
+            {
+                return Err(non_finite(path.to_string(), x));
+            }
+            set_path(&mut value, path, parse_scalar(raw))?;
+            // Each override checked on its own, so that a wrong type names its path.
+            serde_json::from_value::<ModelConfig>(value.clone()).map_err(|e| {
+                ConfigError::Override { path: path.to_string(), reason: e.to_string() }
+            })?;
         }
         serde_json::from_value(value).map_err(|e| ConfigError::Parse(e.to_string()))
+    }
+}
+
+/// The error of a NaN or infinite value at `field`.
+fn non_finite(field: String, x: f64) -> ConfigError {
+    ConfigError::range(field, x, "a finite number (NaN and infinities are not allowed)")
+}
+
+/// The dotted path and value of the first NaN or infinite float in a TOML document.
+fn first_non_finite(v: &toml::Value, at: String) -> Option<(String, f64)> {
+    let join = |k: &dyn std::fmt::Display| {
+        if at.is_empty() { k.to_string() } else { format!("{at}.{k}") }
+    };
+    match v {
+        toml::Value::Float(x) if !x.is_finite() => Some((at, *x)),
+        toml::Value::Array(a) => {
+            a.iter().enumerate().find_map(|(i, x)| first_non_finite(x, join(&i)))
+        }
+        toml::Value::Table(t) => t.iter().find_map(|(k, x)| first_non_finite(x, join(k))),
+        _ => None,
     }
 }
 
@@ -537,5 +575,33 @@ mod tests {
         assert_eq!(field_doc("sim.dt_s").unwrap(), "Integration time step [s].");
         assert!(field_doc("gears.tooth_geometry.module_m").unwrap().starts_with("Module m"));
         assert!(field_doc("sim.nope").is_none() && field_doc("nope").is_none());
+    }
+
+    /// NaN, infinities and wrong types in a model file or a `--set` name their field.
+    #[test]
+    fn non_finite_and_wrong_values_name_their_field() {
+        let base = crate::presets::paper();
+        for (set, field) in [
+            ("sim.t_end_s=nan", "`sim.t_end_s` = NaN"),
+            ("meshes.0.gap_m=inf", "`meshes.0.gap_m` = inf"),
+            ("meshes.0.gap_m=-Infinity", "`meshes.0.gap_m` = -inf"),
+        ] {
+            let e = base.with_overrides(&[set]).unwrap_err().to_string();
+            assert!(e.contains(field) && e.contains("finite"), "{set}: {e}");
+        }
+        let e = base.with_overrides(&["defects.0.tooth=1e20"]).unwrap_err().to_string();
+        assert!(e.contains("override `defects.0.tooth`") && e.contains("u32"), "{e}");
+        let e = base.with_overrides(&["sim.t_end_s=long"]).unwrap_err().to_string();
+        assert!(e.contains("override `sim.t_end_s`") && e.contains("f64"), "{e}");
+        let text = base.to_toml_string();
+        let nan = text.replacen("t_end_s = 5.0", "t_end_s = nan", 1);
+        assert_ne!(nan, text);
+        let e = ModelConfig::from_toml_str(&nan).unwrap_err().to_string();
+        assert!(e.contains("`sim.t_end_s` = NaN") && e.contains("finite"), "{e}");
+        let inf = text.replacen("gap_m = 0.00005", "gap_m = -inf", 1);
+        assert_ne!(inf, text);
+        let e = ModelConfig::from_toml_str(&inf).unwrap_err().to_string();
+        assert!(e.contains("`meshes.0.gap_m` = -inf"), "{e}");
+        assert_eq!(ModelConfig::from_toml_str(&text).unwrap(), base);
     }
 }

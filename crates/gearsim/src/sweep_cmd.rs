@@ -347,13 +347,37 @@ fn dry_run(sweep: &Sweep, shard: Shard, source: &str, threads: usize) -> Result<
     if d.selected > d.first.len() as u64 {
         outln!("  ... {} more", d.selected - d.first.len() as u64)?;
     }
+    if let Some((checked, (case, m))) = d.checked {
+        outln!("checked before running: {checked} of {} cases", d.total)?;
+        outln!(
+            "memory: about {} per case (case {case}, the largest checked: {} samples x {} columns), {} for {}",
+            sweep::memory::gb(m.bytes),
+            m.samples,
+            m.columns,
+            sweep::memory::gb(
+                m.bytes * threads.min(d.selected.max(1) as usize) as u64
+                    + sweep::memory::BASE_BYTES
+            ),
+            threads_text(threads.min(d.selected.max(1) as usize))
+        )?;
+    }
+    if let Some((limit, from)) = &d.memory_limit {
+        outln!("memory allowed: {} ({from})", sweep::memory::gb(*limit))?;
+    }
+    if let Err(e) = &d.memory_verdict {
+        outln!("a run would be refused: {e}")?;
+    }
+    let sampled = match d.steps_sampled {
+        Some(n) => format!(" (the mean run length of {n} cases spread over the shard)"),
+        None => String::new(),
+    };
     if d.steps_per_s.is_finite() {
         outln!(
             "calibration: {:.0} steps/s on one thread (a short run of the shard's first case)",
             d.steps_per_s
         )?;
         outln!(
-            "estimate: {:.3e} steps in all -> about {} on {} (solver time; features and I/O add little)",
+            "estimate: {:.3e} steps in all{sampled} -> about {} on {} (solver time; features and I/O add little)",
             d.total_steps,
             fmt_duration(d.estimate_s),
             threads_text(threads.min(d.selected.max(1) as usize))
@@ -363,7 +387,8 @@ fn dry_run(sweep: &Sweep, shard: Shard, source: &str, threads: usize) -> Result<
             "calibration: the first case did not run to the end (diverged or failed): no estimate"
         )?;
     }
-    outln!("dry run: nothing written")?;
+    let rss = sweep::dataset::peak_rss_bytes().map_or("?".into(), sweep::memory::gb);
+    outln!("dry run: nothing written (peak memory of this process: {rss})")?;
     Ok(ExitCode::SUCCESS)
 }
 

@@ -24,24 +24,46 @@ pub fn block_seed(master_seed: u64, block: usize) -> u64 {
     mix64(master_seed ^ mix64(0x5EED_B10C_0000_0000 + block as u64))
 }
 
-/// A SplitMix64 stream ([`gearsim_core::rng::SplitMix64`]) with the draws designs need.
+/// The increment of splitmix64's state per draw (Steele, Lea and Flood's golden gamma).
+const GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;
+
+/// Draw `k` (0-based) of the SplitMix64 stream seeded `seed`, without drawing the ones before:
+/// the stream's state after `k` draws is `seed + k * GAMMA`. Equal to the `k`-th
+/// [`SplitMix64::next_u64`] (tested), so a design row is computed in O(1) from its index.
+pub fn draw_at(seed: u64, k: u64) -> u64 {
+    mix64(seed.wrapping_add(k.wrapping_mul(GAMMA)))
+}
+
+/// [`draw_at`] as a uniform float in [0, 1) with 53 random bits.
+pub fn unit_at(seed: u64, k: u64) -> f64 {
+    (draw_at(seed, k) >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+/// A SplitMix64 stream ([`gearsim_core::rng::SplitMix64`]) with the draws designs need, counting
+/// its draws.
 #[derive(Debug, Clone)]
-pub struct Rng(SplitMix64);
+pub struct Rng {
+    inner: SplitMix64,
+    /// Draws made so far.
+    pub draws: u64,
+}
 
 impl Rng {
     /// A stream starting from `seed`.
     pub fn new(seed: u64) -> Self {
-        Rng(SplitMix64(seed))
+        Rng { inner: SplitMix64(seed), draws: 0 }
     }
 
     /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
-        self.0.next_u64()
+        self.draws += 1;
+        self.inner.next_u64()
     }
 
     /// A uniform float in [0, 1) with 53 random bits.
     pub fn next_f64(&mut self) -> f64 {
-        self.0.next_f64()
+        self.draws += 1;
+        self.inner.next_f64()
     }
 
     /// A uniform integer in `0..n` (n > 0), by rejection (no modulo bias).
@@ -55,9 +77,9 @@ impl Rng {
         }
     }
 
-    /// A uniformly random permutation of `0..n` (Fisher-Yates).
-    pub fn permutation(&mut self, n: usize) -> Vec<usize> {
-        let mut p: Vec<usize> = (0..n).collect();
+    /// A uniformly random permutation of `0..n` (Fisher-Yates), `n` < 2^32.
+    pub fn permutation(&mut self, n: usize) -> Vec<u32> {
+        let mut p: Vec<u32> = (0..n as u32).collect();
         for i in (1..n).rev() {
             let j = self.below(i as u64 + 1) as usize;
             p.swap(i, j);
@@ -248,13 +270,75 @@ pub enum Design {
     },
 }
 
-/// A design block expanded into rows.
+/// A design block ready to give any of its rows in O(1): grid, zip and list rows are computed
+/// from the row number, random draws by [`draw_at`]; a Latin hypercube keeps one permutation
+/// per axis (4 bytes per row). Nothing grows with the number of cases.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Block {
     /// Axis names of the block.
     pub axes: Vec<String>,
-    /// Rows: one value (or none: base value) per axis.
-    pub rows: Vec<Vec<Option<Value>>>,
+    rows: Rows,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum Rows {
+    Grid(Vec<Vec<Value>>),
+    Zip(Vec<Vec<Value>>),
+    List(Vec<Vec<Option<Value>>>),
+    Random { n: usize, seed: u64, dists: Vec<Dist> },
+    Lhs { n: usize, seed: u64, dists: Vec<Dist>, perms: Vec<Vec<u32>>, jitter_at: Vec<u64> },
+}
+
+impl Block {
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        match &self.rows {
+            Rows::Grid(v) => v.iter().map(Vec::len).product(),
+            Rows::Zip(v) => v.first().map_or(0, Vec::len),
+            Rows::List(c) => c.len(),
+            Rows::Random { n, .. } | Rows::Lhs { n, .. } => *n,
+        }
+    }
+
+    /// Whether the block has no rows.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Row `r` (< len), one value (or none: the base value) per axis, written into `out`.
+    pub fn row_into(&self, r: usize, out: &mut [Option<Value>]) {
+        match &self.rows {
+            Rows::Grid(axes) => {
+                let mut i = r;
+                for (k, a) in axes.iter().enumerate().rev() {
+                    out[k] = Some(a[i % a.len()].clone());
+                    i /= a.len();
+                }
+            }
+            Rows::Zip(axes) => axes.iter().zip(out).for_each(|(a, o)| *o = Some(a[r].clone())),
+            Rows::List(cases) => out.clone_from_slice(&cases[r]),
+            Rows::Random { seed, dists, .. } => {
+                let k0 = (r * dists.len()) as u64;
+                for (j, (d, o)) in dists.iter().zip(out).enumerate() {
+                    *o = Some(d.quantile(unit_at(*seed, k0 + j as u64)));
+                }
+            }
+            Rows::Lhs { n, seed, dists, perms, jitter_at } => {
+                for (a, o) in out.iter_mut().enumerate() {
+                    let u = (f64::from(perms[a][r]) + unit_at(*seed, jitter_at[a] + r as u64))
+                        / *n as f64;
+                    *o = Some(dists[a].quantile(u));
+                }
+            }
+        }
+    }
+
+    /// Row `r` as a vector.
+    pub fn row(&self, r: usize) -> Vec<Option<Value>> {
+        let mut out = vec![None; self.axes.len()];
+        self.row_into(r, &mut out);
+        out
+    }
 }
 
 impl Design {
@@ -286,45 +370,35 @@ impl Design {
         self.len() == 0
     }
 
-    /// Expands into rows. Deterministic: the same design always gives the same rows.
+    /// The block, ready to give rows. Deterministic: the same design always gives the same rows.
     pub fn expand(&self) -> Block {
         let axes = self.axis_names();
+        let values = |a: &[AxisValues]| a.iter().map(|x| x.values.clone()).collect();
         let rows = match self {
-            Design::Grid { axes } => {
-                let n = self.len();
-                let mut rows = Vec::with_capacity(n);
-                for mut i in 0..n {
-                    let mut row = vec![None; axes.len()];
-                    for (k, a) in axes.iter().enumerate().rev() {
-                        row[k] = Some(a.values[i % a.values.len()].clone());
-                        i /= a.values.len();
-                    }
-                    rows.push(row);
-                }
-                rows
-            }
-            Design::Zip { axes } => (0..self.len())
-                .map(|i| axes.iter().map(|a| Some(a.values[i].clone())).collect())
-                .collect(),
-            Design::List { cases, .. } => cases.clone(),
-            Design::Random { n, seed, axes } => {
-                let mut rng = Rng::new(*seed);
-                (0..*n)
-                    .map(|_| axes.iter().map(|a| Some(a.dist.quantile(rng.next_f64()))).collect())
-                    .collect()
-            }
+            Design::Grid { axes } => Rows::Grid(values(axes)),
+            Design::Zip { axes } => Rows::Zip(values(axes)),
+            Design::List { cases, .. } => Rows::List(cases.clone()),
+            Design::Random { n, seed, axes } => Rows::Random {
+                n: *n,
+                seed: *seed,
+                dists: axes.iter().map(|a| a.dist.clone()).collect(),
+            },
             Design::Lhs { n, seed, axes } => {
+                // Axis by axis: a permutation of the strata, then n jitter draws (rows in order).
                 let mut rng = Rng::new(*seed);
-                let mut cols: Vec<Vec<Value>> = Vec::with_capacity(axes.len());
-                for a in axes {
-                    let perm = rng.permutation(*n);
-                    cols.push(
-                        perm.iter()
-                            .map(|&s| a.dist.quantile((s as f64 + rng.next_f64()) / *n as f64))
-                            .collect(),
-                    );
+                let (mut perms, mut jitter_at) = (Vec::new(), Vec::new());
+                for _ in axes {
+                    perms.push(rng.permutation(*n));
+                    jitter_at.push(rng.draws);
+                    rng = Rng {
+                        inner: SplitMix64(
+                            seed.wrapping_add((rng.draws + *n as u64).wrapping_mul(GAMMA)),
+                        ),
+                        draws: rng.draws + *n as u64,
+                    };
                 }
-                (0..*n).map(|i| cols.iter().map(|c| Some(c[i].clone())).collect()).collect()
+                let dists = axes.iter().map(|a| a.dist.clone()).collect();
+                Rows::Lhs { n: *n, seed: *seed, dists, perms, jitter_at }
             }
         };
         Block { axes, rows }
@@ -407,7 +481,7 @@ impl Plan {
 
     /// Number of cases.
     pub fn len(&self) -> u64 {
-        self.blocks.iter().map(|b| b.rows.len() as u64).product::<u64>() * u64::from(self.repeats)
+        self.blocks.iter().map(|b| b.len() as u64).product::<u64>() * u64::from(self.repeats)
     }
 
     /// Whether there are no cases.
@@ -415,17 +489,29 @@ impl Plan {
         self.len() == 0
     }
 
+    /// The case index whose block rows are `rows` (one per block) and repeat `repeat`.
+    pub fn index_of(&self, rows: &[usize], repeat: u32) -> u64 {
+        let mut i = 0u64;
+        for (b, &r) in self.blocks.iter().zip(rows) {
+            i = i * b.len() as u64 + r as u64;
+        }
+        i * u64::from(self.repeats) + u64::from(repeat)
+    }
+
     /// Case `index` (< len).
     pub fn case(&self, index: u64) -> CaseParams {
         let repeat = (index % u64::from(self.repeats)) as u32;
         let mut p = index / u64::from(self.repeats);
         let mut values = vec![None; self.n_axes];
+        let mut row = Vec::new();
         for (b, block) in self.blocks.iter().enumerate().rev() {
-            let n = block.rows.len() as u64;
-            let row = &block.rows[(p % n) as usize];
+            let n = block.len() as u64;
+            row.clear();
+            row.resize(block.axes.len(), None);
+            block.row_into((p % n) as usize, &mut row);
             p /= n;
-            for (k, v) in row.iter().enumerate() {
-                values[self.axis_index[b][k]] = v.clone();
+            for (k, v) in row.drain(..).enumerate() {
+                values[self.axis_index[b][k]] = v;
             }
         }
         CaseParams { index, repeat, seed: case_seed(self.master_seed, index), values }
@@ -449,10 +535,9 @@ mod tests {
             ],
         };
         let b = d.expand();
-        assert_eq!(b.rows.len(), 6);
-        let pairs: Vec<(f64, f64)> = b
-            .rows
-            .iter()
+        assert_eq!(b.len(), 6);
+        let pairs: Vec<(f64, f64)> = (0..6)
+            .map(|i| b.row(i))
             .map(|r| {
                 (r[0].as_ref().unwrap().as_f64().unwrap(), r[1].as_ref().unwrap().as_f64().unwrap())
             })
@@ -501,20 +586,67 @@ mod tests {
         let other = Design::Lhs { n: 50, seed: 43, axes: axes.clone() };
         assert_ne!(lhs.expand(), other.expand());
         // Each of the 50 strata of `u` holds exactly one point.
-        let mut strata: Vec<usize> = lhs
-            .expand()
-            .rows
-            .iter()
-            .map(|r| (r[0].as_ref().unwrap().as_f64().unwrap() * 50.0).floor() as usize)
+        let b = lhs.expand();
+        let mut strata: Vec<usize> = (0..50)
+            .map(|i| (b.row(i)[0].as_ref().unwrap().as_f64().unwrap() * 50.0).floor() as usize)
             .collect();
         strata.sort_unstable();
         assert_eq!(strata, (0..50).collect::<Vec<_>>());
         let rnd = Design::Random { n: 20, seed: 1, axes };
-        let rows = rnd.expand().rows;
-        assert_eq!(rows, rnd.expand().rows);
+        let rows: Vec<_> = (0..20).map(|i| rnd.expand().row(i)).collect();
         for r in &rows {
             let k = r[1].as_ref().unwrap().as_f64().unwrap();
             assert!((1e9..1e11).contains(&k), "{k}");
+        }
+    }
+
+    /// The rows as the eager expansion of the first gearsim release drew them: sequential draws
+    /// of one SplitMix64 stream. The lazy rows must be these, bit for bit.
+    fn eager(d: &Design) -> Vec<Vec<Option<Value>>> {
+        match d {
+            Design::Random { n, seed, axes } => {
+                let mut rng = SplitMix64(*seed);
+                (0..*n)
+                    .map(|_| axes.iter().map(|a| Some(a.dist.quantile(rng.next_f64()))).collect())
+                    .collect()
+            }
+            Design::Lhs { n, seed, axes } => {
+                let mut rng = Rng::new(*seed);
+                let cols: Vec<Vec<Value>> = axes
+                    .iter()
+                    .map(|a| {
+                        let perm = rng.permutation(*n);
+                        perm.iter()
+                            .map(|&s| a.dist.quantile((f64::from(s) + rng.next_f64()) / *n as f64))
+                            .collect()
+                    })
+                    .collect();
+                (0..*n).map(|i| cols.iter().map(|c| Some(c[i].clone())).collect()).collect()
+            }
+            _ => unreachable!(),
+        }
+    }
+
+    #[test]
+    fn lazy_rows_are_the_sequential_draws() {
+        let mut rng = SplitMix64(99);
+        for k in 0..1000 {
+            assert_eq!(draw_at(99, k), rng.next_u64(), "draw {k}");
+        }
+        let axes = vec![
+            AxisDist { name: "u".into(), dist: Dist::Uniform([0.0, 1.0]) },
+            AxisDist { name: "n".into(), dist: Dist::Normal([0.0, 2.0]) },
+            AxisDist { name: "i".into(), dist: Dist::Int([-5, 5]) },
+        ];
+        for d in [
+            Design::Random { n: 37, seed: 5, axes: axes.clone() },
+            Design::Lhs { n: 37, seed: 5, axes: axes.clone() },
+            Design::Lhs { n: 1, seed: 8, axes },
+        ] {
+            let b = d.expand();
+            let want = eager(&d);
+            let got: Vec<_> = (0..d.len()).map(|i| b.row(i)).collect();
+            assert_eq!(format!("{got:?}"), format!("{want:?}"), "{d:?}");
         }
     }
 

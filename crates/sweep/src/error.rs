@@ -191,6 +191,9 @@ pub enum SweepError {
         /// What to do.
         advice: String,
     },
+    /// The cases need more memory than the machine (or `[run] memory_limit_gb`) allows.
+    #[error(transparent)]
+    Memory(#[from] crate::memory::MemoryError),
     /// A case could not be resolved from the spec (cannot happen after validation).
     #[error("case {index}: {message}")]
     Case {

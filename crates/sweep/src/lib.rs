@@ -29,6 +29,7 @@ pub mod error;
 pub mod exec;
 pub mod fault;
 pub mod hash;
+pub mod memory;
 pub mod merge;
 pub mod runner;
 pub mod spec;

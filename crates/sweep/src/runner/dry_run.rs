@@ -1,5 +1,6 @@
-//! `--dry-run`: the case count, the first cases and a run-time estimate from a short
-//! calibration run of the shard's first case; writes nothing.
+//! `--dry-run`: the case count, the first cases, a run-time estimate from a short calibration
+//! run of the shard's first case, and the memory a case needs; writes nothing. Nothing here
+//! walks the whole case list: a 1e8-case spec answers in seconds, in constant memory.
 
 use std::time::Instant;
 
@@ -8,7 +9,12 @@ use rayon::prelude::*;
 use super::Shard;
 use crate::error::SweepError;
 use crate::exec::{Outcome, Scratch, execute};
+use crate::memory::{self, CaseMemory, MemoryError};
 use crate::spec::Sweep;
+
+/// Most cases whose step counts are summed exactly; above, a sample of this many spread over
+/// the shard gives the mean.
+const STEP_SAMPLE: u64 = 10_000;
 
 /// What `--dry-run` shows.
 #[derive(Debug, Clone)]
@@ -19,12 +25,51 @@ pub struct DryRun {
     pub selected: u64,
     /// The first cases of the shard: index, id, `axis=value` list.
     pub first: Vec<(u64, String, String)>,
-    /// Solver speed measured on a shortened first case \[steps/s\].
+    /// Solver speed measured on a shortened first case, steps/s.
     pub steps_per_s: f64,
     /// Integration steps of the shard's cases.
     pub total_steps: f64,
-    /// Estimated wall time of the shard on `threads` workers \[s\].
+    /// `Some(n)`: the step count is extrapolated from `n` cases spread over the shard (the
+    /// spec's axes change the run length); `None`: exact.
+    pub steps_sampled: Option<u64>,
+    /// Estimated wall time of the shard on `threads` workers, s.
     pub estimate_s: f64,
+    /// Cases checked before running, and the largest memory estimate among them.
+    pub checked: Option<(u64, (u64, CaseMemory))>,
+    /// The memory the shard may use, and where the figure comes from.
+    pub memory_limit: Option<(u64, String)>,
+    /// Whether `threads` workers fit in it.
+    pub memory_verdict: Result<(), MemoryError>,
+}
+
+/// Number of cases of `shard` among `total`.
+pub fn shard_len(shard: Shard, total: u64) -> u64 {
+    let (i, n) = (u64::from(shard.index), u64::from(shard.count));
+    if total > i { (total - 1 - i) / n + 1 } else { 0 }
+}
+
+/// The shard's `k`-th case.
+fn shard_case(shard: Shard, k: u64) -> u64 {
+    u64::from(shard.index) + k * u64::from(shard.count)
+}
+
+/// Integration steps of the shard's cases: exact when no axis changes `sim.*` (every case then
+/// runs as long as the base) or the shard is small, else the mean of a spread sample.
+fn steps(sweep: &Sweep, shard: Shard, selected: u64) -> (f64, Option<u64>) {
+    let count = |cfg: &gearsim_core::ModelConfig| (cfg.sim.t_end_s / cfg.sim.dt_s).round();
+    let sim_axes = sweep.spec.axes.iter().any(|a| a.paths.iter().any(|p| p.starts_with("sim.")));
+    if !sim_axes {
+        return (count(&sweep.spec.base) * selected as f64, None);
+    }
+    let n = selected.min(STEP_SAMPLE);
+    let ks: Vec<u64> =
+        (0..n).map(|j| if n > 1 { j * (selected - 1) / (n - 1) } else { 0 }).collect();
+    let sum: f64 = ks
+        .par_iter()
+        .map(|&k| sweep.case(shard_case(shard, k)).map(|c| count(&c.config)).unwrap_or(0.0))
+        .sum();
+    let mean = sum / n.max(1) as f64;
+    (mean * selected as f64, (n < selected).then_some(n))
 }
 
 /// Calibrates on a short run of the shard's first case and estimates the run time.
@@ -34,19 +79,17 @@ pub fn dry_run(
     threads: usize,
     show: usize,
 ) -> Result<DryRun, SweepError> {
-    let selected: Vec<u64> = (0..sweep.plan.len()).filter(|&i| shard.contains(i)).collect();
+    let selected = shard_len(shard, sweep.plan.len());
     let mut first = Vec::new();
-    for &i in selected.iter().take(show) {
+    for k in 0..selected.min(show as u64) {
+        let i = shard_case(shard, k);
         let c = sweep.case(i).map_err(|message| SweepError::Case { index: i, message })?;
         first.push((i, c.id, sweep.describe(&c.params)));
     }
-    let step_count = |cfg: &gearsim_core::ModelConfig| (cfg.sim.t_end_s / cfg.sim.dt_s).round();
-    let total_steps: f64 = selected
-        .par_iter()
-        .map(|&i| sweep.case(i).map(|c| step_count(&c.config)).unwrap_or(0.0))
-        .sum();
+    let (total_steps, steps_sampled) = steps(sweep, shard, selected);
     let mut steps_per_s = f64::NAN;
-    if let Some(&i) = selected.first() {
+    if selected > 0 {
+        let i = shard_case(shard, 0);
         let mut cfg =
             sweep.case(i).map_err(|message| SweepError::Case { index: i, message })?.config;
         // About 100 000 steps (0.2 s of wall time at the paper preset's speed), on whole samples.
@@ -66,17 +109,26 @@ pub fn dry_run(
         );
         let wall = t0.elapsed().as_secs_f64();
         if matches!(out, Outcome::Ok { .. }) {
-            steps_per_s = step_count(&cfg) / wall.max(1e-9);
+            steps_per_s = (cfg.sim.t_end_s / cfg.sim.dt_s).round() / wall.max(1e-9);
         }
     }
-    let workers = threads.clamp(1, selected.len().max(1)) as f64;
-    let estimate_s = total_steps / steps_per_s / workers;
+    let workers = threads.clamp(1, selected.max(1) as usize);
+    let estimate_s = total_steps / steps_per_s / workers as f64;
+    let memory_limit = memory::limit(sweep.run.memory_limit_gb);
+    let memory_verdict = match sweep.checked {
+        Some((_, (case, largest))) => memory::check(largest, case, workers, memory_limit.clone()),
+        None => Ok(()),
+    };
     Ok(DryRun {
         total: sweep.plan.len(),
-        selected: selected.len() as u64,
+        selected,
         first,
         steps_per_s,
         total_steps,
+        steps_sampled,
         estimate_s,
+        checked: sweep.checked,
+        memory_limit,
+        memory_verdict,
     })
 }

@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 
-pub use dry_run::{DryRun, dry_run};
+pub use dry_run::{DryRun, dry_run, shard_len};
 
 use crate::dataset::manifest::{RunRecord, ShardManifest, now_unix};
 use crate::dataset::{self, CaseRow, DatasetDir, Divergence, Layout, Status, WaveRow};
@@ -211,7 +211,17 @@ pub fn run(
     if !(1..=MAX_THREADS).contains(&threads) {
         return Err(SweepError::Threads { requested: threads, max: MAX_THREADS });
     }
-    // The pool first: a failure to start it must leave nothing written.
+    // Memory next, then the pool: a case too large or a pool that cannot start must leave
+    // nothing written.
+    if let Some((_, (case, largest))) = sweep.checked {
+        let workers = threads.min(shard_len(opts.shard, sweep.plan.len()).max(1) as usize);
+        crate::memory::check(
+            largest,
+            case,
+            workers,
+            crate::memory::limit(sweep.run.memory_limit_gb),
+        )?;
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .thread_name(|i| format!("sweep-worker-{i}"))

@@ -154,10 +154,22 @@ fn invalid_base(
         return cx.err(Some(f.span.clone()), &f.field, format!("the base model is invalid: {e}"));
     }
     let table = field.split('.').next().unwrap_or("");
+    let in_table = |f: &&Fixed| {
+        !table.is_empty() && f.paths.iter().any(|p| p.split('.').next() == Some(table))
+    };
+    // The key the message names (`[0, t_end_s)`), else the table's last key.
+    let msg = e.to_string();
+    let named = |f: &&Fixed| {
+        f.paths
+            .iter()
+            .any(|p| p.rsplit('.').next().is_some_and(|k| !k.is_empty() && msg.contains(k)))
+    };
     let same_table = fixed
         .iter()
         .rev()
-        .find(|f| f.paths.iter().any(|p| p.split('.').next() == Some(table)) && !table.is_empty());
+        .filter(in_table)
+        .find(named)
+        .or_else(|| fixed.iter().rev().find(in_table));
     match same_table {
         Some(f) => cx.err(
             Some(f.span.clone()),

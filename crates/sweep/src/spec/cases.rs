@@ -90,49 +90,119 @@ impl Sweep {
         if parts.is_empty() { "base".into() } else { parts.join(", ") }
     }
 
-    /// Why case `i` is invalid: the axis concerned (if one) and the message; `None` if valid.
-    fn check_case(&self, i: u64) -> Option<(Option<usize>, String, CaseParams)> {
+    /// Case `i`'s memory estimate, or why it is invalid: the axis concerned (if one) and the
+    /// message.
+    fn check_case(
+        &self,
+        i: u64,
+        waveform_samples: u64,
+    ) -> Result<(u64, crate::memory::CaseMemory), (Option<usize>, String, CaseParams)> {
         let params = self.plan.case(i);
-        match self.try_config(&params) {
-            Err((axis, msg)) => Some((axis, msg, params)),
-            Ok(cfg) => match Model::new(&cfg) {
-                Ok(_) => None,
-                Err(e) => {
-                    let field = config_error_field(&e).unwrap_or("").to_string();
-                    let axis = self.spec.axes.iter().enumerate().position(|(k, a)| {
-                        params.values[k].is_some() && a.paths.iter().any(|p| path_covers(p, &field))
-                    });
-                    Some((axis, e.to_string(), params))
-                }
-            },
+        let cfg = match self.try_config(&params) {
+            Err((axis, msg)) => return Err((axis, msg, params)),
+            Ok(cfg) => cfg,
+        };
+        match Model::new(&cfg) {
+            Ok((model, _)) => {
+                Ok((i, crate::memory::CaseMemory::of(&model, &cfg, waveform_samples)))
+            }
+            Err(e) => {
+                let field = config_error_field(&e).unwrap_or("").to_string();
+                let axis = self.spec.axes.iter().enumerate().position(|(k, a)| {
+                    params.values[k].is_some() && a.paths.iter().any(|p| path_covers(p, &field))
+                });
+                Err((axis, e.to_string(), params))
+            }
         }
     }
 }
 
-/// Checks that every case builds a valid model (in parallel); the first invalid case is an
-/// error at the axis that made it invalid (or at the first design block).
+/// Specs of up to this many cases have every case checked before anything runs.
+pub const VALIDATE_ALL: u64 = 100_000;
+/// Cases spread evenly over a larger spec that are checked, besides every axis value.
+const VALIDATE_SPREAD: u64 = 10_000;
+/// Most values of one axis checked in a larger spec (spread evenly over the axis).
+const VALIDATE_PER_AXIS: usize = 10_000;
+
+/// The cases checked before running: all of a spec of up to [`VALIDATE_ALL`] cases; of a
+/// larger one, a case for every value of every axis (up to [`VALIDATE_PER_AXIS`] per axis,
+/// the other blocks at their first row) and [`VALIDATE_SPREAD`] cases spread over the list.
+pub fn validation_sample(plan: &crate::design::Plan) -> Vec<u64> {
+    let n = plan.len();
+    if n <= VALIDATE_ALL {
+        return (0..n).collect();
+    }
+    let mut out: Vec<u64> =
+        (0..VALIDATE_SPREAD).map(|k| k * (n - 1) / (VALIDATE_SPREAD - 1)).collect();
+    let mut rows = vec![0usize; plan.blocks.len()];
+    for (b, block) in plan.blocks.iter().enumerate() {
+        let len = block.len();
+        let step = len.div_ceil(VALIDATE_PER_AXIS * block.axes.len().max(1)).max(1);
+        // Rows of a grid cycle the last axis fastest: a run of consecutive rows shows every
+        // value of the last axes, a stride the first ones. Both, evenly.
+        for r in (0..len).step_by(step).chain(0..len.min(VALIDATE_PER_AXIS)) {
+            rows[b] = r;
+            out.push(plan.index_of(&rows, 0));
+        }
+        rows[b] = 0;
+    }
+    out.sort_unstable();
+    out.dedup();
+    out
+}
+
+/// A valid case and its memory estimate.
+type Memory = (u64, crate::memory::CaseMemory);
+/// An invalid case: its index, the axis to blame, the message, its parameters.
+type Invalid = (u64, Option<usize>, String, CaseParams);
+
+/// The result of checking cases: the largest memory estimate among them.
+pub(crate) struct Checked {
+    pub checked: u64,
+    pub largest: (u64, crate::memory::CaseMemory),
+}
+
+/// Checks that the sampled cases build valid models (in parallel); the first invalid case is
+/// an error at the axis that made it invalid (or at the first design block).
 pub(crate) fn validate(
     cx: &Cx<'_>,
     sweep: &Sweep,
     axis_spans: &[(Range<usize>, String)],
     first_block: Option<Range<usize>>,
-) -> Result<(), SpecError> {
-    let bad = (0..sweep.plan.len())
-        .into_par_iter()
-        .find_map_first(|i| sweep.check_case(i).map(|(a, m, p)| (i, a, m, p)));
-    let Some((i, axis, msg, params)) = bad else { return Ok(()) };
-    let desc = sweep.describe(&params);
-    Err(match axis {
-        Some(k) => {
-            let v = params.values[k].as_ref().map_or("(base)".into(), |v| v.to_string());
-            cx.err(
-                Some(axis_spans[k].0.clone()),
-                &axis_spans[k].1,
-                format!("value {v} (case {i}: {desc}) is invalid: {msg}"),
-            )
+) -> Result<Checked, SpecError> {
+    let sample = validation_sample(&sweep.plan);
+    let waves = sweep.spec.waveforms.as_ref().map_or(0, |w| w.count() as u64);
+    let results: Vec<Result<Memory, Invalid>> = sample
+        .par_iter()
+        .map(|&i| sweep.check_case(i, waves).map_err(|(a, m, p)| (i, a, m, p)))
+        .collect();
+    let mut largest = (0, crate::memory::CaseMemory::default());
+    for r in results {
+        match r {
+            Ok((i, m)) if m.bytes > largest.1.bytes => largest = (i, m),
+            Ok(_) => {}
+            Err((i, axis, msg, params)) => {
+                let desc = sweep.describe(&params);
+                return Err(match axis {
+                    Some(k) => {
+                        let v =
+                            params.values[k].as_ref().map_or("(base)".into(), |v| v.to_string());
+                        cx.err(
+                            Some(axis_spans[k].0.clone()),
+                            &axis_spans[k].1,
+                            format!("value {v} (case {i}: {desc}) is invalid: {msg}"),
+                        )
+                    }
+                    None => cx.err(
+                        first_block,
+                        "design",
+                        format!("case {i} ({desc}) is invalid: {msg}"),
+                    ),
+                });
+            }
         }
-        None => cx.err(first_block, "design", format!("case {i} ({desc}) is invalid: {msg}")),
-    })
+    }
+    Ok(Checked { checked: sample.len() as u64, largest })
 }
 
 /// Warnings the cases add beyond the base model's (deduplicated by field), from up to 1000

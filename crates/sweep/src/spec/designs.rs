@@ -28,6 +28,7 @@ pub(crate) struct AxisReg {
 pub(crate) struct Designs {
     pub axes: Vec<AxisReg>,
     pub blocks: Vec<(Design, Range<usize>)>,
+    pub warnings: Vec<super::SpecWarning>,
 }
 
 /// The axis registry while blocks are read.
@@ -36,6 +37,7 @@ struct Registry<'a, 'c> {
     base: &'a serde_json::Value,
     fixed: &'a [Fixed],
     axes: Vec<AxisReg>,
+    warnings: Vec<super::SpecWarning>,
 }
 
 impl Registry<'_, '_> {
@@ -104,9 +106,11 @@ pub(crate) fn resolve(
     fixed: &[Fixed],
     master_seed: u64,
 ) -> Result<Designs, SpecError> {
-    let mut reg = Registry { cx, base, fixed, axes: Vec::new() };
+    let mut reg = Registry { cx, base, fixed, axes: Vec::new(), warnings: Vec::new() };
     let mut blocks = Vec::new();
-    let Some(node) = node else { return Ok(Designs { axes: reg.axes, blocks }) };
+    let Some(node) = node else {
+        return Ok(Designs { axes: reg.axes, blocks, warnings: reg.warnings });
+    };
     let items = match node.get_ref() {
         DeValue::Array(a) => a,
         DeValue::Table(_) => {
@@ -168,7 +172,7 @@ pub(crate) fn resolve(
         };
         blocks.push((design, d.span()));
     }
-    Ok(Designs { axes: reg.axes, blocks })
+    Ok(Designs { axes: reg.axes, blocks, warnings: reg.warnings })
 }
 
 /// A design's `axes` table: required and non-empty.
@@ -257,10 +261,20 @@ fn grid_or_zip(
                 x.coerce(ty).map_err(|e| cx.at(v, &field, format!("item {}: {e}", i + 1)))
             })
             .collect::<Result<Vec<_>, _>>()?;
-        if !zip
-            && !allow_duplicates
-            && let Some((j, i)) = first_duplicate(vals.iter().map(key))
+        let dup = if zip { None } else { first_duplicate(vals.iter().map(key)) };
+        if let Some((j, i)) = dup
+            && allow_duplicates
         {
+            let line = cx.line(&v.span());
+            reg.warnings.push(super::SpecWarning::new(
+                "duplicate-values",
+                format!(
+                    "`{field}` (line {line}): item {} repeats item {}: duplicate cases",
+                    j + 1,
+                    i + 1
+                ),
+            ));
+        } else if let Some((j, i)) = dup {
             return Err(cx.at(
                 v,
                 &field,
@@ -288,7 +302,20 @@ fn grid_or_zip(
         ));
     }
     let rows = (0..lens[0]).map(|i| list.iter().map(|a| key(&a.values[i])).collect::<Vec<_>>());
-    if !allow_duplicates && let Some((j, i)) = first_duplicate(rows) {
+    let dup = first_duplicate(rows);
+    if let Some((j, i)) = dup
+        && allow_duplicates
+    {
+        reg.warnings.push(super::SpecWarning::new(
+            "duplicate-values",
+            format!(
+                "`design.{b}.axes` (line {}): row {} repeats row {}: duplicate cases",
+                cx.line(&anode.span()),
+                j + 1,
+                i + 1
+            ),
+        ));
+    } else if let Some((j, i)) = dup {
         return Err(cx.at(
             anode,
             &format!("design.{b}.axes"),
@@ -355,7 +382,20 @@ fn list(
         rows.push(out);
     }
     let keys = rows.iter().map(|r| r.iter().map(|v| v.as_ref().map(key)).collect::<Vec<_>>());
-    if !allow_duplicates && let Some((j, i)) = first_duplicate(keys) {
+    let dup = first_duplicate(keys);
+    if let Some((j, i)) = dup
+        && allow_duplicates
+    {
+        reg.warnings.push(super::SpecWarning::new(
+            "duplicate-values",
+            format!(
+                "`{cf}.{j}` (line {}): case {} repeats case {}: duplicate cases",
+                cx.line(&items[j].span()),
+                j + 1,
+                i + 1
+            ),
+        ));
+    } else if let Some((j, i)) = dup {
         return Err(cx.at(
             &items[j],
             &format!("{cf}.{j}"),

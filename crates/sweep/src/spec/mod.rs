@@ -73,8 +73,11 @@ impl std::fmt::Display for SpecWarning {
 }
 
 /// Warning codes of the sweep itself (beside the model's), with what they mean.
-pub const SWEEP_WARNING_CODES: &[(&str, &str)] =
-    &[("no-feature-columns", "no signal of the base model matches `features.signals`")];
+pub const SWEEP_WARNING_CODES: &[(&str, &str)] = &[
+    ("no-feature-columns", "no signal of the base model matches `features.signals`"),
+    ("partial-validation", "a spec too large to check every case before running"),
+    ("duplicate-values", "an axis or list repeats a value (with `allow_duplicates = true`)"),
+];
 
 /// The canonical, resolved spec.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -123,6 +126,9 @@ pub struct Sweep {
     pub feature_columns: Vec<(String, String)>,
     /// Warnings about the base model and the cases (deduplicated).
     pub warnings: Vec<SpecWarning>,
+    /// Cases checked before running (all of them up to `cases::VALIDATE_ALL`), and the largest
+    /// memory estimate among them `(case, estimate)`; `None` for a sweep read from a dataset.
+    pub checked: Option<(u64, (u64, crate::memory::CaseMemory))>,
     base_json: serde_json::Value,
 }
 
@@ -184,6 +190,7 @@ impl Sweep {
             .transpose()?;
         let run = run::run(&cx, node("run"))?;
         let d = designs::resolve(&cx, node("design"), &base.json, &base.fixed, top.master_seed)?;
+        warnings.extend(d.warnings.iter().cloned());
         let mut total: u64 = u64::from(top.repeats);
         for (b, span) in &d.blocks {
             total =
@@ -211,7 +218,18 @@ impl Sweep {
         };
         let mut sweep = Sweep::assemble(spec, run, base.json, feature_cols, warnings);
         let spans: Vec<_> = d.axes.iter().map(|a| (a.span.clone(), a.field.clone())).collect();
-        cases::validate(&cx, &sweep, &spans, d.blocks.first().map(|b| b.1.clone()))?;
+        let checked = cases::validate(&cx, &sweep, &spans, d.blocks.first().map(|b| b.1.clone()))?;
+        if checked.checked < sweep.plan.len() {
+            sweep.warnings.push(SpecWarning::new(
+                "partial-validation",
+                format!(
+                    "{} of the {} cases were checked before running (every value of every axis, and cases spread over the list); the others are checked as they run: an invalid one becomes a `failed` row",
+                    checked.checked,
+                    sweep.plan.len()
+                ),
+            ));
+        }
+        sweep.checked = Some((checked.checked, checked.largest));
         let base_fields: Vec<String> = base.warnings.iter().map(|w| w.field.clone()).collect();
         sweep.warnings.extend(cases::case_warnings(&sweep, &base_fields));
         Ok(sweep)
@@ -229,7 +247,17 @@ impl Sweep {
         let hash = spec_hash(&spec);
         let names: Vec<String> = spec.axes.iter().map(|a| a.name.clone()).collect();
         let plan = Plan::new(&spec.designs, &names, spec.repeats, spec.master_seed);
-        Sweep { spec, run, canonical_json, hash, plan, feature_columns, warnings, base_json }
+        Sweep {
+            spec,
+            run,
+            canonical_json,
+            hash,
+            plan,
+            feature_columns,
+            warnings,
+            checked: None,
+            base_json,
+        }
     }
 
     /// Rebuilds a sweep from its canonical JSON (as stored in a dataset's parts).

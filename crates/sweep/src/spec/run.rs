@@ -97,7 +97,14 @@ pub(crate) fn run(cx: &Cx<'_>, node: Option<&Node<'_>>) -> Result<RunSettings, S
         cx,
         t,
         "run",
-        &["case_timeout_s", "row_group_cases", "rows_per_part", "part_interval_s"],
+        &[
+            "case_timeout_s",
+            "row_group_cases",
+            "rows_per_part",
+            "part_interval_s",
+            "allow_warnings",
+            "memory_limit_gb",
+        ],
     )?;
     let positive = |key: &str, v: &Node<'_>| -> Result<f64, SpecError> {
         let f = format!("run.{key}");
@@ -105,7 +112,8 @@ pub(crate) fn run(cx: &Cx<'_>, node: Option<&Node<'_>>) -> Result<RunSettings, S
         if x > 0.0 {
             Ok(x)
         } else {
-            Err(cx.at(v, &f, format!("{x}: must be a number of seconds > 0")))
+            let unit = if key.ends_with("_gb") { "gigabytes" } else { "seconds" };
+            Err(cx.at(v, &f, format!("{x}: must be a number of {unit} > 0")))
         }
     };
     for (k, v) in t.iter() {

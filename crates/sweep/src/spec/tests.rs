@@ -151,3 +151,152 @@ fn model_file_relative_to_the_spec_and_generators() {
     assert!(e.to_string().starts_with("s.toml:2:9: `base.model`: cannot read"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Issue 13: every bad value names its field and what is allowed.
+#[test]
+fn every_bad_value_names_its_field() {
+    let grid = |axes: &str| format!("{HEAD}[[design]]\nkind = \"grid\"\n{axes}");
+    let cases: Vec<(&str, String, Vec<&str>)> = vec![
+        (
+            "negative seed",
+            HEAD.replace("master_seed = 3", "master_seed = -1"),
+            vec!["`master_seed`", "0..="],
+        ),
+        (
+            "seed beyond 64 bits",
+            HEAD.replace("master_seed = 3", "master_seed = 99999999999999999999"),
+            vec!["`master_seed`", "out of range"],
+        ),
+        ("fractional repeats", format!("repeats = 2.5\n{HEAD}"), vec!["`repeats`", "whole number"]),
+        (
+            "[design] instead of [[design]]",
+            format!("{HEAD}[design]\nkind = \"grid\"\naxes.gap_m = [1e-5]\n"),
+            vec!["`design`", "[[design]]"],
+        ),
+        (
+            "stray key in an axis table",
+            grid("axes.gap_m = { linspace = [1e-5, 2e-5, 3], bogus = 1 }\n"),
+            vec!["design.0.axes.gap_m", "bogus"],
+        ),
+        (
+            "integer range that overflows",
+            grid("axes.defect_tooth = { range = [-9223372036854775808, 9223372036854775807] }\n"),
+            vec!["design.0.axes.defect_tooth.range", "more than"],
+        ),
+        (
+            "float range that overflows",
+            grid("axes.gap_m = { range = [0.0, 1e300, 1e-300] }\n"),
+            vec!["design.0.axes.gap_m.range", "more than"],
+        ),
+        (
+            "wrong type in [run]",
+            format!("{HEAD}[run]\nrows_per_part = -1\n"),
+            vec!["`run.rows_per_part`"],
+        ),
+        (
+            "string in [run]",
+            format!("{HEAD}[run]\ncase_timeout_s = \"10\"\n"),
+            vec!["`run.case_timeout_s`", "expected a number"],
+        ),
+        (
+            "NaN in [sim]",
+            HEAD.replace("t_end_s = 0.02", "t_end_s = nan"),
+            vec!["`sim.t_end_s`", "NaN", "finite"],
+        ),
+        (
+            "inf in [base] set",
+            HEAD.replace(
+                "preset = \"paper\"",
+                "preset = \"paper\"\nset = { \"meshes.0.gap_m\" = inf }",
+            ),
+            vec!["`base.set.meshes.0.gap_m`", "inf", "finite"],
+        ),
+        (
+            "NaN in an axis",
+            grid("axes.gap_m = [1e-5, nan]\n"),
+            vec!["`design.0.axes.gap_m.1`", "NaN"],
+        ),
+        (
+            "-inf in a distribution",
+            format!(
+                "{HEAD}[[design]]\nkind = \"random\"\nn = 2\naxes.gap_m = {{ uniform = [1e-5, -inf] }}\n"
+            ),
+            vec!["design.0.axes.gap_m.uniform", "inf"],
+        ),
+        (
+            "axis also fixed in [base] set",
+            HEAD.replace(
+                "preset = \"paper\"",
+                "preset = \"paper\"\nset = { \"meshes.0.gap_m\" = 3e-5 }",
+            ) + "[[design]]\nkind = \"grid\"\naxes.gap_m = [1e-5, 2e-5]\n",
+            vec!["`design.0.axes.gap_m`", "base.set.meshes.0.gap_m", "conflict"],
+        ),
+        (
+            "duplicate values in an axis",
+            grid("axes.gap_m = [1e-5, 2e-5, 1e-5]\n"),
+            vec!["`design.0.axes.gap_m`", "item 3 (1e-5) repeats item 1", "allow_duplicates"],
+        ),
+        (
+            "typo in [features] signals",
+            format!("{HEAD}[features]\nsignals = [\"mesh1_forse\"]\n"),
+            vec!["`features.signals.0`", "`mesh1_forse` matches no signal", "mesh1_force"],
+        ),
+        (
+            "short t_end_s without steady_start_s",
+            HEAD.replace("t_end_s = 0.02\nsteady_start_s = 0.01\n", "t_end_s = 0.02\n"),
+            vec!["t.toml:5:", "`sim.t_end_s`", "steady_start_s"],
+        ),
+        (
+            "unknown warning code",
+            format!("{HEAD}[run]\nallow_warnings = [\"base-pitch-mismach\"]\n"),
+            vec!["`run.allow_warnings.0`", "base-pitch-mismatch"],
+        ),
+        (
+            "memory limit of zero",
+            format!("{HEAD}[run]\nmemory_limit_gb = 0\n"),
+            vec!["`run.memory_limit_gb`", "gigabytes > 0"],
+        ),
+    ];
+    let mut failures = Vec::new();
+    for (what, text, want) in &cases {
+        match parse(text) {
+            Ok(_) => failures.push(format!("{what}: accepted")),
+            Err(e) => {
+                let e = e.to_string();
+                for w in want {
+                    if !e.contains(w) {
+                        failures.push(format!("{what}: expected `{w}` in: {e}"));
+                    }
+                }
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// Duplicate values are allowed, with a warning, under `allow_duplicates = true`; a known
+/// warning is silenced by `[run] allow_warnings` and by the CLI's list.
+#[test]
+fn allow_duplicates_and_allow_warnings() {
+    let text = format!(
+        "{HEAD}[[design]]\nkind = \"grid\"\nallow_duplicates = true\naxes.gap_m = [1e-5, 2e-5, 1e-5]\n"
+    );
+    let s = parse(&text).unwrap();
+    assert_eq!(s.plan.len(), 3);
+    assert!(s.warnings.iter().any(|w| w.code == "duplicate-values"), "{:?}", s.warnings);
+    let codes = |s: &Sweep, also: &[String]| -> Vec<String> {
+        s.shown_warnings(also).map(|w| w.code.clone()).collect()
+    };
+    // The paper preset's gears do not share a base pitch: a known warning.
+    assert!(codes(&s, &[]).contains(&"base-pitch-mismatch".to_string()));
+    assert!(!codes(&s, &["base-pitch-mismatch".into()]).contains(&"base-pitch-mismatch".into()));
+    let quiet = parse(&format!(
+        "{text}[run]\nallow_warnings = [\"base-pitch-mismatch\", \"duplicate-values\"]\n"
+    ))
+    .unwrap();
+    assert!(
+        codes(&quiet, &[]).iter().all(|c| c != "base-pitch-mismatch" && c != "duplicate-values")
+    );
+    // Silencing is not part of the spec's identity.
+    assert_eq!(quiet.hash, s.hash);
+}
