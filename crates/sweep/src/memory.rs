@@ -5,8 +5,8 @@
 //! The estimate follows how a case holds its data (`gearsim_core::case::run_case_with`): every
 //! signal sampled from t = 0 at `output_rate_hz` into one `f64` column each (plus the time
 //! column), the feature extractor's scratch over the steady window of one signal at a time,
-//! and the waveform window. It is an estimate of the dominant terms, checked against the peak
-//! RSS of real runs (`memory_estimate_bounds_the_measured_peak` in the tests).
+//! and the waveform window. It is an estimate of the dominant terms (the solver's own state is
+//! small beside them), not a bound.
 
 use gearsim_core::{Model, ModelConfig};
 

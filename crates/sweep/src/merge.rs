@@ -135,23 +135,32 @@ impl Sink<'_> {
         Ok(())
     }
 
+    /// Digests `batch` and, when compacting, writes it, closing a file at exactly
+    /// `rows_per_file` rows (a batch may be split across files).
     fn add(&mut self, batch: &RecordBatch) -> Result<(), SweepError> {
         self.digest.add(batch);
-        let Some(out) = self.out.as_mut() else { return Ok(()) };
-        if self.writer.is_none() {
-            let path = out.dir.join(part_name(MERGED_LABEL, out.seq));
-            out.seq += 1;
-            self.writer = Some(PartWriter::create(
-                &path,
-                self.schema.clone(),
-                out.kv.clone(),
-                out.row_group,
-            )?);
-        }
-        let w = self.writer.as_mut().expect("writer");
-        w.write(batch)?;
-        if w.rows() >= out.rows_per_file as u64 {
-            self.close()?;
+        let mut off = 0;
+        while off < batch.num_rows() {
+            let Some(out) = self.out.as_mut() else { return Ok(()) };
+            let per_file = out.rows_per_file.max(1) as u64;
+            if self.writer.is_none() {
+                let path = out.dir.join(part_name(MERGED_LABEL, out.seq));
+                out.seq += 1;
+                self.writer = Some(PartWriter::create(
+                    &path,
+                    self.schema.clone(),
+                    out.kv.clone(),
+                    out.row_group,
+                )?);
+            }
+            let w = self.writer.as_mut().expect("writer");
+            let room = per_file.saturating_sub(w.rows()).max(1) as usize;
+            let n = room.min(batch.num_rows() - off);
+            w.write(&batch.slice(off, n))?;
+            off += n;
+            if w.rows() >= per_file {
+                self.close()?;
+            }
         }
         Ok(())
     }
