@@ -71,7 +71,8 @@ fn simulate_out_writes_signals_features_config_and_plots() {
         feature_columns(&model, &FeatureExtractor::new(FeatureSettings::default()).unwrap());
     assert_eq!(names, expected.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>());
     assert!(cols.iter().all(|c| c.len() == 1));
-    let rms = names.iter().position(|n| n == "gear1_alpha__rms").unwrap();
+    // The default features are the measurable signals (the paper preset: the motor's).
+    let rms = names.iter().position(|n| n == "motor_torque__rms").unwrap();
     assert!(cols[rms][0] > 0.0);
 
     for fig in [

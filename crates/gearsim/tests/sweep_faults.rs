@@ -32,10 +32,18 @@ fn s(p: &Path) -> &str {
 }
 
 /// Copies a dataset directory (a template for one trial).
+/// Copies a dataset folder and its sibling `DIR.waveforms/` (when it has one).
 fn copy_dir(from: &Path, to: &Path) {
-    let _ = std::fs::remove_dir_all(to);
-    let st = Command::new("cp").args(["-a", s(from), s(to)]).status().unwrap();
-    assert!(st.success());
+    let sibling = |p: &Path| {
+        p.with_file_name(format!("{}.waveforms", p.file_name().unwrap().to_str().unwrap()))
+    };
+    for (a, b) in [(from.to_path_buf(), to.to_path_buf()), (sibling(from), sibling(to))] {
+        let _ = std::fs::remove_dir_all(&b);
+        if a.exists() {
+            let st = Command::new("cp").args(["-a", s(&a), s(&b)]).status().unwrap();
+            assert!(st.success());
+        }
+    }
 }
 
 /// Runs with `GEARSIM_FAULT` set; returns the exit code (None: killed by a signal).
