@@ -1,6 +1,6 @@
 //! Issue 13 end to end, on the real binary: many writers (shards started at the same instant
 //! into a new folder, a second writer of a shard, merge during a run), damaged files (a byte
-//! flipped at every 1 % of a part, across a journal), crashes at every step of compaction and
+//! flipped at every 1 % of a part and of a journal), crashes at every step of compaction and
 //! of `--retry-failed`, and huge or oversized specs refused or answered up front. Cases are tiny
 //! (0.02 s of simulated time) so that the whole file runs in about a minute on 2 cores.
 
@@ -209,7 +209,7 @@ fn a_byte_flipped_anywhere_in_a_part_or_a_journal_never_gives_exit_0_with_change
     let m = merge(&out, &[]);
     assert!(m.complete && m.values_digest == r.values_digest, "{m:?}");
 
-    // A journal (a run that died before closing its part): a flip at every 5 % of it, then
+    // A journal (a run that died before closing its part): a flip at every 1 % of it, then
     // --resume and merge give the reference values, or fail.
     let crashed = d.join("crashed");
     let code = with_fault(
@@ -220,8 +220,8 @@ fn a_byte_flipped_anywhere_in_a_part_or_a_journal_never_gives_exit_0_with_change
     let journal = crashed.join("cases").join(journals(&crashed).remove(0));
     let jlen = std::fs::metadata(&journal).unwrap().len() as usize;
     let (mut same, mut failed) = (0, 0);
-    for k in 0..20 {
-        let at = k * jlen / 20;
+    for k in 0..100 {
+        let at = k * jlen / 100;
         let trial = d.join("trial");
         copy_dir(&crashed, &trial);
         flip(&trial.join("cases").join(journal.file_name().unwrap()), at);
@@ -243,7 +243,7 @@ fn a_byte_flipped_anywhere_in_a_part_or_a_journal_never_gives_exit_0_with_change
         }
     }
     eprintln!(
-        "journal of {jlen} bytes, 20 flips: {same} resumed to the reference values, {failed} refused"
+        "journal of {jlen} bytes, 100 flips: {same} resumed to the reference values, {failed} refused"
     );
     assert!(same > 0, "a damaged record is dropped and its case rerun, not a failed resume");
     let _ = std::fs::remove_dir_all(&d);
