@@ -177,6 +177,20 @@ pub fn friction_force(mesh: &Mesh, fl: &FlankState, normal_n: f64, omega_a: f64)
     }
 }
 
+/// The mesh damper's share `share` \[N\] of a flank carrying `force` on side `sign`, clipped
+/// so that the flank's total load `sign force + share` never pulls.
+#[inline]
+pub fn damper_share(sign: f64, force: f64, share: f64) -> f64 {
+    if sign * (sign * force + share) < 0.0 { -sign * force } else { share }
+}
+
+/// A mesh's normal load along the line of action \[N\], drive flank positive: its contact
+/// forces plus the mesh damper's shares (the `mesh<i>_force` signal, the bearings' load).
+#[inline]
+pub fn normal_load(contacts: &[ContactState]) -> f64 {
+    contacts.iter().map(|c| c.sign * c.force + c.hub_n).sum()
+}
+
 /// Linearised stiffness of a pair in contact \[N/m\]: the two teeth's bending springs in
 /// series with the Hertz contact at penetration `delta` (`n K delta^(n-1) = n F / delta`).
 #[inline]

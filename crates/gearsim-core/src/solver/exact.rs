@@ -707,11 +707,7 @@ impl<'m> ExactSplit<'m> {
             let ct = &mut contacts[i];
             let share = if k_mesh > 0.0 { damper * pair_k[i] / k_mesh } else { 0.0 };
             // The flank's total load along its normal may not go below zero.
-            let d = if ct.sign * (ct.sign * ct.force + share) < 0.0 {
-                -ct.sign * ct.force
-            } else {
-                share
-            };
+            let d = contact::damper_share(ct.sign, ct.force, share);
             ct.hub_n = d;
             damper_sum += d;
             let fl = flanks[i].as_ref().expect("a flank per contact");

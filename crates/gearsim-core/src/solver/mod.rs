@@ -296,7 +296,7 @@ fn signal_value<V: StateView + ?Sized>(model: &Model, view: &V, source: Source) 
         Source::GearOmega(g) => gear_dof(g).1,
         Source::GearAlpha(g) => view.gear_alpha(g),
         Source::RotorOmega(r) => view.dof(model.rotors[r].chain, model.rotors[r].dof).1,
-        Source::MeshForce(m) => view.contacts(m).iter().map(|c| c.sign * c.force + c.hub_n).sum(),
+        Source::MeshForce(m) => contact::normal_load(view.contacts(m)),
         Source::MeshTe(m) => {
             let mesh = &model.meshes[m];
             let (a, b) = (&model.gears[mesh.driving], &model.gears[mesh.driven]);
@@ -426,7 +426,7 @@ impl HousingProbe {
     fn push(&mut self, view: &dyn Integrator) {
         crate::housing::bearing_forces(
             &self.meshes,
-            |m| view.contacts(m).iter().map(|c| c.sign * c.force + c.hub_n).sum(),
+            |m| contact::normal_load(view.contacts(m)),
             |m| view.contacts(m).iter().map(|c| c.friction_n).sum(),
             &mut self.along,
             &mut self.across,

@@ -309,11 +309,7 @@ impl<'m> Rk4<'m> {
             for i in 0..c.n {
                 let ct = &mut c.list[i];
                 let share = if k_mesh > 0.0 { damper * k[i] / k_mesh } else { 0.0 };
-                let d = if ct.sign * (ct.sign * ct.force + share) < 0.0 {
-                    -ct.sign * ct.force
-                } else {
-                    share
-                };
+                let d = contact::damper_share(ct.sign, ct.force, share);
                 ct.hub_n = d;
                 let fl = flanks[mi][i].as_ref().expect("a flank per contact");
                 ct.friction_n = contact::friction_force(mesh, fl, ct.force + ct.sign * d, omega_a);
