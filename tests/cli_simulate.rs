@@ -133,3 +133,27 @@ fn unknown_key_in_a_config_file_names_the_file_and_key() {
     assert!(err.contains("bad.toml") && err.contains("dtt_s"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn reproduce_runs_the_paper_sweep_specs_cases_and_writes_its_report() {
+    let out = std::env::temp_dir().join(format!("gearsim-reproduce-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let dir = out.to_str().expect("utf-8 temp path");
+    let (code, stdout, stderr) =
+        gearsim(&["reproduce", "paper", "--t-end", "0.1", "--out", dir, "--threads", "2"]);
+    assert_eq!(code, 0, "{stderr}");
+    let report = std::fs::read_to_string(out.join("report.md")).expect("report.md written");
+    assert_eq!(stdout.trim_end(), report.trim_end());
+    // One row per defect size of sweeps/paper-defects.toml, in its order.
+    for d in ["0", "0.2", "0.5", "0.8"] {
+        assert!(
+            report.contains(&format!("tooth 1 dominant spectral line, D = {d} |")),
+            "D = {d} missing from\n{report}"
+        );
+    }
+    assert!(out.join("plots").read_dir().expect("plots written").count() >= 4);
+    let (code, _, stderr) = gearsim(&["reproduce", "paper", "--t-end=-1", "--out", dir]);
+    assert_ne!(code, 0);
+    assert!(stderr.contains("--t-end -1: must be a positive duration"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -130,7 +130,7 @@ pub fn paper() -> ModelConfig {
     }
 }
 
-/// Module of the `rig` gears [m]: 4.5 mm (ISO 54 series II) puts the 30-tooth gear's pitch
+/// Module of the `rig` gears, in m: 4.5 mm (ISO 54 series II) puts the 30-tooth gear's pitch
 /// diameter at 135 mm, next to the paper's 131 mm.
 pub const RIG_MODULE_M: f64 = 4.5e-3;
 

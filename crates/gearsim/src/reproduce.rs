@@ -1,6 +1,7 @@
 //! `gearsim reproduce paper`: the paper's study (D = 0, 0.2, 0.5, 0.8 on tooth 1 of gear 1, gap
-//! 50 um, idle, dt 10 us, 5 s) run in parallel, its four figures side by side, and a report
-//! comparing what the paper says with what gearsim computes.
+//! 50 um, idle, dt 10 us, 5 s), whose cases are those of `sweeps/paper-defects.toml`, run in
+//! parallel with every signal kept, its four figures side by side, and a report comparing what
+//! the paper says with what gearsim computes.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -13,40 +14,47 @@ use rayon::prelude::*;
 use gearsim_core::features::spectrum::{Peak, find_peaks};
 use gearsim_core::signals::SignalBuffer;
 use gearsim_core::{Model, ModelConfig, presets, solver};
+use sweep::Sweep;
 
 use crate::plots;
 
 /// Arguments of `gearsim reproduce`.
 #[derive(Args, Debug)]
 pub struct ReproduceArgs {
-    /// Which study: `paper`.
+    /// Which study: `paper` (the cases of `sweeps/paper-defects.toml`).
     #[arg(default_value = "paper")]
     pub study: String,
     /// Output directory (figures under DIR/plots, DIR/report.md).
     #[arg(long, default_value = "results/paper")]
     pub out: PathBuf,
-    /// Simulated duration per case [s] (the paper: 5).
-    #[arg(long, default_value_t = 5.0)]
-    pub t_end: f64,
+    /// Simulated duration per case, in s (default: the spec's, the paper's 5 s).
+    #[arg(long)]
+    pub t_end: Option<f64>,
     /// Threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
 }
 
-/// The paper's defect sizes.
-pub const DEFECTS: [f64; 4] = [0.0, 0.2, 0.5, 0.8];
+/// The paper study's sweep spec: the one source of its cases (defect sizes, gap, load, dt,
+/// duration, steady window), shared with `gearsim sweep sweeps/paper-defects.toml`.
+const PAPER_SPEC: &str = include_str!("../../../sweeps/paper-defects.toml");
+/// Where [`PAPER_SPEC`] lives in the repository, for messages.
+const PAPER_SPEC_PATH: &str = "sweeps/paper-defects.toml";
 
-/// What the paper reports (Section 3 and Conclusion).
+/// What the paper reports (Section 3 and Conclusion), for its defect sizes in order.
 struct Paper {
+    /// The defect sizes the paper studies.
+    defect_sizes: [f64; 4],
     gear1_rad_s: f64,
     gear2_rad_s: f64,
-    /// Peak tooth-1 acceleration for D = 0, 0.2, 0.5 [m/s^2] (none given for 0.8).
+    /// Peak tooth-1 acceleration for D = 0, 0.2, 0.5, in m/s^2 (none given for 0.8).
     peak_accel: [Option<f64>; 4],
-    /// Dominant spectral line of tooth-1 acceleration: frequency [Hz], amplitude.
+    /// Dominant spectral line of tooth-1 acceleration: frequency in Hz, amplitude.
     peak_line: [(f64, f64); 4],
 }
 
 const PAPER: Paper = Paper {
+    defect_sizes: [0.0, 0.2, 0.5, 0.8],
     gear1_rad_s: 314.0,
     gear2_rad_s: 376.0,
     peak_accel: [Some(0.95), Some(1.05), Some(2.85), None],
@@ -59,17 +67,39 @@ pub struct CaseResult {
     pub d: f64,
     /// Signals.
     pub signals: SignalBuffer,
-    /// Wall time [s].
+    /// Wall time, in s.
     pub wall_s: f64,
 }
 
-/// The study's config for defect size `d`.
-pub fn case_config(d: f64, t_end: f64) -> Result<ModelConfig> {
-    let mut c = presets::paper();
-    c.defects[0].size = Some(d);
-    c.sim.t_end_s = t_end;
-    c.sim.steady_start_s = if t_end > 2.0 { 1.0 } else { t_end / 2.0 };
-    Ok(c)
+/// The study's case configs, in case order, from the paper sweep spec; `t_end_s` overrides
+/// its duration (the steady window then starts at half of a run shorter than 2 s).
+pub fn study_configs(t_end_s: Option<f64>) -> Result<Vec<ModelConfig>> {
+    let sweep = Sweep::parse(PAPER_SPEC, PAPER_SPEC_PATH, Path::new("."), "paper-defects")
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut configs = Vec::new();
+    for i in 0..sweep.plan.len() {
+        let mut c =
+            sweep.case(i).map_err(|e| anyhow::anyhow!("{PAPER_SPEC_PATH}: case {i}: {e}"))?.config;
+        if let Some(t) = t_end_s {
+            anyhow::ensure!(
+                t > 0.0 && t.is_finite(),
+                "--t-end {t}: must be a positive duration in s"
+            );
+            c.sim.t_end_s = t;
+            if c.sim.steady_start_s >= t {
+                c.sim.steady_start_s = t / 2.0;
+            }
+        }
+        configs.push(c);
+    }
+    let sizes: Vec<f64> =
+        configs.iter().map(|c| c.defects.first().and_then(|d| d.size).unwrap_or(0.0)).collect();
+    anyhow::ensure!(
+        sizes == PAPER.defect_sizes,
+        "{PAPER_SPEC_PATH} gives defect sizes {sizes:?}; the paper's study is {:?}",
+        PAPER.defect_sizes
+    );
+    Ok(configs)
 }
 
 fn mean(x: &[f64]) -> f64 {
@@ -85,7 +115,7 @@ fn dominant_line(b: &SignalBuffer, from: usize) -> Result<Option<Peak>> {
     Ok(peaks.first().copied())
 }
 
-/// Natural frequency of the defective tooth alone `sqrt((1-D) k / m) / 2 pi` [Hz].
+/// Natural frequency of the defective tooth alone `sqrt((1-D) k / m) / 2 pi`, in Hz.
 fn tooth_alone_hz(d: f64) -> f64 {
     let g = &presets::paper().gears[0];
     ((1.0 - d) * g.tooth_stiffness_n_m / g.tooth_mass_kg).sqrt() / (2.0 * std::f64::consts::PI)
@@ -94,13 +124,14 @@ fn tooth_alone_hz(d: f64) -> f64 {
 /// Runs the study and writes figures and report; returns the report's path.
 pub fn run_study(args: &ReproduceArgs) -> Result<(PathBuf, Vec<CaseResult>)> {
     anyhow::ensure!(args.study == "paper", "unknown study `{}`; studies are: paper", args.study);
+    let configs = study_configs(args.t_end)?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.unwrap_or(0)).build()?;
     let results: Vec<CaseResult> = pool.install(|| {
-        DEFECTS
+        configs
             .par_iter()
-            .map(|&d| -> Result<CaseResult> {
-                let cfg = case_config(d, args.t_end)?;
-                let (model, _) = Model::new(&cfg)?;
+            .map(|cfg| -> Result<CaseResult> {
+                let d = cfg.defects.first().and_then(|d| d.size).unwrap_or(0.0);
+                let (model, _) = Model::new(cfg)?;
                 let mut signals = SignalBuffer::default();
                 let stats = solver::simulate(&model, &mut signals)
                     .with_context(|| format!("case D = {d}"))?;
@@ -108,7 +139,7 @@ pub fn run_study(args: &ReproduceArgs) -> Result<(PathBuf, Vec<CaseResult>)> {
             })
             .collect::<Result<_>>()
     })?;
-    let steady = case_config(0.0, args.t_end)?.sim.steady_start_s;
+    let steady = configs[0].sim.steady_start_s;
     let cases: Vec<(String, &SignalBuffer)> =
         results.iter().map(|r| (format!("D = {:.0} %", r.d * 100.0), &r.signals)).collect();
     let figures = plots::paper_figures(&cases, steady, &args.out.join("plots"))?;

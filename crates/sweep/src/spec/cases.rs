@@ -133,8 +133,8 @@ const VALIDATE_SPREAD: u64 = 10_000;
 const VALIDATE_PER_AXIS: usize = 10_000;
 
 /// The cases checked before running: all of a spec of up to [`VALIDATE_ALL`] cases; of a
-/// larger one, a case for every value of every axis (up to [`VALIDATE_PER_AXIS`] per axis,
-/// the other blocks at their first row) and [`VALIDATE_SPREAD`] cases spread over the list.
+/// larger one, a case for every value of every axis (up to `VALIDATE_PER_AXIS` per axis,
+/// the other blocks at their first row) and `VALIDATE_SPREAD` cases spread over the list.
 pub fn validation_sample(plan: &crate::design::Plan) -> Vec<u64> {
     let n = plan.len();
     if n <= VALIDATE_ALL {
