@@ -27,7 +27,6 @@ fn run(bencher: divan::Bencher, settings: FeatureSettings) {
         signals: &signals,
         meshes: &syn.meshes,
         tachos: &tachos,
-        seed: 1,
     };
     let mut ex = FeatureExtractor::new(settings).expect("valid settings");
     let mut values = Vec::new();
@@ -56,19 +55,6 @@ fn ten_signals_5s_100khz_welch_65536(bencher: divan::Bencher) {
     );
 }
 
-/// Sensor pipeline: resampled to 20 kHz through the anti-alias filter, 30 dB noise.
-#[divan::bench(sample_count = 25)]
-fn ten_signals_5s_100khz_sensor_20khz_snr30(bencher: divan::Bencher) {
-    run(
-        bencher,
-        all_signals(FeatureSettings {
-            resample_hz: Some(20_000.0),
-            noise_snr_db: Some(30.0),
-            ..Default::default()
-        }),
-    );
-}
-
 /// The one-shot `extract`: plans built and names formatted on every call.
 #[divan::bench(sample_count = 10)]
 fn ten_signals_5s_100khz_one_shot(bencher: divan::Bencher) {
@@ -80,7 +66,6 @@ fn ten_signals_5s_100khz_one_shot(bencher: divan::Bencher) {
         signals: &signals,
         meshes: &syn.meshes,
         tachos: &tachos,
-        seed: 1,
     };
     let settings = all_signals(FeatureSettings::default());
     bencher.bench_local(|| extract(&case, &settings).expect("features").len());

@@ -35,13 +35,8 @@ fn main() {
             driven_shaft_hz: mean("gear2_omega"),
         }];
         let tachos = [TachoRef { name: "g", angle_rad: sig("gear1_phi"), teeth: 30 }];
-        let case = CaseSignals {
-            sample_rate_hz: 1e5,
-            signals: &refs,
-            meshes: &meshes,
-            tachos: &tachos,
-            seed: 0,
-        };
+        let case =
+            CaseSignals { sample_rate_hz: 1e5, signals: &refs, meshes: &meshes, tachos: &tachos };
         let mut ex = FeatureExtractor::new(FeatureSettings {
             signals: vec!["*".into()],
             ..Default::default()
@@ -49,22 +44,7 @@ fn main() {
         .unwrap();
         let f = ex.extract(&case).unwrap();
         let g = |n: &str| f.iter().find(|x| x.name == n).unwrap().value;
-        let mut ex20 = FeatureExtractor::new(FeatureSettings {
-            signals: vec!["*".into()],
-            resample_hz: Some(20000.0),
-            ..Default::default()
-        })
-        .unwrap();
-        let f20 = ex20.extract(&case).unwrap();
-        let g20 = |n: &str| f20.iter().find(|x| x.name == n).unwrap().value;
-        println!(
-            "   TE fm4 {:.4} na4 {:.4} | 20 kHz: F fm4 {:.4} alpha rms {:.4} alpha fm4 {:.4}",
-            g("mesh1_te__fm4"),
-            g("mesh1_te__na4"),
-            g20("mesh1_force__fm4"),
-            g20("gear1_alpha__rms"),
-            g20("gear1_alpha__fm4")
-        );
+        println!("   TE fm4 {:.4} na4 {:.4}", g("mesh1_te__fm4"), g("mesh1_te__na4"));
         println!(
             "dt {:>6.2} us: TE std {:.6e} GMF {:.6e} h2 {:.4e} lsb {:.4e} usb {:.4e} | F fm4 {:.4} | alpha rms {:.4} | TE er {:.4} fm0 {:.4} | level {} subs/steps {:.3}",
             dt * 1e6,

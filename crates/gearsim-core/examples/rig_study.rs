@@ -51,13 +51,8 @@ fn features(r: &Run, gear: &str, teeth: u32, signals: &[&str]) -> Vec<(String, f
         driving_shaft_hz: mean("gear1_omega"),
         driven_shaft_hz: mean("gear2_omega"),
     }];
-    let case = CaseSignals {
-        sample_rate_hz: r.fs,
-        signals: &refs,
-        meshes: &meshes,
-        tachos: &tachos,
-        seed: 0,
-    };
+    let case =
+        CaseSignals { sample_rate_hz: r.fs, signals: &refs, meshes: &meshes, tachos: &tachos };
     let mut ex =
         FeatureExtractor::new(FeatureSettings { signals: vec!["*".into()], ..Default::default() })
             .unwrap();

@@ -1,9 +1,14 @@
-//! One case end to end, in memory: config -> validated model -> signals -> features over the
-//! steady-state window. The unit of work of `gearsim simulate`, the paper reproduction and every
-//! sweep worker, so they all compute features the same way.
+//! One case end to end, in memory: config -> validated model -> signals -> the sensor record
+//! ([`crate::acquisition`]) -> features over its steady-state window. The unit of work of
+//! `gearsim simulate` and every sweep worker, so they all compute features the same way.
+//!
+//! The simulation ([`simulate_case`]) and its post-processing ([`PostProcessor::process`]:
+//! record, then features) are separate steps, so one simulation can serve several sensor
+//! chains or feature settings (a sweep's post-processing axes).
 
 use thiserror::Error;
 
+use crate::acquisition::{FrontEnd, SensorChain, Timing};
 use crate::config::ModelConfig;
 use crate::error::{ConfigError, SimError};
 use crate::features::{
@@ -38,10 +43,78 @@ pub struct CaseOutput {
     pub warnings: Vec<Warning>,
     /// Every signal, every sample from t = 0.
     pub signals: SignalBuffer,
+    /// What the sensor chain recorded: the featurised signals, the tachometers and the
+    /// requested extra signals, in model order, from t = 0 at the sensor rate.
+    pub record: SignalBuffer,
     /// Solver counters.
     pub stats: RunStats,
-    /// Feature values over the steady-state window, in [`feature_columns`] order.
+    /// Feature values over the steady-state window of `record`, in [`feature_columns`] order.
     pub features: Vec<f64>,
+}
+
+/// A finished simulation, before any post-processing.
+#[derive(Debug, Clone)]
+pub struct Simulated {
+    /// The validated model.
+    pub model: Model,
+    /// Validation warnings, then the run's own.
+    pub warnings: Vec<Warning>,
+    /// Every signal, every sample from t = 0.
+    pub signals: SignalBuffer,
+    /// Solver counters.
+    pub stats: RunStats,
+}
+
+/// The post-processing of cases: a sensor chain and a feature extractor, whose filters, FFT
+/// plans and buffers are reused from case to case.
+#[derive(Debug)]
+pub struct PostProcessor {
+    /// The sensor chain.
+    pub front_end: FrontEnd,
+    /// The features.
+    pub extractor: FeatureExtractor,
+}
+
+impl PostProcessor {
+    /// A post-processor for these settings (validated here).
+    pub fn new(sensor: SensorChain, features: FeatureSettings) -> Result<Self, FeatureError> {
+        Ok(Self { front_end: FrontEnd::new(sensor)?, extractor: FeatureExtractor::new(features)? })
+    }
+
+    /// The sensor record of `sim` (its featurised signals, tachometers and the signals named
+    /// in `extra`) and its features; `seed` seeds the sensor noise.
+    pub fn process(
+        &mut self,
+        sim: &Simulated,
+        seed: u64,
+        extra: &[String],
+    ) -> Result<(SignalBuffer, Vec<f64>), FeatureError> {
+        let model = &sim.model;
+        let which = recorded_signals(model, &self.extractor, extra);
+        let mut record = SignalBuffer::default();
+        let fs = 1.0 / model.sample_interval_s();
+        let steady = model.config.sim.steady_start_s;
+        let timing = self.front_end.record(&sim.signals, fs, &which, steady, seed, &mut record)?;
+        let features = case_features(model, &sim.signals, &record, &timing, self)?;
+        Ok((record, features))
+    }
+}
+
+/// The signals the sensor records for a case, in model order: those the features select,
+/// every tachometer, and those named in `extra`.
+pub fn recorded_signals(
+    model: &Model,
+    extractor: &FeatureExtractor,
+    extra: &[String],
+) -> Vec<usize> {
+    (0..model.signals.len())
+        .filter(|&i| {
+            let s = &model.signals[i];
+            extractor.settings().selects(&s.name)
+                || matches!(s.source, crate::model::Source::Tacho { .. })
+                || extra.iter().any(|e| *e == s.name)
+        })
+        .collect()
 }
 
 impl CaseOutput {
@@ -117,22 +190,24 @@ pub fn feature_key(model: &Model, extractor: &FeatureExtractor) -> FeatureKey {
     }
 }
 
-/// Feature values of a finished run over `\[steady_start_s, end\]`, in [`feature_columns`]
-/// order.
-pub fn case_features(
+/// Feature values of a sensor `record` (of the solver record `raw`, sampled as `timing`
+/// says) over `[steady_start_s, end]`, in [`feature_columns`] order.
+fn case_features(
     model: &Model,
-    signals: &SignalBuffer,
-    extractor: &mut FeatureExtractor,
-    seed: u64,
+    raw: &SignalBuffer,
+    record: &SignalBuffer,
+    timing: &Timing,
+    post: &mut PostProcessor,
 ) -> Result<Vec<f64>, FeatureError> {
-    let from = signals.index_at(model.config.sim.steady_start_s);
-    let refs: Vec<SignalRef> = signals
+    let from = record.index_at(model.config.sim.steady_start_s);
+    let refs: Vec<SignalRef> = record
         .signals
         .iter()
-        .zip(&signals.columns)
+        .zip(&record.columns)
         .map(|(s, c)| SignalRef { name: &s.name, unit: s.unit, samples: &c[from..] })
         .collect();
-    let angles = reference_angles(model, signals, from, extractor.settings().tsa_reference)?;
+    let reference = post.extractor.settings().tsa_reference;
+    let angles = reference_angles(model, raw, record, timing, &post.front_end, from, reference)?;
     let tachos: Vec<TachoRef> = model
         .gears
         .iter()
@@ -145,25 +220,28 @@ pub fn case_features(
             })
         })
         .collect();
-    let meshes = mesh_refs(model, Some((signals, from)));
+    let meshes = mesh_refs(model, Some((raw, raw.index_at(model.config.sim.steady_start_s))));
     let case = CaseSignals {
-        sample_rate_hz: 1.0 / model.sample_interval_s(),
+        sample_rate_hz: timing.rate_hz,
         signals: &refs,
         meshes: &meshes,
         tachos: &tachos,
-        seed,
     };
     let mut values = Vec::new();
-    extractor.extract_values(&case, &mut values)?;
+    post.extractor.extract_values(&case, &mut values)?;
     Ok(values)
 }
 
-/// Each gear's TSA angle reference over the window from sample `from` (see
-/// [`TsaReference`]): the simulated hub angle, or the angle rebuilt from the tachometer
-/// pulses, a gear without its own tachometer taking the first one's times the nominal ratio.
+/// Each gear's TSA angle reference over the record's window from sample `from` (see
+/// [`TsaReference`]): the simulated hub angle read by an ideal encoder at the record's
+/// instants, or the angle rebuilt from the recorded tachometer pulses, a gear without its own
+/// tachometer taking the first one's times the nominal ratio.
 fn reference_angles<'a>(
     model: &Model,
-    signals: &'a SignalBuffer,
+    raw: &SignalBuffer,
+    record: &'a SignalBuffer,
+    timing: &Timing,
+    front_end: &FrontEnd,
     from: usize,
     reference: TsaReference,
 ) -> Result<Vec<Option<Cow<'a, [f64]>>>, FeatureError> {
@@ -180,13 +258,18 @@ fn reference_angles<'a>(
         TsaReference::Tacho => true,
     };
     let gear_angle = |g: usize| {
-        signals.get(&format!("{}_phi", model.gears[g].name)).map(|a| Cow::Borrowed(&a[from..]))
+        raw.get(&format!("{}_phi", model.gears[g].name)).map(|a| {
+            let mut angle = Vec::new();
+            front_end.encoder(a, timing, &mut angle);
+            angle.drain(..from.min(angle.len()));
+            Cow::Owned(angle)
+        })
     };
     if !use_tacho {
         return Ok((0..model.gears.len()).map(gear_angle).collect());
     }
     let rebuilt = |g: usize, pulses: u32| {
-        let x = signals.get(&format!("tacho_{}", model.gears[g].name))?;
+        let x = record.get(&format!("tacho_{}", model.gears[g].name))?;
         let mut angle = Vec::new();
         crate::features::angle_from_pulses(&x[from..], pulses, &mut angle).then_some(angle)
     };
@@ -224,32 +307,40 @@ impl Observer for Collect<'_> {
     }
 }
 
-/// Runs one case with a caller's (reused) feature extractor. `cancel` is polled at every
-/// output sample (time limits, Ctrl-C); `seed` seeds the sensor noise.
-pub fn run_case_with(
-    cfg: &ModelConfig,
-    extractor: &mut FeatureExtractor,
-    seed: u64,
-    cancel: &dyn Fn() -> bool,
-) -> Result<CaseOutput, CaseError> {
+/// Simulates one case. `cancel` is polled at every output sample (time limits, Ctrl-C).
+pub fn simulate_case(cfg: &ModelConfig, cancel: &dyn Fn() -> bool) -> Result<Simulated, CaseError> {
     let (model, mut warnings) = crate::validate(cfg)?;
     let mut obs = Collect { buf: SignalBuffer::default(), cancel };
     let stats = solver::simulate(&model, &mut obs)?;
     warnings.extend(stats.warnings.iter().cloned());
-    let signals = obs.buf;
-    let features = case_features(&model, &signals, extractor, seed)?;
-    Ok(CaseOutput { model, warnings, signals, stats, features })
+    Ok(Simulated { model, warnings, signals: obs.buf, stats })
 }
 
-/// Runs one case with the given feature settings.
+/// Runs one case with a caller's (reused) post-processor: simulation, sensor record (with the
+/// signals named in `extra` besides the featurised ones), features; `seed` seeds the noise.
+pub fn run_case_with(
+    cfg: &ModelConfig,
+    post: &mut PostProcessor,
+    seed: u64,
+    extra: &[String],
+    cancel: &dyn Fn() -> bool,
+) -> Result<CaseOutput, CaseError> {
+    let sim = simulate_case(cfg, cancel)?;
+    let (record, features) = post.process(&sim, seed, extra)?;
+    let Simulated { model, warnings, signals, stats } = sim;
+    Ok(CaseOutput { model, warnings, signals, record, stats, features })
+}
+
+/// Runs one case with the default sensor chain (the solver output as it is) and the given
+/// feature settings.
 pub fn run_case(
     cfg: &ModelConfig,
     settings: &FeatureSettings,
     seed: u64,
     cancel: &dyn Fn() -> bool,
 ) -> Result<CaseOutput, CaseError> {
-    let mut extractor = FeatureExtractor::new(settings.clone())?;
-    run_case_with(cfg, &mut extractor, seed, cancel)
+    let mut post = PostProcessor::new(SensorChain::default(), settings.clone())?;
+    run_case_with(cfg, &mut post, seed, &[], cancel)
 }
 
 #[cfg(test)]

@@ -30,6 +30,7 @@
 //! the wall time it reports; callers at the edges (the `sweep` crate, the `gearsim` binary) do
 //! that.
 
+pub mod acquisition;
 pub mod annex_a;
 pub mod case;
 pub mod config;

@@ -74,7 +74,6 @@ fn features_crosscheck_with_numpy_scipy() {
         signals: &signals,
         meshes: &syn.meshes,
         tachos: &tachos,
-        seed: 5,
     };
     let features = extract(&case, &settings).expect("features");
 

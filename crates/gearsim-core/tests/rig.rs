@@ -71,13 +71,8 @@ impl Run {
             driven_shaft_hz: hz(&format!("{driven}_omega")),
         };
         let meshes = [mesh("mesh1", "gear1", "gear2"), mesh("mesh2", "gear3", "gear4")];
-        let case = CaseSignals {
-            sample_rate_hz: 1e5,
-            signals: &refs,
-            meshes: &meshes,
-            tachos: &tachos,
-            seed: 0,
-        };
+        let case =
+            CaseSignals { sample_rate_hz: 1e5, signals: &refs, meshes: &meshes, tachos: &tachos };
         let settings = FeatureSettings { signals: vec!["*".into()], ..Default::default() };
         let mut ex = FeatureExtractor::new(settings).unwrap();
         ex.extract(&case).unwrap().into_iter().map(|f| (f.name, f.value)).collect()

@@ -50,7 +50,6 @@ fn housing_on_gear2(out: &CaseOutput) -> Vec<(String, f64)> {
         signals: &refs,
         meshes: &meshes,
         tachos: &tachos,
-        seed: 0,
     };
     let settings =
         FeatureSettings { signals: vec!["housing_accel_*".into()], ..Default::default() };
@@ -94,6 +93,102 @@ fn housing_er_and_fm0_rise_with_the_defect_on_the_tacho_referenced_tsa() {
                     assert!(v.windows(2).all(|w| w[1] > w[0]), "{gear} {sensor} {ind}: {v:?}");
                 }
             }
+        }
+    }
+}
+
+/// Power of the part of `x` (sampled at `fs`) below `f_hi` that `y` does not have, over the
+/// variance of `x`: Hann-windowed periodograms of `x - y` and of `x` over the middle 80 % of
+/// the record (the ends of an FFT low-pass ring).
+fn in_band_error_ratio(x: &[f64], y: &[f64], fs: f64, f_hi: f64) -> f64 {
+    let n = x.len();
+    let (a, b) = (n / 10, n - n / 10);
+    let m = b - a;
+    let mean = x[a..b].iter().sum::<f64>() / m as f64;
+    let hann = |k: usize| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * k as f64 / m as f64).cos();
+    let mut planner = realfft::RealFftPlanner::<f64>::new();
+    let fft = planner.plan_fft_forward(m);
+    let power = |v: Vec<f64>, band: bool| {
+        let mut v = v;
+        let mut spec = fft.make_output_vec();
+        fft.process(&mut v, &mut spec).unwrap();
+        spec.iter()
+            .enumerate()
+            .filter(|(k, _)| !band || (*k as f64) * fs / (m as f64) < f_hi)
+            .map(|(_, c)| c.norm_sqr())
+            .sum::<f64>()
+    };
+    let err: Vec<f64> = (a..b).map(|i| (x[i] - y[i]) * hann(i - a)).collect();
+    let sig: Vec<f64> = (a..b).map(|i| (x[i] - mean) * hann(i - a)).collect();
+    power(err, true) / power(sig, false)
+}
+
+/// `x` (sampled at `fs`) with every line at or above `f_cut` removed: the ideal low-pass an
+/// analyst applies offline to a 100 kHz export before looking at 0-10 kHz.
+fn brick_wall(x: &[f64], fs: f64, f_cut: f64) -> Vec<f64> {
+    let n = x.len();
+    let mut planner = realfft::RealFftPlanner::<f64>::new();
+    let (fwd, inv) = (planner.plan_fft_forward(n), planner.plan_fft_inverse(n));
+    let mut v = x.to_vec();
+    let mut spec = fwd.make_output_vec();
+    fwd.process(&mut v, &mut spec).unwrap();
+    for (k, c) in spec.iter_mut().enumerate() {
+        if k as f64 * fs / n as f64 >= f_cut {
+            *c = realfft::num_complex::Complex::new(0.0, 0.0);
+        }
+    }
+    // A real inverse needs real DC and Nyquist bins; both are already real (or zeroed).
+    let mut out = inv.make_output_vec();
+    inv.process(&mut spec, &mut out).unwrap();
+    out.iter_mut().for_each(|v| *v /= n as f64);
+    out
+}
+
+/// Issue 10: a record at 20 kHz through the sensor chain's anti-alias filter holds (almost) no
+/// power folded in from above its 10 kHz Nyquist frequency, measured against the 100 kHz record
+/// of the same simulation low-passed offline at 10 kHz and read at the same instants; plain
+/// decimation (`anti_alias = false`) folds the housing modes and mesh harmonics above 10 kHz
+/// into the band. The in-band comparison stops at 8 kHz, the filter's pass-band edge (between 8
+/// and 10 kHz the filter rolls off by design; what folds there is 80 dB down).
+#[test]
+fn a_20_khz_record_holds_no_aliased_power() {
+    use gearsim_core::acquisition::SensorChain;
+    use gearsim_core::case::{PostProcessor, simulate_case};
+    let mut cfg = rig("gear1", 0.5);
+    cfg.sim.t_end_s = 1.5;
+    let sim = simulate_case(&cfg, &|| false).unwrap();
+    let names = ["housing_accel_top".to_string(), "gear4_alpha".to_string()];
+    let features = FeatureSettings { signals: names.to_vec(), ..Default::default() };
+    let record = |chain: SensorChain| {
+        let mut post = PostProcessor::new(chain, features.clone()).unwrap();
+        post.process(&sim, 1, &names).unwrap().0
+    };
+    let full = record(SensorChain::default());
+    let fs_in = 1.0 / (full.t_s[1] - full.t_s[0]);
+    let mut results = Vec::new();
+    for anti_alias in [true, false] {
+        let chain = SensorChain { rate_hz: Some(20_000.0), anti_alias, ..Default::default() };
+        let low = record(chain);
+        for name in &names {
+            let x = low.get(name).unwrap();
+            let reference = brick_wall(full.get(name).unwrap(), fs_in, 10_000.0);
+            // The 20 kHz samples sit on 100 kHz samples (whole-ratio positions).
+            let y: Vec<f64> =
+                low.t_s.iter().map(|t| reference[(t * fs_in).round() as usize]).collect();
+            let ratio = in_band_error_ratio(x, &y, 20_000.0, 8_000.0);
+            println!(
+                "{name} at 20 kHz, anti_alias = {anti_alias}: aliased power in 0-8 kHz = {:.3e} % of the record's",
+                100.0 * ratio
+            );
+            results.push((anti_alias, name.as_str(), ratio));
+        }
+    }
+    for (anti_alias, name, ratio) in results {
+        if anti_alias {
+            assert!(ratio < 1e-3, "{name}: {ratio}");
+        } else if name == "housing_accel_top" {
+            // The control: the same measure sees decimation fail the 0.1 % requirement.
+            assert!(ratio > 1e-3, "{name}: decimation should fold power in, got {ratio}");
         }
     }
 }

@@ -7,8 +7,10 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 
+use gearsim_core::acquisition::SensorChain;
+use gearsim_core::case::PostProcessor;
 use gearsim_core::case::{self, CaseOutput};
-use gearsim_core::features::{Feature, FeatureExtractor, FeatureSettings};
+use gearsim_core::features::{Feature, FeatureSettings};
 use gearsim_core::signals::Summary;
 
 use crate::ModelArgs;
@@ -30,7 +32,11 @@ pub struct SimulateArgs {
     /// Feature settings (TOML, the `[features]` table of a sweep spec); default: built-in.
     #[arg(long, value_name = "FILE")]
     features: Option<PathBuf>,
-    /// Seed of the sensor noise, when the feature settings add noise.
+    /// Sensor chain (TOML, the `[sensor]` table of a sweep spec: rate_hz, anti_alias,
+    /// noise_snr_db, adc_bits, channels, precision); default: the solver output as it is.
+    #[arg(long, value_name = "FILE")]
+    sensor: Option<PathBuf>,
+    /// Seed of the sensor noise, when the sensor chain adds noise.
     #[arg(long, default_value_t = 0)]
     seed: u64,
 }
@@ -77,11 +83,20 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode> {
     for w in &warnings {
         eprintln!("{w}");
     }
-    let mut extractor = FeatureExtractor::new(settings).context("feature settings")?;
-    let out = case::run_case_with(&cfg, &mut extractor, args.seed, &|| false)
+    let sensor = match &args.sensor {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            toml::from_str::<SensorChain>(&text)
+                .with_context(|| format!("in {}", path.display()))?
+        }
+        None => SensorChain::default(),
+    };
+    let mut post = PostProcessor::new(sensor, settings).context("sensor or feature settings")?;
+    let out = case::run_case_with(&cfg, &mut post, args.seed, &[], &|| false)
         .context("simulation failed")?;
     if let Some(dir) = &args.out {
-        write_case(dir, &out, &out.named_features(&extractor), args.plot)?;
+        write_case(dir, &out, &out.named_features(&post.extractor), args.plot)?;
     }
     for w in &out.warnings[warnings.len()..] {
         eprintln!("{w}");

@@ -13,8 +13,8 @@ use sweep_common::*;
 /// waveforms.
 fn mixed_spec() -> String {
     format!(
-        "repeats = 2\n{}[features]\nnoise_snr_db = 40.0\n\
-         [waveforms]\nsignals = [\"defect_tooth_accel\"]\nstart_s = 0.03\nduration_s = 0.01\nrate_hz = 10000\n\
+        "repeats = 2\n{}[sensor]\nrate_hz = 10000\nnoise_snr_db = 40.0\n\
+         [waveforms]\nsignals = [\"defect_tooth_accel\"]\nstart_s = 0.03\nduration_s = 0.01\n\
          [[design]]\nkind = \"grid\"\naxes.defect_size = [0.0, 0.6]\naxes.gap_m = [3e-5, 5e-5]\n\
          [[design]]\nkind = \"lhs\"\nn = 2\naxes.restitution = {{ uniform = [0.5, 0.9] }}\n",
         head(0.05)

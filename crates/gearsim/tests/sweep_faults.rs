@@ -15,7 +15,7 @@ use sweep_common::*;
 /// 8 cases of 0.02 s with waveforms.
 fn tiny_spec(extra: &str) -> String {
     format!(
-        "{}{extra}[waveforms]\nsignals = [\"defect_tooth_accel\"]\nstart_s = 0.01\nduration_s = 0.005\nrate_hz = 10000\n\
+        "{}{extra}[sensor]\nrate_hz = 10000\n[waveforms]\nsignals = [\"defect_tooth_accel\"]\nstart_s = 0.01\nduration_s = 0.005\n\
          [[design]]\nkind = \"grid\"\naxes.defect_size = [0.0, 0.2, 0.4, 0.6]\naxes.gap_m = [3e-5, 5e-5]\n",
         head(0.02)
     )

@@ -17,7 +17,7 @@ fn pyarrow_and_duckdb_read_the_documented_dataset() {
         &d,
         "py.toml",
         &format!(
-            "{}[waveforms]\nsignals = [\"defect_tooth_accel\", \"mesh1_force\"]\nstart_s = 0.03\nduration_s = 0.01\nrate_hz = 10000\nwindow = {{ length_s = 0.004, hop_s = 0.002 }}\n\
+            "{}[sensor]\nrate_hz = 10000\n[waveforms]\nsignals = [\"defect_tooth_accel\", \"mesh1_force\"]\nstart_s = 0.03\nduration_s = 0.01\nwindow = {{ length_s = 0.004, hop_s = 0.002 }}\n\
              [[design]]\nkind = \"grid\"\naxes.defect_size = [0.0, 0.5]\naxes.defect_tooth = [1, 2]\naxes.defect_gear = [\"gear1\"]\n\
              [[design]]\nkind = \"list\"\ncases = [{{ \"meshes.0.hertz_k\" = 1.5e10, \"meshes.0.coast_flank\" = true }}, {{ \"meshes.0.hertz_k\" = 1e16 }}]\n",
             head(0.05)

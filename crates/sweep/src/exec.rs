@@ -1,12 +1,16 @@
 //! Running one case: the only place the sweep touches the solver and the feature extractor.
 //!
-//! A case is [`gearsim_core::case::run_case_with`] (model, simulation, features over the
-//! steady window `t >= sim.steady_start_s`) with a per-worker [`FeatureExtractor`] that keeps
-//! its FFT plans and buffers from case to case, plus the optional waveform window cut from the
-//! case's signals.
+//! A case is a simulation ([`simulate`]) and its post-processing ([`process`]: the sensor
+//! record, the features over its steady window `t >= sim.steady_start_s`, and the optional
+//! waveform window cut from the same record), with a per-worker
+//! [`gearsim_core::case::PostProcessor`] that keeps its filters, FFT plans and buffers from
+//! case to case. One simulation can serve several post-processings (cases that differ only in
+//! `[sensor]` or `[features]` values, or in their noise seed).
 
+use gearsim_core::acquisition::SensorChain;
 use gearsim_core::case::{
-    CaseError, FeatureKey, feature_columns as case_columns, feature_key, run_case_with,
+    CaseError, FeatureKey, PostProcessor, Simulated, feature_columns as case_columns, feature_key,
+    simulate_case,
 };
 use gearsim_core::features::{FeatureError, FeatureExtractor, FeatureSettings};
 use gearsim_core::model::Model;
@@ -60,7 +64,7 @@ pub fn feature_columns(
     Ok(dataset_columns(gearsim_core::case::feature_columns(model, &extractor)))
 }
 
-/// Where the waveform window of a case sits in the solver's output samples.
+/// Where the waveform window of a case sits in its sensor record.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WaveformWindow {
     /// Signal names to keep, in order.
@@ -69,7 +73,7 @@ pub struct WaveformWindow {
     pub start_s: f64,
     /// Samples kept per signal.
     pub count: usize,
-    /// Kept sample rate \[Hz\] (the solver output rate divided by a whole number).
+    /// Sample rate \[Hz\]: the sensor record's.
     pub rate_hz: f64,
 }
 
@@ -106,83 +110,112 @@ pub enum Outcome {
     Cancelled,
 }
 
-/// What a worker reuses from case to case: the feature extractor (FFT plans, filters,
+/// What a worker reuses from case to case: the post-processor (filters, FFT plans,
 /// buffers), built on first use, and the feature keys already checked against the dataset's
 /// columns (so a case costs a key comparison, not a rebuild of every column name).
 #[derive(Debug, Default)]
 pub struct Scratch {
-    extractor: Option<FeatureExtractor>,
+    post: Option<PostProcessor>,
     verified: Vec<FeatureKey>,
 }
 
-/// Runs one case. `expected` is the dataset's feature column list: a case whose own list
-/// differs (its axes changed the signal set) fails instead of writing misaligned columns.
-pub fn execute(
-    cfg: &ModelConfig,
-    features: &FeatureConfig,
+/// How one case is post-processed: its sensor chain, its feature settings, its noise seed.
+#[derive(Debug, Clone, Copy)]
+pub struct Post<'a> {
+    /// The sensor chain.
+    pub sensor: &'a SensorChain,
+    /// The feature settings.
+    pub features: &'a FeatureConfig,
+    /// The case seed (it seeds the sensor noise).
+    pub seed: u64,
+}
+
+/// Simulates a case; an `Err` is the case's outcome (diverged, stalled, failed, cancelled).
+pub fn simulate(cfg: &ModelConfig, cancel: &dyn Fn() -> bool) -> Result<Simulated, Outcome> {
+    simulate_case(cfg, cancel).map_err(|e| match e {
+        CaseError::Sim(SimError::Cancelled { .. }) => Outcome::Cancelled,
+        CaseError::Sim(e @ SimError::Diverged { .. }) => {
+            let (time_s, step, location) = e.place().expect("a divergence has a place");
+            let location = location.to_string();
+            Outcome::Diverged { time_s, step, location, message: e.to_string() }
+        }
+        CaseError::Sim(e @ SimError::Stalled { .. }) => Outcome::Stalled { message: e.to_string() },
+        CaseError::Config(e) => Outcome::Failed(format!("invalid case config: {e}")),
+        e => Outcome::Failed(e.to_string()),
+    })
+}
+
+/// Post-processes a simulated case: its sensor record, features and waveforms. `expected` is
+/// the dataset's feature column list: a case whose own list differs (its axes changed the
+/// signal set) fails instead of writing misaligned columns.
+pub fn process(
+    sim: &Simulated,
+    post: Post<'_>,
     expected: &[(String, String)],
-    seed: u64,
     window: Option<&WaveformWindow>,
-    cancel: &dyn Fn() -> bool,
     scratch: &mut Scratch,
 ) -> Outcome {
-    if scratch.extractor.as_ref().is_none_or(|e| e.settings() != features) {
-        match FeatureExtractor::new(features.clone()) {
-            Ok(e) => scratch.extractor = Some(e),
-            Err(e) => return Outcome::Failed(format!("feature settings: {e}")),
+    let stale = scratch.post.as_ref().is_none_or(|p| {
+        p.extractor.settings() != post.features || p.front_end.chain() != post.sensor
+    });
+    if stale {
+        match PostProcessor::new(post.sensor.clone(), post.features.clone()) {
+            Ok(p) => scratch.post = Some(p),
+            Err(e) => return Outcome::Failed(format!("sensor or feature settings: {e}")),
         }
         scratch.verified.clear();
     }
-    let extractor = scratch.extractor.as_mut().expect("extractor built above");
-    let out = match run_case_with(cfg, extractor, seed, cancel) {
-        Ok(out) => out,
-        Err(CaseError::Sim(SimError::Cancelled { .. })) => return Outcome::Cancelled,
-        Err(CaseError::Sim(e @ SimError::Diverged { .. })) => {
-            let (time_s, step, location) = e.place().expect("a divergence has a place");
-            let location = location.to_string();
-            return Outcome::Diverged { time_s, step, location, message: e.to_string() };
-        }
-        Err(CaseError::Sim(e @ SimError::Stalled { .. })) => {
-            return Outcome::Stalled { message: e.to_string() };
-        }
-        Err(CaseError::Config(e)) => return Outcome::Failed(format!("invalid case config: {e}")),
-        Err(e) => return Outcome::Failed(e.to_string()),
-    };
-    let extractor = scratch.extractor.as_ref().expect("extractor built above");
-    let key = feature_key(&out.model, extractor);
+    let processor = scratch.post.as_mut().expect("built above");
+    let key = feature_key(&sim.model, &processor.extractor);
     if !scratch.verified.contains(&key) {
-        if dataset_columns(case_columns(&out.model, extractor)) != expected {
+        if dataset_columns(case_columns(&sim.model, &processor.extractor)) != expected {
             return Outcome::Failed(
                 "the case's feature columns differ from the dataset schema".into(),
             );
         }
         scratch.verified.push(key);
     }
+    let extra = window.map_or(&[][..], |w| w.signals.as_slice());
+    let (record, features) = match processor.process(sim, post.seed, extra) {
+        Ok(r) => r,
+        Err(e) => return Outcome::Failed(format!("features: {e}")),
+    };
     let mut waveforms = Vec::new();
     if let Some(w) = window {
-        let interval = out.model.sample_interval_s();
-        let step = 1.0 / (w.rate_hz * interval);
-        if (step - step.round()).abs() > 1e-6 * step || step.round() < 1.0 {
+        let start = record.index_at(w.start_s);
+        if start + w.count > record.t_s.len() {
             return Outcome::Failed(format!(
-                "waveform rate {} Hz does not divide this case's output rate {} Hz",
-                w.rate_hz,
-                1.0 / interval
+                "the waveform window ({} samples from {} s) runs past the end of this case's sensor record ({} samples)",
+                w.count,
+                w.start_s,
+                record.t_s.len()
             ));
         }
-        let step = step.round() as usize;
-        let start = (w.start_s / interval).round() as usize;
         for name in &w.signals {
-            let Some(col) = out.signals.get(name) else {
+            let Some(col) = record.get(name) else {
                 return Outcome::Failed(format!(
                     "waveform signal `{name}` does not exist in this case"
                 ));
             };
-            waveforms.push(
-                col.iter().skip(start).step_by(step).take(w.count).map(|&v| v as f32).collect(),
-            );
+            waveforms.push(col[start..start + w.count].iter().map(|&v| v as f32).collect());
         }
     }
-    Outcome::Ok { features: out.features, waveforms }
+    Outcome::Ok { features, waveforms }
+}
+
+/// Runs one case: [`simulate`], then [`process`].
+pub fn execute(
+    cfg: &ModelConfig,
+    post: Post<'_>,
+    expected: &[(String, String)],
+    window: Option<&WaveformWindow>,
+    cancel: &dyn Fn() -> bool,
+    scratch: &mut Scratch,
+) -> Outcome {
+    match simulate(cfg, cancel) {
+        Ok(sim) => process(&sim, post, expected, window, scratch),
+        Err(outcome) => outcome,
+    }
 }
 
 #[cfg(test)]
@@ -206,10 +239,12 @@ mod tests {
             signals: vec!["motor_omega".into()],
             start_s: 0.01,
             count: 10,
-            rate_hz: 5000.0,
+            rate_hz: 20000.0,
         };
         let mut scratch = Scratch::default();
-        match execute(&cfg, &f, &cols, 1, Some(&w), &|| false, &mut scratch) {
+        let sensor = SensorChain::default();
+        let post = Post { sensor: &sensor, features: &f, seed: 1 };
+        match execute(&cfg, post, &cols, Some(&w), &|| false, &mut scratch) {
             Outcome::Ok { features, waveforms } => {
                 assert_eq!(features.len(), cols.len());
                 assert_eq!(waveforms.len(), 1);
@@ -217,6 +252,6 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
-        assert_eq!(execute(&cfg, &f, &cols, 1, None, &|| true, &mut scratch), Outcome::Cancelled);
+        assert_eq!(execute(&cfg, post, &cols, None, &|| true, &mut scratch), Outcome::Cancelled);
     }
 }

@@ -2,9 +2,10 @@
 //!
 //! In order of use:
 //! 1. [`FeatureSettings`]: the typed, validated configuration (window, K peaks, bands, TSA,
-//!    noise, resampling, steady-state window).
-//! 2. [`CaseSignals`]: one case's signals ([`SignalRef`]), meshes ([`MeshRef`]), tachometer
-//!    angles ([`TachoRef`]) and seed, all borrowed.
+//!    steady-state window). Sampling rate, noise and ADC belong to the sensor chain that
+//!    records the signals first ([`crate::acquisition`]).
+//! 2. [`CaseSignals`]: one case's recorded signals ([`SignalRef`]), meshes ([`MeshRef`]) and
+//!    tachometer angles ([`TachoRef`]), all borrowed.
 //! 3. [`FeatureExtractor`]: owns the FFT planners and every scratch buffer; a sweep worker keeps
 //!    one per thread and calls [`FeatureExtractor::extract`] (or the allocation-free
 //!    [`FeatureExtractor::extract_values`]) per case. [`extract`] is the one-shot form.
@@ -139,8 +140,6 @@ pub struct CaseSignals<'a> {
     pub meshes: &'a [MeshRef],
     /// Tachometer angles; empty: the TSA indicators are NaN.
     pub tachos: &'a [TachoRef<'a>],
-    /// Case seed: with the signal name, it seeds that signal's noise.
-    pub seed: u64,
 }
 
 /// One named feature value.
@@ -267,16 +266,11 @@ pub struct FeatureExtractor {
     spec: Spectrum,
     peak_candidates: Vec<usize>,
     orders: OrderAnalyzer,
-    resampler: Option<Resampler>,
-    /// Per featurised signal: its resampled / noisy version, when the settings make one.
-    /// Kept until the TSA pass, which averages all signals of a tacho together.
-    works: Vec<Vec<f64>>,
-    tacho_work: Vec<f64>,
     /// Per tacho: its TSA grid and whether it was built for this case (`None`: not yet;
     /// grids are built on first use, so an unused tacho costs nothing).
     grids: Vec<(AngleGrid, Option<bool>)>,
-    /// Per featurised signal: (index in the case, tacho used, whether `works` holds it).
-    selected: Vec<(usize, Option<usize>, bool)>,
+    /// Per featurised signal: (index in the case, tacho used).
+    selected: Vec<(usize, Option<usize>)>,
     /// Per featurised signal: what the walk emits.
     records: Vec<SignalRecord>,
     tsa_bufs: Vec<Vec<f64>>,
@@ -293,9 +287,6 @@ impl FeatureExtractor {
             spec: Spectrum::default(),
             peak_candidates: Vec::new(),
             orders: OrderAnalyzer::new(),
-            resampler: None,
-            works: Vec::new(),
-            tacho_work: Vec::new(),
             grids: Vec::new(),
             selected: Vec::new(),
             records: Vec::new(),
@@ -374,10 +365,9 @@ impl FeatureExtractor {
         sink: &mut dyn FeatureSink,
     ) -> Result<(), FeatureError> {
         let (start, len) = self.check_case(case)?;
-        let fs = self.prepare_resampler(case.sample_rate_hz)?;
-        self.spectral_pass(case, start, len, fs)?;
+        self.spectral_pass(case, start, len, case.sample_rate_hz)?;
         self.tsa_pass(case, start, len);
-        for (slot, &(index, _, _)) in self.selected.iter().enumerate() {
+        for (slot, &(index, _)) in self.selected.iter().enumerate() {
             let sig = &case.signals[index];
             emit_signal(
                 &self.settings,
@@ -391,8 +381,8 @@ impl FeatureExtractor {
         Ok(())
     }
 
-    /// Pass 1: per selected signal, condition it (resample, noise) and compute its
-    /// time-domain, spectrum and mesh features into its record; choose its tacho.
+    /// Pass 1: per selected signal, its time-domain, spectrum and mesh features into its
+    /// record; choose its tacho.
     fn spectral_pass(
         &mut self,
         case: &CaseSignals,
@@ -402,37 +392,15 @@ impl FeatureExtractor {
     ) -> Result<(), FeatureError> {
         self.grids.resize_with(case.tachos.len(), Default::default);
         self.grids.iter_mut().for_each(|g| g.1 = None);
-        let Self {
-            settings: s,
-            spectrum,
-            spec,
-            peak_candidates,
-            resampler,
-            works,
-            tacho_work,
-            grids,
-            selected,
-            records,
-            ..
-        } = self;
+        let Self { settings: s, spectrum, spec, peak_candidates, grids, selected, records, .. } =
+            self;
         selected.clear();
         for (index, sig) in case.signals.iter().enumerate().filter(|(_, sig)| s.selects(sig.name)) {
             let slot = selected.len();
-            if works.len() <= slot {
-                works.push(Vec::new());
+            if records.len() <= slot {
                 records.push(SignalRecord::default());
             }
-            let raw = &sig.samples[start..start + len];
-            let modified =
-                condition_signal(s, resampler.as_ref(), sig.name, case.seed, raw, &mut works[slot]);
-            let x: &[f64] = if modified { &works[slot] } else { raw };
-            if x.len() < MIN_SAMPLES {
-                return Err(FeatureError::TooShort {
-                    what: format!("signal `{}` after resampling", sig.name),
-                    len: x.len(),
-                    min: MIN_SAMPLES,
-                });
-            }
+            let x = &sig.samples[start..start + len];
             let rec = &mut records[slot];
             let t = time_stats(x);
             rec.time = Some(t);
@@ -457,10 +425,10 @@ impl FeatureExtractor {
                 let (grid, state) = &mut grids[i];
                 *state.get_or_insert_with(|| {
                     let t = &case.tachos[i];
-                    build_tacho_grid(s, resampler.as_ref(), t, start, len, tacho_work, grid)
+                    build_tacho_grid(s, t, start, len, grid)
                 })
             });
-            selected.push((index, tacho, modified));
+            selected.push((index, tacho));
         }
         Ok(())
     }
@@ -468,17 +436,8 @@ impl FeatureExtractor {
     /// Pass 2: the TSA of all signals that share a tacho, averaged together, and their
     /// condition indicators.
     fn tsa_pass(&mut self, case: &CaseSignals, start: usize, len: usize) {
-        let Self {
-            settings: s,
-            orders,
-            works,
-            grids,
-            selected,
-            records,
-            tsa_bufs,
-            tsa_scratch,
-            ..
-        } = self;
+        let Self { settings: s, orders, grids, selected, records, tsa_bufs, tsa_scratch, .. } =
+            self;
         for (i, tacho) in case.tachos.iter().enumerate() {
             let members = || selected.iter().enumerate().filter(move |(_, sel)| sel.1 == Some(i));
             let count = members().count();
@@ -486,13 +445,7 @@ impl FeatureExtractor {
                 continue;
             }
             let xs: Vec<&[f64]> = members()
-                .map(|(slot, &(index, _, modified))| {
-                    if modified {
-                        works[slot].as_slice()
-                    } else {
-                        &case.signals[index].samples[start..start + len]
-                    }
-                })
+                .map(|(_, &(index, _))| &case.signals[index].samples[start..start + len])
                 .collect();
             tsa_bufs.resize_with(tsa_bufs.len().max(count), Vec::new);
             let grid = &grids[i].0;
@@ -515,54 +468,6 @@ impl FeatureExtractor {
                 records[slot].tsa = Some(TsaResult { revolutions: grid.revolutions as f64, ci });
             }
         }
-    }
-
-    /// The sensor version of one signal of `case` (steady-state cut, resampled, noise added),
-    /// exactly as the features see it, into `out`. Returns its sample rate \[Hz\].
-    pub fn sensor_signal(
-        &mut self,
-        case: &CaseSignals,
-        name: &str,
-        out: &mut Vec<f64>,
-    ) -> Result<f64, FeatureError> {
-        let (start, len) = self.check_case(case)?;
-        let fs = self.prepare_resampler(case.sample_rate_hz)?;
-        let sig = case.signals.iter().find(|s| s.name == name).ok_or_else(|| {
-            FeatureError::range("signal", name, "the name of a signal of the case")
-        })?;
-        let raw = &sig.samples[start..start + len];
-        if !condition_signal(&self.settings, self.resampler.as_ref(), name, case.seed, raw, out) {
-            out.clear();
-            out.extend_from_slice(raw);
-        }
-        Ok(fs)
-    }
-
-    /// A tachometer pulse signal ([`sensor::tacho_pulses`], `tacho_pulses_per_rev` per
-    /// revolution) from an angle sampled at `sample_rate_hz`, cut and resampled like the
-    /// signals so that it lines up with [`Self::sensor_signal`]. Returns its sample rate \[Hz\].
-    pub fn tacho_signal(
-        &mut self,
-        sample_rate_hz: f64,
-        angle_rad: &[f64],
-        out: &mut Vec<f64>,
-    ) -> Result<f64, FeatureError> {
-        let (start, len) = self.window(sample_rate_hz, angle_rad.len(), "tacho")?;
-        let fs = self.prepare_resampler(sample_rate_hz)?;
-        let raw = &angle_rad[start..start + len];
-        match &self.resampler {
-            Some(r) => {
-                let n = r.output_len(len);
-                sensor::interpolate_linear(
-                    raw,
-                    (0..n).map(|j| r.position(j)),
-                    &mut self.tacho_work,
-                );
-                tacho_pulses(&self.tacho_work, self.settings.tacho_pulses_per_rev, out);
-            }
-            None => tacho_pulses(raw, self.settings.tacho_pulses_per_rev, out),
-        }
-        Ok(fs)
     }
 
     /// Start and length of the analysed window of a signal of `n` samples.
@@ -639,22 +544,6 @@ impl FeatureExtractor {
         }
         self.window(case.sample_rate_hz, n, &format!("signal `{}`", first.name))
     }
-
-    /// Makes sure the cached resampler matches `fs_in`; returns the analysis sample rate.
-    fn prepare_resampler(&mut self, fs_in: f64) -> Result<f64, FeatureError> {
-        match self.settings.resample_hz {
-            None => {
-                self.resampler = None;
-                Ok(fs_in)
-            }
-            Some(fs_out) => {
-                if self.resampler.as_ref().is_none_or(|r| r.fs_in() != fs_in) {
-                    self.resampler = Some(Resampler::new(fs_in, fs_out)?);
-                }
-                Ok(fs_out)
-            }
-        }
-    }
 }
 
 /// The walk over one signal's features, in output order: time domain, spectral peaks,
@@ -698,26 +587,15 @@ fn emit_signal(
     }
 }
 
-/// Builds the TSA grid of tacho `t` for the analysed window, at the analysis rate (the angle is
-/// interpolated at the resampler's output instants when resampling). `false`: no usable grid.
+/// Builds the TSA grid of tacho `t` for the analysed window. `false`: no usable grid.
 fn build_tacho_grid(
     s: &FeatureSettings,
-    resampler: Option<&Resampler>,
     t: &TachoRef,
     start: usize,
     len: usize,
-    tacho_work: &mut Vec<f64>,
     grid: &mut AngleGrid,
 ) -> bool {
-    let raw = &t.angle_rad[start..start + len];
-    let angle: &[f64] = match resampler {
-        Some(r) => {
-            let n = r.output_len(len);
-            sensor::interpolate_linear(raw, (0..n).map(|j| r.position(j)), tacho_work);
-            tacho_work
-        }
-        None => raw,
-    };
+    let angle = &t.angle_rad[start..start + len];
     let max_order = (s.mesh_harmonics * t.teeth + s.tsa_sidebands).max(s.tsa_shaft_orders);
     let m = match s.tsa_samples_per_rev {
         Some(m) => Some(m as usize),
@@ -735,30 +613,6 @@ fn tacho_for(tachos: &[TachoRef], name: &str) -> Option<usize> {
         .iter()
         .position(|t| name.strip_prefix(t.name).is_some_and(|rest| rest.starts_with('_')))
         .or(if tachos.is_empty() { None } else { Some(0) })
-}
-
-/// Applies resampling and noise to `raw` into `work` when the settings ask for either; returns
-/// whether `work` now holds the signal (`false`: use `raw` as it is).
-fn condition_signal(
-    s: &FeatureSettings,
-    resampler: Option<&Resampler>,
-    name: &str,
-    seed: u64,
-    raw: &[f64],
-    work: &mut Vec<f64>,
-) -> bool {
-    match resampler {
-        Some(r) => r.process(raw, work),
-        None if s.noise_snr_db.is_some() => {
-            work.clear();
-            work.extend_from_slice(raw);
-        }
-        None => return false,
-    }
-    if let Some(snr) = s.noise_snr_db {
-        add_noise(work, snr, crate::rng::stream_seed(seed, name));
-    }
-    true
 }
 
 /// One-shot feature extraction (builds a [`FeatureExtractor`]; keep one to reuse its plans).

@@ -84,17 +84,6 @@ pub struct FeatureSettings {
     /// al.: "the primary meshing frequency and harmonics"). Default `None`, allowed 1 to 1000.
     /// FM0 and the spectral mesh features use `mesh_harmonics`.
     pub tsa_regular_harmonics: Option<u32>,
-    /// Additive white Gaussian noise at this signal-to-noise ratio \[dB\] (signal variance over
-    /// noise variance), seeded by (case seed, signal name); `None`: no noise. Default `None`.
-    /// Allowed -20 to 200.
-    pub noise_snr_db: Option<f64>,
-    /// Resample every signal to this rate \[Hz\] through an anti-alias filter before computing
-    /// features (e.g. 20000 or 66666.67 as in the PHM 2009 data); `None`: keep the simulation
-    /// rate. Default `None`. Allowed 100 to 1e7.
-    pub resample_hz: Option<f64>,
-    /// Pulses per revolution of the tachometer signal
-    /// ([`super::FeatureExtractor::tacho_signal`]). Default 1, allowed 1 to 10000.
-    pub tacho_pulses_per_rev: u32,
     /// Angle reference of the TSA. Default `auto`.
     pub tsa_reference: TsaReference,
 }
@@ -143,9 +132,6 @@ impl Default for FeatureSettings {
             tsa_shaft_orders: 2,
             tsa_sidebands: 1,
             tsa_regular_harmonics: None,
-            noise_snr_db: None,
-            resample_hz: None,
-            tacho_pulses_per_rev: 1,
             tsa_reference: TsaReference::Auto,
         }
     }
@@ -159,6 +145,22 @@ fn check(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), FeatureError> {
         Err(FeatureError::range(field, v, format!("a finite number in [{lo}, {hi}]")))
     }
 }
+
+/// Feature keys of earlier versions that belong to the sensor chain now, with what to write.
+pub const MOVED_TO_SENSOR: [(&str, &str); 3] = [
+    (
+        "noise_snr_db",
+        "`noise_snr_db` moved from the feature settings to the sensor chain: `[sensor] noise_snr_db = ...`, which the stored waveforms see too",
+    ),
+    (
+        "resample_hz",
+        "`resample_hz` moved from the feature settings to the sensor chain: `[sensor] rate_hz = ...` (anti-aliased), which the stored waveforms see too",
+    ),
+    (
+        "tacho_pulses_per_rev",
+        "`tacho_pulses_per_rev` is gone: a tachometer and its pulses per revolution are part of the model (`[[tachos]] gear, pulses_per_rev`)",
+    ),
+];
 
 fn check_int(field: &str, v: u64, lo: u64, hi: u64) -> Result<(), FeatureError> {
     if (lo..=hi).contains(&v) {
@@ -176,6 +178,11 @@ fn is_ident(s: &str, extra: char) -> bool {
 impl FeatureSettings {
     /// Parses TOML (unknown keys rejected) and validates.
     pub fn from_toml_str(text: &str) -> Result<Self, FeatureError> {
+        if let Ok(t) = text.parse::<toml::Table>()
+            && let Some(msg) = MOVED_TO_SENSOR.iter().find(|(k, _)| t.contains_key(*k)).map(|m| m.1)
+        {
+            return Err(FeatureError::Parse(msg.to_string()));
+        }
         let s: Self = toml::from_str(text).map_err(|e| FeatureError::Parse(e.to_string()))?;
         s.validate()?;
         Ok(s)
@@ -251,13 +258,6 @@ impl FeatureSettings {
         if let Some(h) = self.tsa_regular_harmonics {
             check_int("tsa_regular_harmonics", h.into(), 1, 1000)?;
         }
-        if let Some(s) = self.noise_snr_db {
-            check("noise_snr_db", s, -20.0, 200.0)?;
-        }
-        if let Some(r) = self.resample_hz {
-            check("resample_hz", r, 100.0, 1e7)?;
-        }
-        check_int("tacho_pulses_per_rev", self.tacho_pulses_per_rev.into(), 1, 10_000)?;
         Ok(())
     }
 
@@ -278,7 +278,7 @@ mod tests {
         let text = toml::to_string(&s).unwrap();
         assert_eq!(FeatureSettings::from_toml_str(&text).unwrap(), s);
         // A partial file keeps the other defaults.
-        let p = FeatureSettings::from_toml_str("peaks = 3\nnoise_snr_db = 30.0\n").unwrap();
+        let p = FeatureSettings::from_toml_str("peaks = 3\nskip_s = 0.5\n").unwrap();
         assert_eq!(p.peaks, 3);
         assert_eq!(p.bands, s.bands);
     }
@@ -299,8 +299,10 @@ mod tests {
         s.bands[2].name = "0_1khz".into();
         assert!(s.validate().unwrap_err().to_string().starts_with("`bands.2.name`"));
         assert!(matches!(FeatureSettings::from_toml_str("peeks = 3"), Err(FeatureError::Parse(_))));
-        s = FeatureSettings { resample_hz: Some(f64::NAN), ..Default::default() };
-        assert!(s.validate().unwrap_err().to_string().starts_with("`resample_hz` = NaN"));
+        s = FeatureSettings { skip_s: f64::NAN, ..Default::default() };
+        assert!(s.validate().unwrap_err().to_string().starts_with("`skip_s` = NaN"));
+        let e = FeatureSettings::from_toml_str("noise_snr_db = 30").unwrap_err();
+        assert!(e.to_string().contains("[sensor] noise_snr_db"), "{e}");
     }
 
     #[test]

@@ -1,5 +1,5 @@
-//! Tests of the feature contract: names and order, NaN policy, seeding, the gear pipeline end to
-//! end on the synthetic gearbox.
+//! Tests of the feature contract: names and order, NaN policy, the gear pipeline end to end on
+//! the synthetic gearbox.
 
 use super::synthetic::SyntheticCase;
 use super::*;
@@ -8,15 +8,8 @@ fn case_of<'a>(
     syn: &'a SyntheticCase,
     sigs: &'a [SignalRef<'a>],
     tachos: &'a [TachoRef<'a>],
-    seed: u64,
 ) -> CaseSignals<'a> {
-    CaseSignals {
-        sample_rate_hz: syn.sample_rate_hz,
-        signals: sigs,
-        meshes: &syn.meshes,
-        tachos,
-        seed,
-    }
+    CaseSignals { sample_rate_hz: syn.sample_rate_hz, signals: sigs, meshes: &syn.meshes, tachos }
 }
 
 /// The synthetic gearbox's internal signals, the selection these tests were written for (the
@@ -37,9 +30,9 @@ fn features_names_depend_only_on_settings_signals_and_meshes() {
     let (sa, sb) = (a.signals(), b.signals());
     let ta = a.tachos();
     let mut ex = FeatureExtractor::new(internal()).unwrap();
-    let fa = ex.extract(&case_of(&a, &sa, &ta, 1)).unwrap();
+    let fa = ex.extract(&case_of(&a, &sa, &ta)).unwrap();
     // No tachos at all: same names, TSA values NaN.
-    let fb = ex.extract(&case_of(&b, &sb, &[], 9)).unwrap();
+    let fb = ex.extract(&case_of(&b, &sb, &[])).unwrap();
     let na: Vec<(&str, &str)> = fa.iter().map(|f| (f.name.as_str(), f.unit.as_str())).collect();
     let nb: Vec<(&str, &str)> = fb.iter().map(|f| (f.name.as_str(), f.unit.as_str())).collect();
     assert_eq!(na, nb);
@@ -71,7 +64,7 @@ fn features_gearbox_defaults_are_finite_and_physical() {
     let syn = SyntheticCase::gearbox(50_000.0, 2.0, 0.0, 0.02, 3);
     let sigs = syn.signals();
     let tachos = syn.tachos();
-    let f = extract(&case_of(&syn, &sigs, &tachos, 3), &internal()).unwrap();
+    let f = extract(&case_of(&syn, &sigs, &tachos), &internal()).unwrap();
     for feat in &f {
         // 5_20khz is within the 25 kHz Nyquist: every default feature is defined here.
         assert!(feat.value.is_finite(), "{} = {}", feat.name, feat.value);
@@ -100,7 +93,7 @@ fn features_fm4_fm0_er_rise_with_a_tooth_defect_end_to_end() {
         let syn = SyntheticCase::gearbox(50_000.0, 2.0, defect, 0.02, 5);
         let sigs = syn.signals();
         let tachos = syn.tachos();
-        let f = ex.extract(&case_of(&syn, &sigs, &tachos, 5)).unwrap();
+        let f = ex.extract(&case_of(&syn, &sigs, &tachos)).unwrap();
         ["fm4", "fm0", "er", "na4"].map(|k| value(&f, &format!("mesh1_force__{k}")))
     };
     let healthy = get(0.0);
@@ -124,76 +117,21 @@ fn features_fm4_fm0_er_rise_with_a_tooth_defect_end_to_end() {
 }
 
 #[test]
-fn features_noise_is_reproducible_per_case_seed_and_signal_name() {
-    let syn = SyntheticCase::gearbox(20_000.0, 0.5, 0.0, 0.0, 1);
-    let sigs = syn.signals();
-    let settings = FeatureSettings { noise_snr_db: Some(10.0), ..internal() };
-    let mut ex = FeatureExtractor::new(settings.clone()).unwrap();
-    let mut a = Vec::new();
-    let mut b = Vec::new();
-    ex.sensor_signal(&case_of(&syn, &sigs, &[], 42), "gear2_alpha", &mut a).unwrap();
-    // Same seed and name with fewer signals in the case: identical noise.
-    ex.sensor_signal(&case_of(&syn, &sigs[2..3], &[], 42), "gear2_alpha", &mut b).unwrap();
-    assert_eq!(a, b);
-    ex.sensor_signal(&case_of(&syn, &sigs, &[], 43), "gear2_alpha", &mut b).unwrap();
-    assert_ne!(a, b);
-    // Feature values repeat bit for bit with a fresh extractor.
-    let v1 = extract(&case_of(&syn, &sigs, &[], 42), &settings).unwrap();
-    let v2 = extract(&case_of(&syn, &sigs, &[], 42), &settings).unwrap();
-    assert!(v1.iter().zip(&v2).all(|(x, y)| x.value.to_bits() == y.value.to_bits()));
-    // SNR 10 dB on the variance: kurtosis of a sine-like signal moves towards 3.
-    let clean = extract(&case_of(&syn, &sigs, &[], 42), &internal()).unwrap();
-    assert!(value(&v1, "gear4_alpha__kurtosis") > value(&clean, "gear4_alpha__kurtosis"));
-}
-
-#[test]
-fn features_resampled_case_keeps_mesh_lines_and_tacho_alignment() {
-    let syn = SyntheticCase::gearbox(100_000.0, 1.0, 0.5, 0.01, 8);
-    let sigs = syn.signals();
-    let tachos = syn.tachos();
-    let base = FeatureSettings { signals: vec!["gear1_alpha".into()], ..Default::default() };
-    let full = extract(&case_of(&syn, &sigs, &tachos, 8), &base).unwrap();
-    let resampled = FeatureSettings { resample_hz: Some(20_000.0), ..base };
-    let low = extract(&case_of(&syn, &sigs, &tachos, 8), &resampled).unwrap();
-    for k in ["mesh1_h1_amp", "mesh1_h2_amp", "mesh1_h3_amp", "fm0", "tsa_rms"] {
-        let (a, b) =
-            (value(&full, &format!("gear1_alpha__{k}")), value(&low, &format!("gear1_alpha__{k}")));
-        // Everything here is below 0.8 x the new Nyquist except the defect ring's upper part.
-        assert!((b / a - 1.0).abs() < 0.05, "{k}: {a} at 100 kHz, {b} at 20 kHz");
-    }
-    // 5_20khz lies above the 10 kHz Nyquist of 20 kHz data from 10 kHz on: cut, still finite.
-    assert!(value(&low, "gear1_alpha__band_5_20khz").is_finite());
-    let mut ex = FeatureExtractor::new(resampled).unwrap();
-    let (mut tacho, mut sig) = (Vec::new(), Vec::new());
-    let fs_t = ex.tacho_signal(100_000.0, &syn.gear1_angle, &mut tacho).unwrap();
-    let fs_s =
-        ex.sensor_signal(&case_of(&syn, &sigs, &tachos, 8), "gear1_alpha", &mut sig).unwrap();
-    assert_eq!((fs_t, tacho.len()), (fs_s, sig.len()));
-    let edges = tacho.windows(2).filter(|w| w[0] == 0.0 && w[1] == 1.0).count();
-    assert!((edges as f64 - synthetic::GEAR1_HZ).abs() <= 1.0, "{edges} edges in 1 s");
-}
-
-#[test]
 fn features_case_errors_name_the_problem() {
     let syn = SyntheticCase::gearbox(10_000.0, 0.2, 0.0, 0.0, 1);
     let mut sigs = syn.signals();
     let short = [0.0; 100];
     sigs[3].samples = &short;
-    let e = extract(&case_of(&syn, &sigs, &[], 0), &internal()).unwrap_err();
+    let e = extract(&case_of(&syn, &sigs, &[]), &internal()).unwrap_err();
     assert!(matches!(e, FeatureError::LengthMismatch { len: 100, expected: 2000, .. }), "{e}");
     let sigs = syn.signals();
     let settings = FeatureSettings { skip_s: 0.199, ..internal() };
-    let e = extract(&case_of(&syn, &sigs, &[], 0), &settings).unwrap_err();
+    let e = extract(&case_of(&syn, &sigs, &[]), &settings).unwrap_err();
     assert!(matches!(e, FeatureError::TooShort { len: 10, .. }), "{e}");
     let mut meshes = syn.meshes.clone();
     meshes[1].driven_shaft_hz = -1.0;
-    let case = CaseSignals {
-        sample_rate_hz: 10_000.0,
-        signals: &sigs,
-        meshes: &meshes,
-        tachos: &[],
-        seed: 0,
-    };
+    let case =
+        CaseSignals { sample_rate_hz: 10_000.0, signals: &sigs, meshes: &meshes, tachos: &[] };
     let e = extract(&case, &internal()).unwrap_err();
     assert_eq!(e.to_string(), "`meshes.1.driven_shaft_hz` = -1: a finite frequency > 0 Hz");
 }
@@ -209,7 +147,7 @@ fn features_welch_and_fixed_tsa_settings() {
         tsa_samples_per_rev: Some(1024),
         ..internal()
     };
-    let f = extract(&case_of(&syn, &sigs, &tachos, 4), &settings).unwrap();
+    let f = extract(&case_of(&syn, &sigs, &tachos), &settings).unwrap();
     assert_eq!(value(&f, "gear1_alpha__tsa_revolutions"), 20.0);
     // Welch bins are 6.1 Hz: the 24.7 Hz shaft is 4 bins, still resolved; the 4.9 Hz gear-4
     // shaft is under 3 bins and is not (NaN), as documented.
@@ -218,7 +156,7 @@ fn features_welch_and_fixed_tsa_settings() {
     assert!((value(&f, "gear1_alpha__mesh1_h1_amp") / 800.0 - 1.0).abs() < 0.02);
     // More revolutions than the case has: NaN indicators, same names.
     let too_many = FeatureSettings { tsa_revolutions: Some(1000), ..internal() };
-    let g = extract(&case_of(&syn, &sigs, &tachos, 4), &too_many).unwrap();
-    assert_eq!(g.len(), extract(&case_of(&syn, &sigs, &tachos, 4), &internal()).unwrap().len());
+    let g = extract(&case_of(&syn, &sigs, &tachos), &too_many).unwrap();
+    assert_eq!(g.len(), extract(&case_of(&syn, &sigs, &tachos), &internal()).unwrap().len());
     assert!(value(&g, "gear1_alpha__fm4").is_nan());
 }

@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use super::Shard;
 use crate::error::SweepError;
-use crate::exec::{Outcome, Scratch, execute};
+use crate::exec::{Outcome, Post, Scratch, execute};
 use crate::memory::{self, CaseMemory, MemoryError};
 use crate::spec::Sweep;
 
@@ -98,15 +98,9 @@ pub fn dry_run(
         cfg.sim.t_end_s = t;
         cfg.sim.steady_start_s = 0.0;
         let t0 = Instant::now();
-        let out = execute(
-            &cfg,
-            &sweep.spec.features,
-            &sweep.feature_columns,
-            0,
-            None,
-            &|| false,
-            &mut Scratch::default(),
-        );
+        let post = Post { sensor: &sweep.spec.sensor, features: &sweep.spec.features, seed: 0 };
+        let out =
+            execute(&cfg, post, &sweep.feature_columns, None, &|| false, &mut Scratch::default());
         let wall = t0.elapsed().as_secs_f64();
         if matches!(out, Outcome::Ok { .. }) {
             steps_per_s = (cfg.sim.t_end_s / cfg.sim.dt_s).round() / wall.max(1e-9);

@@ -20,7 +20,7 @@ pub use dry_run::{DryRun, dry_run, shard_len};
 use crate::dataset::manifest::{RunRecord, ShardManifest, now_unix};
 use crate::dataset::{self, CaseRow, DatasetDir, Divergence, Layout, Status, WaveRow};
 use crate::error::SweepError;
-use crate::exec::{Outcome, Scratch, WaveformWindow, execute};
+use crate::exec::{Outcome, Post, Scratch, WaveformWindow, execute};
 use crate::spec::Sweep;
 use writer::Writer;
 
@@ -382,15 +382,12 @@ fn run_one(
         false
     };
     let outcome = catch_unwind(AssertUnwindSafe(|| {
-        execute(
-            &case.config,
-            &sweep.spec.features,
-            &sweep.feature_columns,
-            case.params.seed,
-            window,
-            &cancel,
-            scratch,
-        )
+        let post = Post {
+            sensor: &sweep.spec.sensor,
+            features: &sweep.spec.features,
+            seed: case.params.seed,
+        };
+        execute(&case.config, post, &sweep.feature_columns, window, &cancel, scratch)
     }));
     let wall_s = started.elapsed().as_secs_f64();
     let mut row = CaseRow {

@@ -56,14 +56,18 @@ impl Sweep {
     }
 
     /// Case id: the first 16 hex digits of SHA-256 over the canonical JSON of
-    /// `{config, features, model_version, seed}`.
+    /// `{config, features, model_version, seed}`, plus `sensor` when the chain is not the
+    /// default (so that ids of specs without `[sensor]` stay as they were).
     pub fn case_id(&self, params: &CaseParams, config: &ModelConfig) -> String {
-        let v = serde_json::json!({
+        let mut v = serde_json::json!({
             "config": serde_json::to_value(config).expect("config serialises"),
             "features": serde_json::to_value(&self.spec.features).expect("features serialise"),
             "model_version": self.spec.model_version,
             "seed": params.seed,
         });
+        if self.spec.sensor != gearsim_core::acquisition::SensorChain::default() {
+            v["sensor"] = serde_json::to_value(&self.spec.sensor).expect("sensor serialises");
+        }
         sha256_hex(canonical_json(&v).as_bytes())[..16].to_string()
     }
 

@@ -20,7 +20,12 @@ pub(crate) fn resolve(
     let features: FeatureConfig = match node {
         None => FeatureConfig::default(),
         Some(n) => {
-            raw::table(cx, n, "features", "a table: [features]")?;
+            let t = raw::table(cx, n, "features", "a table: [features]")?;
+            for (key, msg) in gearsim_core::features::settings::MOVED_TO_SENSOR {
+                if let Some((_, v)) = raw::get(t, key) {
+                    return Err(cx.at(v, &format!("features.{key}"), msg));
+                }
+            }
             raw::deserialize(cx, n, "features")?
         }
     };

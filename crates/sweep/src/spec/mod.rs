@@ -16,12 +16,14 @@ mod designs;
 mod features;
 mod raw;
 pub mod run;
+mod sensor;
 pub mod split;
 mod values;
 pub mod waveforms;
 
 use std::path::Path;
 
+use gearsim_core::acquisition::SensorChain;
 use gearsim_core::{Model, ModelConfig};
 use serde::{Deserialize, Serialize};
 use toml::de::DeTable;
@@ -103,6 +105,10 @@ pub struct Spec {
     pub base: ModelConfig,
     /// Feature settings.
     pub features: FeatureConfig,
+    /// `[sensor]`: the acquisition chain (absent from the canonical JSON when it is the
+    /// default, so that specs without it keep their hash).
+    #[serde(default, skip_serializing_if = "is_default_chain")]
+    pub sensor: SensorChain,
     /// Waveform output, if any.
     pub waveforms: Option<WaveformSpec>,
     /// Axes in column order.
@@ -113,6 +119,10 @@ pub struct Spec {
     /// JSON so that specs without it keep their hash).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub split: Option<SplitSpec>,
+}
+
+fn is_default_chain(c: &SensorChain) -> bool {
+    *c == SensorChain::default()
 }
 
 /// A loaded and validated sweep.
@@ -191,8 +201,9 @@ impl Sweep {
             .collect();
         let (features, feature_cols) =
             features::resolve(&cx, node("features"), &base.model, &mut warnings)?;
+        let sensor = sensor::resolve(&cx, node("sensor"))?;
         let waveforms = node("waveforms")
-            .map(|n| waveforms::resolve(&cx, n, &base.model, &base.config.sim))
+            .map(|n| waveforms::resolve(&cx, n, &base.model, &base.config.sim, &sensor))
             .transpose()?;
         let run = run::run(&cx, node("run"))?;
         let d = designs::resolve(&cx, node("design"), &base.json, &base.fixed, top.master_seed)?;
@@ -220,6 +231,7 @@ impl Sweep {
             base_source: base.source,
             base: base.config,
             features,
+            sensor,
             waveforms,
             axes: d.axes.iter().map(|a| a.axis.clone()).collect(),
             designs: d.blocks.iter().map(|(b, _)| b.clone()).collect(),

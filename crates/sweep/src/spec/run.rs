@@ -51,6 +51,7 @@ pub(crate) const TOP_KEYS: &[&str] = &[
     "base",
     "sim",
     "features",
+    "sensor",
     "waveforms",
     "split",
     "run",

@@ -300,3 +300,40 @@ fn allow_duplicates_and_allow_warnings() {
     // Silencing is not part of the spec's identity.
     assert_eq!(quiet.hash, s.hash);
 }
+
+#[test]
+fn sensor_chain_errors_name_their_field_and_the_record_bounds_the_waveforms() {
+    let grid = "[[design]]\nkind = \"grid\"\naxes.defect_size = [0.0, 0.5]\n";
+    let e = err(&format!("{HEAD}[features]\nnoise_snr_db = 30\n{grid}"));
+    assert!(e.contains("`features.noise_snr_db`") && e.contains("[sensor] noise_snr_db"), "{e}");
+    let e = err(&format!("{HEAD}[sensor]\nrate_hz = 50\n{grid}"));
+    assert!(e.contains("`sensor.rate_hz`") && e.contains("100 to 1e7"), "{e}");
+    let e = err(&format!("{HEAD}[sensor]\nrate_hz = 5000\nbits = 12\n{grid}"));
+    assert!(e.contains("bits"), "{e}");
+    let e = err(&format!(
+        "{HEAD}[sensor]\nrate_hz = 5000\n[waveforms]\nsignals = [\"motor_torque\"]\nrate_hz = 2500\n{grid}"
+    ));
+    assert!(e.contains("`waveforms.rate_hz`") && e.contains("[sensor] rate_hz = 2500"), "{e}");
+    // The 5 kHz record of a 0.02 s run ends before 0.02 s: a window to the end does not fit,
+    // the default window (to the end of the record) does.
+    let e = err(&format!(
+        "{HEAD}[sensor]\nrate_hz = 5000\n[waveforms]\nsignals = [\"motor_torque\"]\nstart_s = 0.01\nduration_s = 0.01\n{grid}"
+    ));
+    assert!(e.contains("`waveforms.duration_s`") && e.contains("sensor record"), "{e}");
+    let s = parse(&format!(
+        "{HEAD}[sensor]\nrate_hz = 5000\nnoise_snr_db = 20\n[waveforms]\nsignals = [\"motor_torque\"]\nstart_s = 0.01\n{grid}"
+    ))
+    .unwrap();
+    let w = s.spec.waveforms.as_ref().unwrap();
+    assert_eq!(w.rate_hz, 5000.0);
+    // 10 to 5 kHz: the filter has 102 taps, so the record's samples sit at 5.1 + 0.2 j ms up
+    // to 14.9 ms (201 solver samples); from 10 ms on it holds j = 25..49: 25 samples.
+    let taps = gearsim_core::features::Resampler::new(10_000.0, 5_000.0).unwrap().taps();
+    assert_eq!(taps, 102);
+    assert_eq!(w.count(), 25);
+    // A default chain keeps the spec hash of a spec without [sensor].
+    let plain = parse(&format!("{HEAD}{grid}")).unwrap();
+    let explicit = parse(&format!("{HEAD}[sensor]\nanti_alias = true\n{grid}")).unwrap();
+    assert_eq!(plain.hash, explicit.hash);
+    assert_ne!(plain.hash, s.hash);
+}

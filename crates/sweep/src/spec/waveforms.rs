@@ -1,6 +1,9 @@
-//! `[waveforms]`: which raw signals a dataset keeps, over which window, at which rate.
+//! `[waveforms]`: which signals a dataset keeps, over which window. They are cut from the
+//! sensor record (`[sensor]`), so they have its rate, filter, noise and ADC: what the
+//! features saw.
 
 use gearsim_core::Model;
+use gearsim_core::acquisition::{FrontEnd, SensorChain};
 use gearsim_core::config::SimConfig;
 use serde::{Deserialize, Serialize};
 
@@ -21,8 +24,8 @@ pub struct WaveformSpec {
     pub start_s: f64,
     /// Length of the window, s.
     pub duration_s: f64,
-    /// Sample rate, Hz: the solver output rate divided by a whole number (plain decimation,
-    /// no anti-alias filter).
+    /// Sample rate, Hz: the sensor record's (`[sensor] rate_hz`, else the solver output
+    /// rate).
     pub rate_hz: f64,
     /// Cut into fixed-length windows, one row each (`window = { length_s, hop_s }`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -101,7 +104,11 @@ pub(crate) fn resolve(
     node: &Node<'_>,
     model: &Model,
     sim: &SimConfig,
+    sensor: &SensorChain,
 ) -> Result<WaveformSpec, SpecError> {
+    let timing = FrontEnd::new(sensor.clone())
+        .and_then(|mut f| f.timing(1.0 / model.sample_interval_s(), model.samples()))
+        .map_err(|e| cx.at(node, "sensor", e.to_string()))?;
     let t = raw::table(cx, node, "waveforms", "a table: [waveforms]")?;
     raw::check_keys(
         cx,
@@ -127,27 +134,34 @@ pub(crate) fn resolve(
             format!("{start_s}: must be in [0, sim.t_end_s = {})", sim.t_end_s),
         ));
     }
+    let rate = num("rate_hz")?;
+    let record_rate_hz = timing.rate_hz;
+    let rate_hz = rate.map_or(record_rate_hz, |s| s.0);
+    if (rate_hz - record_rate_hz).abs() > 1e-9 * record_rate_hz {
+        return Err(cx.err(
+            Some(at(rate)),
+            "waveforms.rate_hz",
+            format!(
+                "{rate_hz}: waveforms are cut from the sensor record, whose rate is {record_rate_hz} Hz; set `[sensor] rate_hz = {rate_hz}` (anti-aliased) instead, or leave waveforms.rate_hz out"
+            ),
+        ));
+    }
+    // The record's sample times, as `exec` cuts the window from them.
+    let fs_in = 1.0 / model.sample_interval_s();
+    let time = |j: usize| timing.time_s(0.0, fs_in, j);
+    let first = (0..timing.len).find(|&j| time(j) >= start_s - 1e-12).unwrap_or(timing.len);
+    let left = timing.len - first;
+    let record_end_s = if timing.len > 0 { time(timing.len - 1) } else { 0.0 };
     let dur = num("duration_s")?;
-    let duration_s = dur.map_or(sim.t_end_s - start_s, |s| s.0);
-    if !(duration_s > 0.0 && start_s + duration_s <= sim.t_end_s * (1.0 + 1e-9)) {
+    let duration_s = dur.map_or(left as f64 / rate_hz, |s| s.0);
+    if !(duration_s > 0.0 && (duration_s * rate_hz).round() as usize <= left) {
         return Err(cx.err(
             Some(at(dur)),
             "waveforms.duration_s",
             format!(
-                "{duration_s}: must be > 0 with start_s + duration_s <= sim.t_end_s = {}",
+                "{duration_s}: must be > 0 and fit in the sensor record, which ends at {record_end_s} s ({left} samples at {rate_hz} Hz from start_s = {start_s}; an anti-alias filter needs signal after the last sample, so the record ends before sim.t_end_s = {})",
                 sim.t_end_s
             ),
-        ));
-    }
-    let out_rate = sim.output_rate_hz;
-    let rate = num("rate_hz")?;
-    let rate_hz = rate.map_or(out_rate, |s| s.0);
-    let div = out_rate / rate_hz;
-    if !(rate_hz > 0.0 && div >= 1.0 - 1e-9 && (div - div.round()).abs() <= 1e-6 * div) {
-        return Err(cx.err(
-            Some(at(rate)),
-            "waveforms.rate_hz",
-            format!("{rate_hz}: must be the output rate {out_rate} Hz divided by a whole number"),
         ));
     }
     let count = (duration_s * rate_hz).round();
