@@ -13,6 +13,10 @@
 //! printed form would make the tooth three times stiffer). Bending only: shear and root
 //! (foundation) flexibility and the contact's own compliance are not in the Annex's model, so
 //! this stiffness is an upper bound of the real tooth's.
+//!
+//! Damaged teeth (the `crack` and `broken` fault kinds, `model::faults`): the same beam with a
+//! cracked section ([`cracked_beam_stiffness`]) or cut short below its load point
+//! ([`tooth_stiffness_with`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -138,6 +142,17 @@ pub fn half_thickness(g: &ToothGeometry, teeth: u32, r: f64) -> f64 {
 /// Condensed bending stiffness \[N/m\] of a beam of length `len_m`, modulus `e`, face width `b`,
 /// with half-thickness `y(z) = P1 y1 + P2 y2 + P3 y3` along `z = x / len_m`.
 pub fn beam_stiffness(len_m: f64, e: f64, b: f64, y: [f64; 3]) -> f64 {
+    cracked_beam_stiffness(len_m, e, b, y, f64::INFINITY)
+}
+
+/// [`beam_stiffness`] of the beam with a root crack whose tip line runs parallel to the
+/// centre line at `crack_line_m` from it on the cracked side (`h_q` of the straight-line
+/// cracked-section model; `f64::INFINITY`: no crack). A section whose flank lies beyond the
+/// line keeps only the material between the line and the other flank, thickness `y + h_q`;
+/// the others are whole, `2 y`: thickness `y + min(y, h_q)` (Wu, Zuo and Parey 2008; Chaari,
+/// Fakhfakh and Haddar 2009). The integral is cut where `y = h_q`, so that each piece's
+/// integrand is a polynomial the Gauss rule integrates exactly.
+pub fn cracked_beam_stiffness(len_m: f64, e: f64, b: f64, y: [f64; 3], crack_line_m: f64) -> f64 {
     // 8-point Gauss-Legendre on [0, 1]: exact for the degree-8 integrand (y^3 times N''N'').
     const X: [f64; 4] = [
         0.183_434_642_495_649_8,
@@ -151,35 +166,87 @@ pub fn beam_stiffness(len_m: f64, e: f64, b: f64, y: [f64; 3]) -> f64 {
         0.222_381_034_453_374_5,
         0.101_228_536_290_376_3,
     ];
+    // y(z) = a z^2 + b z + c; the crack line cuts it where y = h_q.
+    let (qa, qb, qc) = (2.0 * y[0] - 4.0 * y[1] + 2.0 * y[2], 4.0 * y[1] - 3.0 * y[0] - y[2], y[0]);
+    let mut cuts = [0.0, 1.0, 1.0, 1.0];
+    let mut n = 1;
+    for r in quadratic_roots(qa, qb, qc - crack_line_m) {
+        if r > 0.0 && r < 1.0 {
+            cuts[n] = r;
+            n += 1;
+        }
+    }
+    cuts[1..n].sort_by(f64::total_cmp);
     let (mut k33, mut k34, mut k44) = (0.0, 0.0, 0.0);
-    for (x, w) in X.iter().zip(&W) {
-        for s in [-1.0, 1.0] {
-            let z = 0.5 * (1.0 + s * x);
-            let wz = 0.5 * w;
-            let (p1, p2, p3) =
-                (2.0 * z * z - 3.0 * z + 1.0, 4.0 * z * (1.0 - z), z * (2.0 * z - 1.0));
-            let yz = p1 * y[0] + p2 * y[1] + p3 * y[2];
-            let ei = e * b * (2.0 * yz).powi(3) / 12.0;
-            let (n3, n4) = (6.0 - 12.0 * z, len_m * (-2.0 + 6.0 * z));
-            let c = wz * ei / len_m.powi(3);
-            k33 += c * n3 * n3;
-            k34 += c * n3 * n4;
-            k44 += c * n4 * n4;
+    for piece in cuts[..=n].windows(2) {
+        let (z0, span) = (piece[0], piece[1] - piece[0]);
+        for (x, w) in X.iter().zip(&W) {
+            for s in [-1.0, 1.0] {
+                let z = z0 + span * (0.5 * (1.0 + s * x));
+                let wz = span * (0.5 * w);
+                let (p1, p2, p3) =
+                    (2.0 * z * z - 3.0 * z + 1.0, 4.0 * z * (1.0 - z), z * (2.0 * z - 1.0));
+                let yz = p1 * y[0] + p2 * y[1] + p3 * y[2];
+                let ei = e * b * (yz + yz.min(crack_line_m)).powi(3) / 12.0;
+                let (n3, n4) = (6.0 - 12.0 * z, len_m * (-2.0 + 6.0 * z));
+                let c = wz * ei / len_m.powi(3);
+                k33 += c * n3 * n3;
+                k34 += c * n3 * n4;
+                k44 += c * n4 * n4;
+            }
         }
     }
     k33 - k34 * k34 / k44
 }
 
+/// Real roots of `a z^2 + b z + c` (none, one or two; NaN marks an unused slot).
+fn quadratic_roots(a: f64, b: f64, c: f64) -> [f64; 2] {
+    if a.abs() <= 1e-12 * (b.abs() + c.abs()) {
+        return if b != 0.0 { [-c / b, f64::NAN] } else { [f64::NAN; 2] };
+    }
+    let disc = b * b - 4.0 * a * c;
+    if disc < 0.0 {
+        return [f64::NAN; 2];
+    }
+    // The stable pair: q = -(b + sign(b) sqrt(disc)) / 2, roots q / a and c / q.
+    let q = -0.5 * (b + disc.sqrt().copysign(b));
+    [q / a, if q != 0.0 { c / q } else { f64::NAN }]
+}
+
+/// Radius of the root circle \[m\] (the beam's clamped end).
+pub fn root_radius(g: &ToothGeometry, teeth: u32) -> f64 {
+    g.root_radius(teeth)
+}
+
+/// Radius of the tip circle \[m\].
+pub fn tip_radius(g: &ToothGeometry, teeth: u32) -> f64 {
+    g.tip_radius(teeth)
+}
+
+/// Half-thickness of the tooth at its root circle h_c \[m\], where a root crack starts.
+pub fn root_half_thickness(g: &ToothGeometry, teeth: u32) -> f64 {
+    half_thickness(g, teeth, g.root_radius(teeth))
+}
+
 /// Bending stiffness k0 \[N/m\] of one tooth of a gear with `teeth` teeth.
 pub fn tooth_stiffness(g: &ToothGeometry, teeth: u32) -> f64 {
+    tooth_stiffness_with(g, teeth, f64::INFINITY, f64::INFINITY)
+}
+
+/// Bending stiffness \[N/m\] of a damaged tooth: a root crack whose tip line lies at
+/// `crack_line_m` from the centre line ([`cracked_beam_stiffness`]; `f64::INFINITY`: none),
+/// and only the part below radius `left_m` still there (a broken tip; `f64::INFINITY`: whole).
+/// A tooth broken below its load point is loaded at what is left of its tip.
+pub fn tooth_stiffness_with(g: &ToothGeometry, teeth: u32, crack_line_m: f64, left_m: f64) -> f64 {
     let r_root = g.root_radius(teeth);
     let r_load = match g.load_at {
         LoadPoint::Pitch => g.pitch_radius(teeth),
         LoadPoint::Tip => g.tip_radius(teeth),
-    };
+    }
+    .min(left_m);
     let r_mid = 0.5 * (r_root + r_load);
     let y = [r_root, r_mid, r_load].map(|r| half_thickness(g, teeth, r));
-    beam_stiffness(r_load - r_root, g.youngs_modulus_pa, g.face_width_m, y)
+    cracked_beam_stiffness(r_load - r_root, g.youngs_modulus_pa, g.face_width_m, y, crack_line_m)
 }
 
 #[cfg(test)]

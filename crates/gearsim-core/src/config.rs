@@ -28,7 +28,8 @@ pub struct ModelConfig {
     /// Tooth-pair contacts between a driving and a driven gear.
     #[serde(default)]
     pub meshes: Vec<MeshConfig>,
-    /// Tooth defects (loss of bending stiffness, eq. 8-9).
+    /// Tooth defects: loss of bending stiffness (eq. 8-9, the default kind), root crack,
+    /// pitting, broken or missing tooth.
     #[serde(default)]
     pub defects: Vec<DefectConfig>,
     /// Resisting torque on the output.
@@ -322,24 +323,102 @@ pub struct TipReliefConfig {
     pub shape: ReliefShape,
 }
 
-/// A damaged tooth: `k = (1 - D) k0` (eq. 8).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// What is wrong with a damaged tooth (docs/model.md, "Fault kinds"). Each kind has its own
+/// severity field; severity 0 is a sound tooth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum DefectKind {
+    /// Loss of bending stiffness, the paper's eq. 8-9: `size` D, or `modulus_ratio` and
+    /// `depth_ratio`.
+    #[default]
+    Stiffness,
+    /// A root crack (`crack_depth_ratio`, `crack_angle_deg`): the Annex A beam with the
+    /// cracked section.
+    Crack,
+    /// A pit or spall on the working flank (`pit_length_ratio`, `pit_center_ratio`,
+    /// `pit_width_ratio`, `pit_depth_m`): less contact stiffness and a profile deviation
+    /// where it lies on the path of contact.
+    #[serde(alias = "spall")]
+    Pitting,
+    /// The tip part of the tooth broken off (`broken_height_ratio`): the contact ends early
+    /// and the shortened beam's bending stiffness.
+    Broken,
+    /// The whole tooth gone: never in contact.
+    Missing,
+}
+
+impl DefectKind {
+    /// The kind's name as written in a config.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Stiffness => "stiffness",
+            Self::Crack => "crack",
+            Self::Pitting => "pitting",
+            Self::Broken => "broken",
+            Self::Missing => "missing",
+        }
+    }
+
+    fn is_stiffness(&self) -> bool {
+        *self == Self::Stiffness
+    }
+}
+
+/// A damaged tooth. The default kind, `"stiffness"`, is the paper's `k = (1 - D) k0`
+/// (eq. 8); the others are described with their fields and in docs/model.md ("Fault kinds").
+/// A field of another kind is an error naming the kind.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct DefectConfig {
     /// Gear of the damaged tooth.
     pub gear: String,
     /// Tooth number, 1-based as in the paper (`tooth = 1` is the paper's tooth 1).
     pub tooth: u32,
-    /// Defect size D \[-\], 0 <= D < 1. Give either this or the pair `modulus_ratio`,
-    /// `depth_ratio`.
+    /// Fault kind: `"stiffness"` (default), `"crack"`, `"pitting"` (alias `"spall"`),
+    /// `"broken"` or `"missing"`.
+    #[serde(default, skip_serializing_if = "DefectKind::is_stiffness")]
+    pub kind: DefectKind,
+    /// Kind `stiffness`: defect size D \[-\], 0 <= D < 1. Give either this or the pair
+    /// `modulus_ratio`, `depth_ratio`. (Other kinds accept only `size = 0`, the sound-tooth
+    /// placeholder the presets carry, so that `--set defects.0.kind=...` works on them.)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub size: Option<f64>,
-    /// E_D / E, modulus of the damaged tooth over the sound one (eq. 9).
+    /// Kind `stiffness`: E_D / E, modulus of the damaged tooth over the sound one (eq. 9).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub modulus_ratio: Option<f64>,
-    /// L_D / L, defect depth over tooth thickness (eq. 9).
+    /// Kind `stiffness`: L_D / L, defect depth over tooth thickness (eq. 9).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub depth_ratio: Option<f64>,
+    /// Kind `crack` (its severity): crack length q along its path over the tooth's thickness
+    /// at the root circle `2 h_c` \[-\], from 0 (sound) while the crack tip stays short of the
+    /// tooth's centre line: `q sin(angle) < h_c`, i.e. below `min(1, 1 / (2 sin(angle)))`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub crack_depth_ratio: Option<f64>,
+    /// Kind `crack`: angle between the crack and the tooth's centre line \[deg\], in (0, 90]
+    /// (90: straight across the tooth). Default 45.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub crack_angle_deg: Option<f64>,
+    /// Kind `pitting` (its severity): length of the patch along the path of contact, as a
+    /// fraction of the path (the pair's zone of `contact_ratio` base pitches) \[-\], in
+    /// [0, 1]; 0 is sound.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pit_length_ratio: Option<f64>,
+    /// Kind `pitting`: centre of the patch on the tooth's active flank, as a fraction of the
+    /// path of contact from the flank's root end (0) to its tip (1) \[-\]. Default: the pitch
+    /// point (needs the mesh's path of contact, i.e. equal base pitches).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pit_center_ratio: Option<f64>,
+    /// Kind `pitting`: fraction of the face width the patch covers \[-\], in (0, 1].
+    /// Default 0.5.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pit_width_ratio: Option<f64>,
+    /// Kind `pitting`: depth of the patch below the flank \[m\], > 0. Default 50e-6.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pit_depth_m: Option<f64>,
+    /// Kind `broken` (its severity): fraction of the tooth's whole height (root circle to tip
+    /// circle) broken off from the tip \[-\], in [0, 1]; 0 is sound, 1 the same as `missing`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub broken_height_ratio: Option<f64>,
 }
 
 /// Resisting torque `torque + amplitude sin(2 pi f t)` on a node, opposing its rotation.

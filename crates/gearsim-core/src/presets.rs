@@ -112,8 +112,7 @@ pub fn paper() -> ModelConfig {
             gear: "gear1".into(),
             tooth: 1,
             size: Some(0.0),
-            modulus_ratio: None,
-            depth_ratio: None,
+            ..DefectConfig::default()
         }],
         load: LoadConfig::default(),
         sim: SimConfig {

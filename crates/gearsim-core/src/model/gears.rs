@@ -1,9 +1,11 @@
 //! Gears and their teeth: validation of the gear tables, each tooth's bending stiffness after
-//! defects (eq. 8-9), and the watched tooth behind the `defect_tooth_*` signals.
+//! defects (the factor of each fault kind, [`super::faults::bending_factor`]), and the watched
+//! tooth behind the `defect_tooth_*` signals.
 
-use super::check::{finite_below, finite_in, non_negative, positive};
+use super::check::{finite_below, non_negative, positive};
+use super::faults::{self, Defect};
 use super::topology::{MOTOR_NODE, Topology};
-use crate::config::{DefectConfig, GearConfig, ModelConfig, ToothStiffnessSource};
+use crate::config::{GearConfig, ModelConfig, ToothStiffnessSource};
 use crate::error::ConfigError;
 
 /// A gear with its teeth.
@@ -128,6 +130,7 @@ pub fn tooth_damping_n_s_m(g: &GearConfig) -> f64 {
 pub fn build_gears(
     cfg: &ModelConfig,
     topo: &Topology,
+    defects: &[Defect],
 ) -> Result<(Vec<Gear>, (usize, usize)), ConfigError> {
     let mut gears: Vec<Gear> = cfg
         .gears
@@ -143,62 +146,8 @@ pub fn build_gears(
             tooth_stiffness_n_m: vec![sound_tooth_stiffness(g); g.teeth as usize],
         })
         .collect();
-    let mut seen: Vec<(usize, usize)> = Vec::new();
-    for (i, d) in cfg.defects.iter().enumerate() {
-        let (g, t, size) = resolve_defect(cfg, topo, i, d)?;
-        if seen.contains(&(g, t)) {
-            return Err(ConfigError::BadReference {
-                field: format!("defects.{i}.tooth"),
-                value: d.tooth.to_string(),
-                reason: format!("tooth {} of `{}` already has a defect", d.tooth, d.gear),
-            });
-        }
-        seen.push((g, t));
-        gears[g].tooth_stiffness_n_m[t] *= 1.0 - size;
+    for (i, d) in defects.iter().enumerate() {
+        gears[d.gear].tooth_stiffness_n_m[d.tooth] *= faults::bending_factor(cfg, i, d)?;
     }
-    Ok((gears, seen.first().copied().unwrap_or((0, 0))))
-}
-
-/// Gear, 0-based tooth and size D of defect `i`.
-fn resolve_defect(
-    cfg: &ModelConfig,
-    topo: &Topology,
-    i: usize,
-    d: &DefectConfig,
-) -> Result<(usize, usize, f64), ConfigError> {
-    let f = |x: &str| format!("defects.{i}.{x}");
-    let g = topo.gear(&f("gear"), &d.gear)?;
-    let z = cfg.gears[g].teeth;
-    if d.tooth == 0 || d.tooth > z {
-        return Err(ConfigError::range(
-            f("tooth"),
-            d.tooth,
-            format!("must be a tooth number in 1..={z} (1-based)"),
-        ));
-    }
-    let size = match (d.size, d.modulus_ratio, d.depth_ratio) {
-        (Some(s), None, None) => {
-            finite_below(
-                &f("size"),
-                s,
-                0.0,
-                1.0,
-                "must be in [0, 1): 0 is sound, 1 would remove the tooth",
-            )?;
-            s
-        }
-        (None, Some(er), Some(lr)) => {
-            finite_in(&f("modulus_ratio"), er, 0.0, 1.0, true, "must be in (0, 1]")?;
-            finite_below(&f("depth_ratio"), lr, 0.0, 1.0, "must be in [0, 1)")?;
-            defect_size_from_ratios(er, lr)
-        }
-        _ => {
-            return Err(ConfigError::BadReference {
-                field: f("size"),
-                value: format!("{:?}", d.size),
-                reason: "give either `size`, or both `modulus_ratio` and `depth_ratio`".into(),
-            });
-        }
-    };
-    Ok((g, d.tooth as usize - 1, size))
+    Ok((gears, defects.first().map_or((0, 0), |d| (d.gear, d.tooth))))
 }

@@ -1,10 +1,12 @@
 //! Meshes: validation of the `[[meshes]]` tables and their contact constants (Hertz K given or
 //! derived, Lankarani-Nikravesh factor, gaps, base pitch of the pair counter), and, for gears
 //! whose base pitches agree, the involute geometry of the path of contact (pitch point,
-//! friction lever arms, contact ratio), the tip relief and the mesh damper.
+//! friction lever arms, contact ratio), the tip relief and the mesh damper; and the flank
+//! faults of its gears' defects ([`super::faults::flank_faults`]).
 
 use super::Warning;
 use super::check::{finite_below, finite_in, non_negative, positive};
+use super::faults::{self, Defect, FlankFault};
 use super::topology::Topology;
 use crate::config::{MeshConfig, ModelConfig, ReliefShape};
 use crate::error::ConfigError;
@@ -47,6 +49,9 @@ pub struct Mesh {
     pub damping: Option<MeshDamping>,
     /// Coulomb friction coefficient on the drive flanks \[-\].
     pub friction: f64,
+    /// Faults of its gears' flanks along the path of contact (pitting, broken and missing
+    /// teeth); empty for sound gears.
+    pub faults: Vec<FlankFault>,
 }
 
 /// The involute path of contact of two gears with equal base pitch, measured along the line
@@ -168,6 +173,7 @@ pub fn base_pitch_m(base_radius_m: f64, teeth: u32) -> f64 {
 pub fn build_meshes(
     cfg: &ModelConfig,
     topo: &Topology,
+    defects: &[Defect],
     warnings: &mut Vec<Warning>,
 ) -> Result<Vec<Mesh>, ConfigError> {
     let mut meshes = Vec::new();
@@ -288,6 +294,7 @@ pub fn build_meshes(
                     / (ga.base_radius_m.powi(2) / ia + gb.base_radius_m.powi(2) / ib),
             }),
             friction: ms.friction_coefficient,
+            faults: faults::flank_faults(cfg, i, (a, b), path, contact_ratio, defects)?,
         });
     }
     Ok(meshes)

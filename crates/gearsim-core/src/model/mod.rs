@@ -9,6 +9,7 @@
 //! about the time step belong to the integrators ([`crate::solver::dt_warnings`]).
 
 pub(crate) mod check;
+pub mod faults;
 pub mod gears;
 pub mod meshes;
 pub mod signal_list;
@@ -175,8 +176,9 @@ impl Model {
         check_motor(&config.motor)?;
         gears::check_gears(config)?;
         let mut topo = topology::Topology::build(config)?;
-        let (gears, watched_tooth) = gears::build_gears(config, &topo)?;
-        let meshes = meshes::build_meshes(config, &topo, &mut warnings)?;
+        let defects = faults::resolve(config, &topo)?;
+        let (gears, watched_tooth) = gears::build_gears(config, &topo, &defects)?;
+        let meshes = meshes::build_meshes(config, &topo, &defects, &mut warnings)?;
         let load_node = check_load(config, &topo)?;
         topo.chains[topo.node_chain[load_node]].load_dof = Some(topo.node_dof[load_node]);
         let motor = motor_and_initial_speeds(config, &mut topo, &gears, &meshes, load_node)?;

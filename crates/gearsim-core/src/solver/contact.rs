@@ -23,7 +23,14 @@
 //! `F de/dsigma R_a / p_b` of the potential `V(delta)` (Oh, Grosh and Barber 2005: without
 //! it a varying engagement creates or destroys energy). The coast flank shares the drive
 //! flank's pair numbering and relief (symmetric teeth).
+//!
+//! Flank faults ([`crate::model::faults::FlankFault`], docs/model.md "Fault kinds") act in the
+//! same place, per pair and roll position: where a tooth has no flank (broken, missing) neither
+//! flank of the pair touches (`delta = -inf`); a pit on the drive flank adds its separation
+//! (a patch over the whole face) or splits the Hertz law between the face outside the pit and
+//! the pit's floor ([`flank_hertz`]).
 
+use crate::model::faults::{FlankEffect, Pit};
 use crate::model::{Mesh, Model};
 
 /// The flank of a contact.
@@ -59,6 +66,9 @@ pub struct ContactState {
     /// driving one gets its reaction); its sign follows the sliding, reversing at the pitch
     /// point. 0 on the coast flank and without friction.
     pub friction_n: f64,
+    /// The pit of the drive flank where the pair stands, if any (its Hertz law,
+    /// [`flank_hertz`]).
+    pub pit: Option<Pit>,
 }
 
 /// One flank of a pair in the contact zone, touching or not.
@@ -82,6 +92,8 @@ pub struct FlankState {
     pub sigma: f64,
     /// Slope of the relief there, `de / dsigma` \[m per base pitch\].
     pub relief_slope_m: f64,
+    /// The pit of the drive flank where the pair stands, if any.
+    pub pit: Option<Pit>,
 }
 
 /// Position of mesh `mesh` \[base pitches\] for the driving gear's hub angle `phi_driving_rad`.
@@ -124,13 +136,33 @@ pub fn for_each_flank(
         let sigma = pos.s - m as f64;
         let (relief, relief_slope_m) =
             mesh.relief.map_or((0.0, 0.0), |r| r.at(sigma, mesh.contact_ratio));
+        let (mut absent, mut separation, mut pit) = (false, 0.0, None);
+        for ff in &mesh.faults {
+            let t = if ff.driving { a - first.0 } else { b - first.1 };
+            if t == ff.tooth && sigma >= ff.sigma_lo && sigma < ff.sigma_hi {
+                match ff.effect {
+                    FlankEffect::NoContact => absent = true,
+                    FlankEffect::Patch { separation_m, pit: p } => {
+                        separation += separation_m;
+                        pit = p.or(pit);
+                    }
+                }
+            }
+        }
         for (flank, sign, gap) in
             [(Flank::Drive, 1.0, Some(mesh.gap_m)), (Flank::Coast, -1.0, mesh.coast_gap_m)]
         {
             let Some(gap) = gap else { continue };
-            let delta = sign * (qa - qb) - gap - relief;
+            let drive = flank == Flank::Drive;
+            let mut delta = sign * (qa - qb) - gap - relief;
+            if absent {
+                delta = f64::NEG_INFINITY;
+            } else if drive && separation != 0.0 {
+                delta -= separation;
+            }
             let rate = sign * (va - vb) - relief_slope_m * pos.s_rate;
-            f(FlankState { m, flank, a, b, sign, delta, rate, sigma, relief_slope_m });
+            let pit = if drive { pit } else { None };
+            f(FlankState { m, flank, a, b, sign, delta, rate, sigma, relief_slope_m, pit });
         }
     }
 }
@@ -192,11 +224,25 @@ pub fn normal_load(contacts: &[ContactState]) -> f64 {
 }
 
 /// Linearised stiffness of a pair in contact \[N/m\]: the two teeth's bending springs in
-/// series with the Hertz contact at penetration `delta` (`n K delta^(n-1) = n F / delta`).
+/// series with the contact's linearised stiffness `kc_n_m` ([`contact_stiffness`]).
 #[inline]
-pub fn pair_stiffness(k_a: f64, k_b: f64, mesh: &Mesh, delta: f64, hertz_n: f64) -> f64 {
-    let kc = mesh.exponent * hertz_n / delta;
-    1.0 / (1.0 / k_a + 1.0 / k_b + 1.0 / kc)
+pub fn pair_stiffness(k_a: f64, k_b: f64, kc_n_m: f64) -> f64 {
+    1.0 / (1.0 / k_a + 1.0 / k_b + 1.0 / kc_n_m)
+}
+
+/// Linearised contact stiffness `dF/ddelta` \[N/m\] of a flank at penetration `delta` whose
+/// Hertz force is `hertz_n`: `n K delta^(n-1) = n F / delta`, and with a pit the sum of the
+/// face's and the pit floor's parts.
+#[inline]
+pub fn contact_stiffness(mesh: &Mesh, delta: f64, pit: Option<Pit>, hertz_n: f64) -> f64 {
+    match pit {
+        None => mesh.exponent * hertz_n / delta,
+        Some(p) => {
+            let floor = delta - p.depth_m;
+            let part = |d: f64| if d > 0.0 { mesh.exponent * hertz(mesh, d) / d } else { 0.0 };
+            (1.0 - p.width_ratio) * part(delta) + p.width_ratio * part(floor)
+        }
+    }
 }
 
 /// The mesh damper's coefficient \[N s/m\] when the pairs in contact have stiffness
@@ -266,6 +312,32 @@ pub fn potential(mesh: &Mesh, delta: f64) -> f64 {
         0.0
     } else {
         mesh.hertz_k * delta.powf(mesh.exponent + 1.0) / (mesh.exponent + 1.0)
+    }
+}
+
+/// The Hertz force of a flank \[N\]: [`hertz`], or with a pit over a share w of the face,
+/// `(1 - w) K delta^n + w K (delta - d)^n` (the face outside the pit touches at the
+/// penetration, the pit's floor `d` deeper): the contact stiffness lost over the pit's width
+/// (Chaari, Baccar, Abbes and Haddar 2008) while the pit is deeper than the penetration.
+#[inline]
+pub fn flank_hertz(mesh: &Mesh, delta: f64, pit: Option<Pit>) -> f64 {
+    match pit {
+        None => hertz(mesh, delta),
+        Some(p) => {
+            (1.0 - p.width_ratio) * hertz(mesh, delta)
+                + p.width_ratio * hertz(mesh, delta - p.depth_m)
+        }
+    }
+}
+
+/// The contact potential of a flank \[J\], the integral of [`flank_hertz`].
+pub fn flank_potential(mesh: &Mesh, delta: f64, pit: Option<Pit>) -> f64 {
+    match pit {
+        None => potential(mesh, delta),
+        Some(p) => {
+            (1.0 - p.width_ratio) * potential(mesh, delta)
+                + p.width_ratio * potential(mesh, delta - p.depth_m)
+        }
     }
 }
 

@@ -650,19 +650,13 @@ impl<'m> ExactSplit<'m> {
                 if onset.fresh && onset.on_entry && mesh.relief.is_some() {
                     hard += 1;
                 }
-                let fe = contact::hertz(mesh, fl.delta);
+                let fe = contact::flank_hertz(mesh, fl.delta, fl.pit);
                 let cd = contact::ln_coefficient(mesh, fe, onset);
                 let (force, mean_rate, cap) = impulse_force(fe, cd, fl.rate, inv_mu, h);
                 capped += u64::from(cap);
-                // Linearised contact stiffness n K delta^(n-1) = n F / delta.
-                stiffest = stiffest.max(mesh.exponent * fe / fl.delta * inv_mu);
-                pair_k[n] = contact::pair_stiffness(
-                    ka[fl.a - first.0],
-                    kb[fl.b - first.1],
-                    mesh,
-                    fl.delta,
-                    fe,
-                );
+                let kc = contact::contact_stiffness(mesh, fl.delta, fl.pit, fe);
+                stiffest = stiffest.max(kc * inv_mu);
+                pair_k[n] = contact::pair_stiffness(ka[fl.a - first.0], kb[fl.b - first.1], kc);
                 contacts[n] = ContactState {
                     a: fl.a,
                     b: fl.b,
@@ -671,6 +665,7 @@ impl<'m> ExactSplit<'m> {
                     force,
                     hub_n: 0.0,
                     friction_n: 0.0,
+                    pit: fl.pit,
                 };
                 work[n] = ContactWork { damping_n: force - fe, mean_rate_m_s: mean_rate };
                 flanks[n] = Some(fl);

@@ -380,7 +380,11 @@ pub fn energy_j<V: StateView + ?Sized>(model: &Model, view: &V) -> f64 {
         }
     }
     for (m, mesh) in model.meshes.iter().enumerate() {
-        e += view.contacts(m).iter().map(|c| contact::potential(mesh, c.delta)).sum::<f64>();
+        e += view
+            .contacts(m)
+            .iter()
+            .map(|c| contact::flank_potential(mesh, c.delta, c.pit))
+            .sum::<f64>();
     }
     e
 }

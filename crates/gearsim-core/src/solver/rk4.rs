@@ -225,7 +225,7 @@ impl<'m> Rk4<'m> {
                 on_entry: false,
                 fresh: false,
             });
-            let fe = contact::hertz(mesh, fl.delta);
+            let fe = contact::flank_hertz(mesh, fl.delta, fl.pit);
             let f = (fe + contact::ln_coefficient(mesh, fe, onset) * fl.rate).max(0.0);
             forces[fl.a] -= fl.sign * f;
             forces[fl.b] += fl.sign * f;
@@ -238,6 +238,7 @@ impl<'m> Rk4<'m> {
                 force: f,
                 hub_n: 0.0,
                 friction_n: 0.0,
+                pit: fl.pit,
             };
             flanks[mi][c.n] = Some(fl);
             c.n += 1;
@@ -294,13 +295,12 @@ impl<'m> Rk4<'m> {
             for (i, ct) in c.list[..c.n].iter().enumerate() {
                 let (ta, tb) =
                     (ct.a - self.first_tooth[mesh.driving], ct.b - self.first_tooth[mesh.driven]);
-                let fe = contact::hertz(mesh, ct.delta);
+                let fe = contact::flank_hertz(mesh, ct.delta, ct.pit);
+                let kc = contact::contact_stiffness(mesh, ct.delta, ct.pit, fe);
                 k[i] = contact::pair_stiffness(
                     ga.tooth_stiffness_n_m[ta],
                     gb.tooth_stiffness_n_m[tb],
-                    mesh,
-                    ct.delta,
-                    fe,
+                    kc,
                 );
             }
             let k_mesh: f64 = k[..c.n].iter().sum();
