@@ -223,9 +223,29 @@ pub fn tip_radius(g: &ToothGeometry, teeth: u32) -> f64 {
     g.tip_radius(teeth)
 }
 
-/// Half-thickness of the tooth at its root circle h_c \[m\], where a root crack starts.
-pub fn root_half_thickness(g: &ToothGeometry, teeth: u32) -> f64 {
-    half_thickness(g, teeth, g.root_radius(teeth))
+/// Half-thickness h_c \[m\] of the beam's widest section, where a root crack starts: the
+/// largest of the interpolated `y` (near the base circle, the foot of the involute, with the
+/// radial flank below it).
+pub fn crack_start_half_thickness(g: &ToothGeometry, teeth: u32) -> f64 {
+    let (_, y) = beam_sections(g, teeth, f64::INFINITY);
+    let (a, b) = (2.0 * y[0] - 4.0 * y[1] + 2.0 * y[2], 4.0 * y[1] - 3.0 * y[0] - y[2]);
+    let vertex = if a < 0.0 { -b / (2.0 * a) } else { -1.0 };
+    let at = |z: f64| a * z * z + b * z + y[0];
+    let inner = if vertex > 0.0 && vertex < 1.0 { at(vertex) } else { f64::NEG_INFINITY };
+    y[0].max(y[2]).max(inner)
+}
+
+/// The beam from the root circle to the load point (at most radius `left_m`): its length
+/// \[m\] and half-thickness at the root, the middle and the load point \[m\].
+fn beam_sections(g: &ToothGeometry, teeth: u32, left_m: f64) -> (f64, [f64; 3]) {
+    let r_root = g.root_radius(teeth);
+    let r_load = match g.load_at {
+        LoadPoint::Pitch => g.pitch_radius(teeth),
+        LoadPoint::Tip => g.tip_radius(teeth),
+    }
+    .min(left_m);
+    let r_mid = 0.5 * (r_root + r_load);
+    (r_load - r_root, [r_root, r_mid, r_load].map(|r| half_thickness(g, teeth, r)))
 }
 
 /// Bending stiffness k0 \[N/m\] of one tooth of a gear with `teeth` teeth.
@@ -238,15 +258,8 @@ pub fn tooth_stiffness(g: &ToothGeometry, teeth: u32) -> f64 {
 /// and only the part below radius `left_m` still there (a broken tip; `f64::INFINITY`: whole).
 /// A tooth broken below its load point is loaded at what is left of its tip.
 pub fn tooth_stiffness_with(g: &ToothGeometry, teeth: u32, crack_line_m: f64, left_m: f64) -> f64 {
-    let r_root = g.root_radius(teeth);
-    let r_load = match g.load_at {
-        LoadPoint::Pitch => g.pitch_radius(teeth),
-        LoadPoint::Tip => g.tip_radius(teeth),
-    }
-    .min(left_m);
-    let r_mid = 0.5 * (r_root + r_load);
-    let y = [r_root, r_mid, r_load].map(|r| half_thickness(g, teeth, r));
-    cracked_beam_stiffness(r_load - r_root, g.youngs_modulus_pa, g.face_width_m, y, crack_line_m)
+    let (len_m, y) = beam_sections(g, teeth, left_m);
+    cracked_beam_stiffness(len_m, g.youngs_modulus_pa, g.face_width_m, y, crack_line_m)
 }
 
 #[cfg(test)]
@@ -285,6 +298,70 @@ mod tests {
         let k = beam_stiffness(len, e, b, [y0, 0.5 * (y0 + y1), y1]);
         println!("taper: element {k:.5e}, exact {exact:.5e}, ratio {:.4}", k / exact);
         assert!(k >= exact * 0.999 && k < exact * 1.05);
+    }
+
+    /// A uniform beam of half-thickness `h` cracked to the line `h_q`: every section lies
+    /// beyond the line, so the beam is uniform of thickness `h + h_q`, and the Hermite element
+    /// is exact: `3 E I / L^3` with `I = b (h + h_q)^3 / 12`.
+    #[test]
+    fn cracked_uniform_beam_is_the_cantilever_of_the_reduced_section() {
+        let (len, e, b, h) = (9e-3, 210e9, 20e-3, 3e-3);
+        for h_q in [3e-3, 2e-3, 1e-3, 0.0] {
+            let k = cracked_beam_stiffness(len, e, b, [h; 3], h_q);
+            let exact = 3.0 * e * (b * (h + h_q).powi(3) / 12.0) / len.powi(3);
+            assert!(((k - exact) / exact).abs() < 1e-12, "h_q {h_q}: {k} vs {exact}");
+        }
+        assert_eq!(
+            cracked_beam_stiffness(len, e, b, [h; 3], 1.0),
+            beam_stiffness(len, e, b, [h; 3])
+        );
+    }
+
+    /// The same element integrals, `k_ij = int E b t^3 / 12 N_i'' N_j'' / L^3`, for a tapered
+    /// beam with a crack line inside the taper (the kink where the flank meets the line lies
+    /// at mid-length), by a composite Simpson rule on the thickness `t = y + min(y, h_q)`
+    /// written out here; and the exact compliance by the unit-load method, of which the
+    /// element is a Ritz upper bound.
+    #[test]
+    fn cracked_tapered_beam_matches_a_hand_integration() {
+        let (len, e, b) = (9e-3, 210e9, 20e-3);
+        let (y0, y1) = (4e-3, 2.5e-3);
+        let h_q = 0.5 * (y0 + y1);
+        let t = |z: f64| {
+            let y = y0 + (y1 - y0) * z;
+            if y > h_q { y + h_q } else { 2.0 * y }
+        };
+        let n = 20_000;
+        let (mut k33, mut k34, mut k44, mut compliance) = (0.0, 0.0, 0.0, 0.0);
+        for i in 0..=n {
+            let z = i as f64 / n as f64;
+            let w = if i == 0 || i == n {
+                1.0
+            } else if i % 2 == 1 {
+                4.0
+            } else {
+                2.0
+            };
+            let ei = e * b * t(z).powi(3) / 12.0;
+            let (n3, n4) = (6.0 - 12.0 * z, len * (6.0 * z - 2.0));
+            let c = w / (3.0 * n as f64) * ei / len.powi(3);
+            k33 += c * n3 * n3;
+            k34 += c * n3 * n4;
+            k44 += c * n4 * n4;
+            compliance += w / (3.0 * n as f64) * (len * (1.0 - z)).powi(2) / ei * len;
+        }
+        let hand = k33 - k34 * k34 / k44;
+        let k = cracked_beam_stiffness(len, e, b, [y0, 0.5 * (y0 + y1), y1], h_q);
+        let exact = 1.0 / compliance;
+        let sound = beam_stiffness(len, e, b, [y0, 0.5 * (y0 + y1), y1]);
+        println!(
+            "cracked taper: element {k:.6e}, hand {hand:.6e} ({:.1e}), exact {exact:.6e} (ratio {:.4}), sound {sound:.6e}",
+            (k - hand) / hand,
+            k / exact
+        );
+        assert!(((k - hand) / hand).abs() < 1e-6);
+        assert!(k >= exact * 0.999 && k < exact * 1.05);
+        assert!(k < sound);
     }
 
     #[test]

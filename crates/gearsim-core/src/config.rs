@@ -390,8 +390,9 @@ pub struct DefectConfig {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub depth_ratio: Option<f64>,
     /// Kind `crack` (its severity): crack length q along its path over the tooth's thickness
-    /// at the root circle `2 h_c` \[-\], from 0 (sound) while the crack tip stays short of the
-    /// tooth's centre line: `q sin(angle) < h_c`, i.e. below `min(1, 1 / (2 sin(angle)))`.
+    /// `2 h_c` where the crack starts, at the foot of the flank (the widest section of the
+    /// Annex A beam) \[-\], from 0 (sound) while the crack tip stays short of the tooth's
+    /// centre line: `q sin(angle) < h_c`, i.e. below `min(1, 1 / (2 sin(angle)))`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub crack_depth_ratio: Option<f64>,
     /// Kind `crack`: angle between the crack and the tooth's centre line \[deg\], in (0, 90]

@@ -319,7 +319,7 @@ pub fn bending_factor(cfg: &ModelConfig, i: usize, d: &Defect) -> Result<f64, Co
         Fault::Stiffness { size } => 1.0 - size,
         Fault::Crack { depth_ratio, angle_deg } => {
             let geo = beam()?;
-            let h_c = annex_a::root_half_thickness(&geo, teeth);
+            let h_c = annex_a::crack_start_half_thickness(&geo, teeth);
             let crack_line_m = h_c - 2.0 * h_c * depth_ratio * angle_deg.to_radians().sin();
             let sound = annex_a::tooth_stiffness_with(&geo, teeth, f64::INFINITY, f64::INFINITY);
             annex_a::tooth_stiffness_with(&geo, teeth, crack_line_m, f64::INFINITY) / sound
