@@ -354,9 +354,9 @@ pub fn flank_faults(
         }
         let driving = d.gear == a;
         let f = |x: &str| format!("defects.{i}.{x}");
-        let needs_path = |field: &str, v: f64, what: &str| ConfigError::BadReference {
+        let needs_path = |field: &str, value: String, what: &str| ConfigError::BadReference {
             field: f(field),
-            value: v.to_string(),
+            value,
             reason: format!(
                 "{what} needs mesh {}'s path of contact: its gears must have equal base pitches (make the base radii proportional to the teeth counts)",
                 mi + 1
@@ -385,7 +385,7 @@ pub fn flank_faults(
                     (None, None) => {
                         return Err(needs_path(
                             "pit_center_ratio",
-                            f64::NAN,
+                            "(absent)".into(),
                             "the default centre (the pitch point)",
                         ));
                     }
@@ -418,7 +418,11 @@ pub fn flank_faults(
             }
             Fault::Broken { height_ratio } if height_ratio > 0.0 => {
                 let Some(p) = path else {
-                    return Err(needs_path("broken_height_ratio", height_ratio, "a broken tooth"));
+                    return Err(needs_path(
+                        "broken_height_ratio",
+                        height_ratio.to_string(),
+                        "a broken tooth",
+                    ));
                 };
                 let gear = &cfg.gears[d.gear];
                 let ms = &cfg.meshes[mi];
