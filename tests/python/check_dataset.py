@@ -28,6 +28,12 @@ except ImportError as e:  # pragma: no cover - depends on the machine
 LEAD = [
     ("case_index", pa.uint64()),
     ("case_id", pa.string()),
+    ("sim_id", pa.string()),
+    ("healthy", pa.bool_()),
+    ("fault_kind", pa.string()),
+    ("fault_gear", pa.string()),
+    ("fault_tooth", pa.int64()),
+    ("fault_severity", pa.float64()),
     ("status", pa.string()),
     ("error", pa.string()),
     ("wall_s", pa.float64()),
@@ -107,6 +113,16 @@ def main(root):
     check(sorted(idx) == list(range(total)), "case_index covers 0..N-1 exactly once")
     ids = table.column("case_id").to_pylist()
     check(len(set(ids)) == total and all(len(i) == 16 and int(i, 16) >= 0 for i in ids), "case_id: unique 16 hex digits")
+    # Labels: healthy exactly when no fault kind; kind, gear, tooth, severity null together.
+    healthy = table.column("healthy").to_pylist()
+    kinds = table.column("fault_kind").to_pylist()
+    labels = zip(healthy, kinds, table.column("fault_gear").to_pylist(),
+                 table.column("fault_tooth").to_pylist(), table.column("fault_severity").to_pylist())
+    check(all(h == (k is None) and (k is None) == (g is None) == (t is None) == (v is None)
+              and (v is None or v > 0) for h, k, g, t, v in labels),
+          "labels: healthy rows have null kind, gear, tooth and severity; others have all four")
+    sims = table.column("sim_id").to_pylist()
+    check(all(len(i) == 16 and int(i, 16) >= 0 for i in sims), "sim_id: 16 hex digits")
     status = table.column("status").to_pylist()
     errors = table.column("error").to_pylist()
     check(set(status) <= STATUSES, f"statuses {set(status)} are documented")

@@ -345,7 +345,10 @@ mod tests {
     use super::*;
     use std::f64::consts::PI;
 
-    fn buffer(fs: f64, n: usize, signals: &[(&str, Source, fn(f64) -> f64)]) -> SignalBuffer {
+    /// A test signal: name, source, value at time t.
+    type TestSignal<'a> = (&'a str, Source, fn(f64) -> f64);
+
+    fn buffer(fs: f64, n: usize, signals: &[TestSignal<'_>]) -> SignalBuffer {
         let t_s: Vec<f64> = (0..n).map(|i| i as f64 / fs).collect();
         SignalBuffer {
             signals: signals

@@ -112,7 +112,7 @@ pub fn recorded_signals(
             let s = &model.signals[i];
             extractor.settings().selects(&s.name)
                 || matches!(s.source, crate::model::Source::Tacho { .. })
-                || extra.iter().any(|e| *e == s.name)
+                || extra.contains(&s.name)
         })
         .collect()
 }

@@ -61,3 +61,65 @@ fn a_load_above_breakdown_gives_the_stalled_status() {
     assert_ne!(code, 0);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// Issue 11: a sweep over fault kinds and severities (the cases of sweeps/rig-faults.toml,
+/// shortened) runs, and every row carries its labels as typed columns; healthy rows have nulls.
+#[test]
+fn fault_kind_sweeps_label_every_row() {
+    use sweep::arrow_array::Array;
+    use sweep::arrow_array::cast::AsArray;
+    use sweep::arrow_array::types::{Float64Type, Int64Type};
+    let d = scratch("labels");
+    let text = std::fs::read_to_string(root().join("sweeps/rig-faults.toml"))
+        .unwrap()
+        .replace("t_end_s = 3.0", "t_end_s = 0.06")
+        .replace("steady_start_s = 0.5", "steady_start_s = 0.03")
+        .replace("start_s = 2.4\nduration_s = 0.5", "start_s = 0.03\nduration_s = 0.02");
+    let spec = write_spec(&d, "f.toml", &text);
+    let out = d.join("out");
+    let (code, err) = sweep(&spec, &out, &[]);
+    assert_eq!(code, 0, "{err}");
+    let mut labels = Vec::new();
+    for name in files(&out, "cases") {
+        if !name.ends_with(".parquet") || name.starts_with('.') {
+            continue;
+        }
+        for batch in
+            sweep::dataset::open_part(&out.join("cases").join(&name)).unwrap().build().unwrap()
+        {
+            let b = batch.unwrap();
+            let col = |n: &str| b.column(b.schema().index_of(n).unwrap()).clone();
+            let (h, k, g, t, s) = (
+                col("healthy"),
+                col("fault_kind"),
+                col("fault_gear"),
+                col("fault_tooth"),
+                col("fault_severity"),
+            );
+            for i in 0..b.num_rows() {
+                let text = |a: &sweep::arrow_array::ArrayRef| {
+                    (!a.is_null(i)).then(|| a.as_string::<i32>().value(i).to_string())
+                };
+                labels.push((
+                    h.as_boolean().value(i),
+                    text(&k),
+                    text(&g),
+                    (!t.is_null(i)).then(|| t.as_primitive::<Int64Type>().value(i)),
+                    (!s.is_null(i)).then(|| s.as_primitive::<Float64Type>().value(i)),
+                ));
+            }
+        }
+    }
+    assert_eq!(labels.len(), 14);
+    let healthy: Vec<_> = labels.iter().filter(|l| l.0).collect();
+    assert_eq!(healthy, [&(true, None, None, None, None)]);
+    for kind in ["stiffness", "crack", "pitting", "broken", "missing"] {
+        let of: Vec<_> = labels.iter().filter(|l| l.1.as_deref() == Some(kind)).collect();
+        assert!(!of.is_empty(), "{kind}");
+        for l in of {
+            assert_eq!((l.2.as_deref(), l.3), (Some("gear1"), Some(1)), "{kind}");
+            assert!(l.4.is_some_and(|s| s > 0.0 && s <= 1.0), "{kind}: {l:?}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -456,3 +456,84 @@ pub fn flank_faults(
     }
     Ok(out)
 }
+
+/// The severity of a defect as its kind measures it: D for `stiffness` (`size`, or from
+/// `modulus_ratio` and `depth_ratio`), `crack_depth_ratio`, `pit_length_ratio`,
+/// `broken_height_ratio`, 1 for `missing`. 0 is a sound tooth. The dataset's
+/// `fault_severity` label.
+pub fn severity(d: &DefectConfig) -> f64 {
+    match d.kind {
+        DefectKind::Stiffness => d.size.unwrap_or_else(|| match (d.modulus_ratio, d.depth_ratio) {
+            (Some(er), Some(lr)) => super::gears::defect_size_from_ratios(er, lr),
+            _ => 0.0,
+        }),
+        DefectKind::Crack => d.crack_depth_ratio.unwrap_or(0.0),
+        DefectKind::Pitting => d.pit_length_ratio.unwrap_or(0.0),
+        DefectKind::Broken => d.broken_height_ratio.unwrap_or(0.0),
+        DefectKind::Missing => 1.0,
+    }
+}
+
+/// What a case's defects are, as labels: the kinds of its non-zero defects joined by `+` (in
+/// config order), and the gear, 1-based tooth and severity of the first of them. All `None`
+/// for a healthy case (no defect, or every severity 0).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FaultLabels {
+    /// `stiffness`, `crack`, `crack+pitting`, ...
+    pub kind: Option<String>,
+    /// Gear of the first defect.
+    pub gear: Option<String>,
+    /// Tooth of the first defect, 1-based.
+    pub tooth: Option<u32>,
+    /// Severity of the first defect ([`severity`]).
+    pub severity: Option<f64>,
+}
+
+impl FaultLabels {
+    /// The labels of `cfg`'s defects.
+    pub fn of(cfg: &ModelConfig) -> Self {
+        let faulty: Vec<&DefectConfig> = cfg.defects.iter().filter(|d| severity(d) > 0.0).collect();
+        let Some(first) = faulty.first() else { return Self::default() };
+        let kinds: Vec<&str> = faulty.iter().map(|d| d.kind.name()).collect();
+        Self {
+            kind: Some(kinds.join("+")),
+            gear: Some(first.gear.clone()),
+            tooth: Some(first.tooth),
+            severity: Some(severity(first)),
+        }
+    }
+
+    /// No defect of non-zero severity.
+    pub fn healthy(&self) -> bool {
+        self.kind.is_none()
+    }
+}
+
+#[cfg(test)]
+mod label_tests {
+    use super::*;
+    use crate::presets;
+
+    #[test]
+    fn labels_follow_the_kind_and_severity() {
+        let healthy = presets::rig();
+        assert!(FaultLabels::of(&healthy).healthy());
+        let crack = presets::rig()
+            .with_overrides(&["defects.0.kind=\"crack\"", "defects.0.crack_depth_ratio=0.3"])
+            .unwrap();
+        let l = FaultLabels::of(&crack);
+        assert_eq!(l.kind.as_deref(), Some("crack"));
+        assert_eq!((l.gear.as_deref(), l.tooth, l.severity), (Some("gear1"), Some(1), Some(0.3)));
+        let mut two = presets::paper();
+        two.defects[0].size = Some(0.4);
+        two.defects.push(DefectConfig {
+            gear: "gear2".into(),
+            tooth: 3,
+            kind: DefectKind::Missing,
+            ..Default::default()
+        });
+        let l = FaultLabels::of(&two);
+        assert_eq!(l.kind.as_deref(), Some("stiffness+missing"));
+        assert_eq!(l.severity, Some(0.4));
+    }
+}

@@ -14,13 +14,17 @@ use std::time::Instant;
 use super::{CaseRow, Divergence, Status, WaveRow};
 use crate::error::SweepError;
 use crate::value::Value;
+use gearsim_core::model::faults::FaultLabels;
 
 /// Marks the start of every journal record.
-const JOURNAL_MAGIC: &[u8; 4] = b"GSJ2";
+const JOURNAL_MAGIC: &[u8; 4] = b"GSJ3";
 /// Bytes of the record check.
 const CHECK_LEN: usize = 8;
 
 /// One journal record.
+// A record lives for one append or one read, never in bulk: boxing the larger variant would
+// only add an allocation per case.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum JournalRecord {
     /// A finished case (written after its waveform row, if any: it marks the case complete).
@@ -52,6 +56,25 @@ fn encode(rec: &JournalRecord, out: &mut Vec<u8>) {
             p.push(1);
             p.extend(r.index.to_le_bytes());
             put_str(p, &r.id);
+            put_str(p, &r.sim_id);
+            let l = &r.labels;
+            for text in [&l.kind, &l.gear] {
+                match text {
+                    None => p.push(0),
+                    Some(t) => {
+                        p.push(1);
+                        put_str(p, t);
+                    }
+                }
+            }
+            match (l.tooth, l.severity) {
+                (Some(tooth), Some(sev)) => {
+                    p.push(1);
+                    p.extend(tooth.to_le_bytes());
+                    p.extend(sev.to_bits().to_le_bytes());
+                }
+                _ => p.push(0),
+            }
             p.push(r.status as u8);
             match &r.error {
                 None => p.push(0),
@@ -160,6 +183,17 @@ fn decode_from(c: &mut Cursor<'_>) -> Option<JournalRecord> {
         1 => {
             let index = c.u64()?;
             let id = c.str()?;
+            let sim_id = c.str()?;
+            let mut text = || -> Option<Option<String>> {
+                Some(if c.u8()? == 1 { Some(c.str()?) } else { None })
+            };
+            let (kind, gear) = (text()?, text()?);
+            let (tooth, severity) = if c.u8()? == 1 {
+                (Some(c.u32()?), Some(f64::from_bits(c.u64()?)))
+            } else {
+                (None, None)
+            };
+            let labels = FaultLabels { kind, gear, tooth, severity };
             let status = Status::from_code(c.u8()?)?;
             let error = if c.u8()? == 1 { Some(c.str()?) } else { None };
             let wall_s = f64::from_bits(c.u64()?);
@@ -195,6 +229,8 @@ fn decode_from(c: &mut Cursor<'_>) -> Option<JournalRecord> {
             Some(JournalRecord::Case(CaseRow {
                 index,
                 id,
+                sim_id,
+                labels,
                 status,
                 error,
                 wall_s,
@@ -339,6 +375,13 @@ mod tests {
         let case = CaseRow {
             index: 7,
             id: "abc".into(),
+            sim_id: "def".into(),
+            labels: FaultLabels {
+                kind: Some("crack".into()),
+                gear: Some("gear1".into()),
+                tooth: Some(3),
+                severity: Some(0.25),
+            },
             status: Status::Diverged,
             error: Some("boom".into()),
             wall_s: 0.25,

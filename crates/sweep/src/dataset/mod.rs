@@ -132,6 +132,11 @@ pub struct CaseRow {
     pub index: u64,
     /// Case id.
     pub id: String,
+    /// Simulation id: the hash of the physical configuration only; cases that differ only in
+    /// their sensor chain, features or noise seed share it (and one simulation).
+    pub sim_id: String,
+    /// Fault labels from the case's defects.
+    pub labels: gearsim_core::model::faults::FaultLabels,
     /// Status.
     pub status: Status,
     /// Error message (not ok).

@@ -25,6 +25,18 @@ pub enum Lead {
     CaseIndex,
     /// `case_id`, Utf8.
     CaseId,
+    /// `sim_id`, Utf8: hash of the physical configuration.
+    SimId,
+    /// `healthy`, Boolean: no defect of non-zero severity.
+    Healthy,
+    /// `fault_kind`, Utf8, null when healthy.
+    FaultKind,
+    /// `fault_gear`, Utf8, null when healthy.
+    FaultGear,
+    /// `fault_tooth`, Int64, null when healthy.
+    FaultTooth,
+    /// `fault_severity`, Float64, null when healthy.
+    FaultSeverity,
     /// `status`, Utf8.
     Status,
     /// `error`, Utf8, null when ok.
@@ -45,9 +57,15 @@ pub enum Lead {
 
 impl Lead {
     /// All lead columns, in column order.
-    pub const ALL: [Lead; 10] = [
+    pub const ALL: [Lead; 16] = [
         Lead::CaseIndex,
         Lead::CaseId,
+        Lead::SimId,
+        Lead::Healthy,
+        Lead::FaultKind,
+        Lead::FaultGear,
+        Lead::FaultTooth,
+        Lead::FaultSeverity,
         Lead::Status,
         Lead::Error,
         Lead::WallS,
@@ -63,6 +81,12 @@ impl Lead {
         match self {
             Lead::CaseIndex => "case_index",
             Lead::CaseId => "case_id",
+            Lead::SimId => "sim_id",
+            Lead::Healthy => "healthy",
+            Lead::FaultKind => "fault_kind",
+            Lead::FaultGear => "fault_gear",
+            Lead::FaultTooth => "fault_tooth",
+            Lead::FaultSeverity => "fault_severity",
             Lead::Status => "status",
             Lead::Error => "error",
             Lead::WallS => "wall_s",
@@ -78,8 +102,13 @@ impl Lead {
     pub fn data_type(self) -> (DataType, bool) {
         match self {
             Lead::CaseIndex | Lead::Seed => (DataType::UInt64, false),
-            Lead::CaseId | Lead::Status => (DataType::Utf8, false),
-            Lead::Error | Lead::DivergedAt => (DataType::Utf8, true),
+            Lead::CaseId | Lead::SimId | Lead::Status => (DataType::Utf8, false),
+            Lead::Error | Lead::DivergedAt | Lead::FaultKind | Lead::FaultGear => {
+                (DataType::Utf8, true)
+            }
+            Lead::Healthy => (DataType::Boolean, false),
+            Lead::FaultTooth => (DataType::Int64, true),
+            Lead::FaultSeverity => (DataType::Float64, true),
             Lead::WallS => (DataType::Float64, false),
             Lead::Repeat => (DataType::UInt32, false),
             Lead::DivergedTS => (DataType::Float64, true),
@@ -99,7 +128,19 @@ impl Lead {
             Lead::CaseId => {
                 "16 hex digits of SHA-256 over the resolved config, feature settings, model version and seed"
             }
-            Lead::Status => "ok, failed, diverged or timeout",
+            Lead::SimId => {
+                "16 hex digits of SHA-256 over the resolved physical config and model version: cases that share it share one simulation"
+            }
+            Lead::Healthy => "true when the case has no defect of non-zero severity",
+            Lead::FaultKind => {
+                "kinds of the case's defects of non-zero severity joined by +, in config order (stiffness, crack, pitting, broken, missing); null when healthy"
+            }
+            Lead::FaultGear => "gear of the first defect; null when healthy",
+            Lead::FaultTooth => "tooth of the first defect, 1-based; null when healthy",
+            Lead::FaultSeverity => {
+                "severity of the first defect in its kind's measure (D, crack_depth_ratio, pit_length_ratio, broken_height_ratio, 1 for missing); null when healthy"
+            }
+            Lead::Status => "ok, failed, diverged, stalled or timeout",
             Lead::Error => "what failed and where; null when ok",
             Lead::WallS => "wall time of the case on its worker (varies from run to run)",
             Lead::Seed => "case seed (sensor noise)",
@@ -141,6 +182,20 @@ impl Lead {
         match self {
             Lead::CaseIndex => u64s(&|r| Some(r.index)),
             Lead::CaseId => strs(&|r| Some(r.id.as_str())),
+            Lead::SimId => strs(&|r| Some(r.sim_id.as_str())),
+            Lead::Healthy => {
+                let mut b = BooleanBuilder::with_capacity(n);
+                rows.iter().for_each(|r| b.append_value(r.labels.healthy()));
+                Arc::new(b.finish())
+            }
+            Lead::FaultKind => strs(&|r| r.labels.kind.as_deref()),
+            Lead::FaultGear => strs(&|r| r.labels.gear.as_deref()),
+            Lead::FaultTooth => {
+                let mut b = Int64Builder::with_capacity(n);
+                rows.iter().for_each(|r| b.append_option(r.labels.tooth.map(i64::from)));
+                Arc::new(b.finish())
+            }
+            Lead::FaultSeverity => f64s(&|r| r.labels.severity),
             Lead::Status => strs(&|r| Some(r.status.as_str())),
             Lead::Error => strs(&|r| r.error.as_deref()),
             Lead::WallS => f64s(&|r| Some(r.wall_s)),
@@ -158,10 +213,10 @@ impl Lead {
 }
 
 /// Names of the lead columns, in order.
-pub const LEAD_COLUMNS: [&str; 10] = {
-    let mut out = [""; 10];
+pub const LEAD_COLUMNS: [&str; 16] = {
+    let mut out = [""; 16];
     let mut i = 0;
-    while i < 10 {
+    while i < 16 {
         out[i] = Lead::ALL[i].name();
         i += 1;
     }

@@ -22,6 +22,7 @@ use crate::dataset::{self, CaseRow, DatasetDir, Divergence, Layout, Status, Wave
 use crate::error::SweepError;
 use crate::exec::{Outcome, Post, Scratch, WaveformWindow, execute};
 use crate::spec::Sweep;
+use gearsim_core::model::faults::FaultLabels;
 use writer::Writer;
 
 /// One shard of a sweep: the cases with `case_index % count == index`.
@@ -352,6 +353,8 @@ fn run_one(
             let row = CaseRow {
                 index: i,
                 id: format!("invalid-{i}"),
+                sim_id: format!("invalid-{i}"),
+                labels: Default::default(),
                 status: Status::Failed,
                 error: Some(e),
                 wall_s: 0.0,
@@ -392,6 +395,8 @@ fn run_one(
     let wall_s = started.elapsed().as_secs_f64();
     let mut row = CaseRow {
         index: i,
+        sim_id: sweep.sim_id(&case.config),
+        labels: FaultLabels::of(&case.config),
         id: case.id,
         status: Status::Ok,
         error: None,

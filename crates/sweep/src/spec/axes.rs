@@ -16,6 +16,30 @@ pub const WELL_KNOWN_AXES: &[(&str, &str, ColumnType, &str)] = &[
     ),
     ("defect_tooth", "defects.0.tooth", ColumnType::Int64, "tooth of the first defect, 1-based"),
     ("defect_gear", "defects.0.gear", ColumnType::Utf8, "gear of the first defect (a gear name)"),
+    (
+        "defect_kind",
+        "defects.0.kind",
+        ColumnType::Utf8,
+        "kind of the first defect: stiffness, crack, pitting, broken, missing",
+    ),
+    (
+        "crack_depth",
+        "defects.0.crack_depth_ratio",
+        ColumnType::Float64,
+        "crack depth ratio of the first defect (kind crack), (-)",
+    ),
+    (
+        "pit_length",
+        "defects.0.pit_length_ratio",
+        ColumnType::Float64,
+        "pit length along the path of contact of the first defect (kind pitting), (-)",
+    ),
+    (
+        "broken_height",
+        "defects.0.broken_height_ratio",
+        ColumnType::Float64,
+        "broken-off share of the tooth height of the first defect (kind broken), (-)",
+    ),
     ("gap_m", "meshes.*.gap_m", ColumnType::Float64, "drive-flank backlash of every mesh (m)"),
     (
         "coast_gap_m",

@@ -71,6 +71,17 @@ impl Sweep {
         sha256_hex(canonical_json(&v).as_bytes())[..16].to_string()
     }
 
+    /// Simulation id: the first 16 hex digits of SHA-256 over the canonical JSON of
+    /// `{config, model_version}`: the physical case only. Cases that differ in their sensor
+    /// chain, features or noise seed share it.
+    pub fn sim_id(&self, config: &ModelConfig) -> String {
+        let v = serde_json::json!({
+            "config": serde_json::to_value(config).expect("config serialises"),
+            "model_version": self.spec.model_version,
+        });
+        sha256_hex(canonical_json(&v).as_bytes())[..16].to_string()
+    }
+
     /// Resolves case `index`.
     pub fn case(&self, index: u64) -> Result<ResolvedCase, String> {
         let params = self.plan.case(index);
