@@ -298,7 +298,10 @@ pub fn run_sweep(args: &SweepArgs) -> Result<ExitCode> {
     }
     let counts: Vec<String> = s.counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
     say!(
-        "sweep: ran {} cases in {:.2} s ({:.3} cases/s on {}; writer {:.2} % of wall){}{}",
+        "sweep: ran {} cases ({} simulation{} for {} cases) in {:.2} s ({:.3} cases/s on {}; writer {:.2} % of wall){}{}",
+        s.ran,
+        s.simulations,
+        if s.simulations == 1 { "" } else { "s" },
         s.ran,
         s.wall_s,
         s.cases_per_s(),

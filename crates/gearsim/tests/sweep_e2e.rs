@@ -391,3 +391,79 @@ fn peak_memory_does_not_grow_with_the_number_of_cases() {
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `(case_index, sim_id, value of `feature`)` of every row, sorted by case index.
+fn sim_rows(dir: &std::path::Path, feature: &str) -> Vec<(u64, String, f64)> {
+    use sweep::arrow_array::cast::AsArray;
+    use sweep::arrow_array::types::{Float64Type, UInt64Type};
+    let mut out = Vec::new();
+    for name in files(dir, "cases") {
+        if !name.ends_with(".parquet") || name.starts_with('.') {
+            continue;
+        }
+        for batch in
+            sweep::dataset::open_part(&dir.join("cases").join(&name)).unwrap().build().unwrap()
+        {
+            let b = batch.unwrap();
+            let col = |n: &str| b.column(b.schema().index_of(n).unwrap()).clone();
+            let (idx, sim, f) = (col("case_index"), col("sim_id"), col(feature));
+            for i in 0..b.num_rows() {
+                out.push((
+                    idx.as_primitive::<UInt64Type>().value(i),
+                    sim.as_string::<i32>().value(i).to_string(),
+                    f.as_primitive::<Float64Type>().value(i),
+                ));
+            }
+        }
+    }
+    out.sort_by_key(|r| r.0);
+    out
+}
+
+/// Issue 10: an axis that changes only the sensor chain, and noise repeats, reuse one
+/// simulation: 3 SNR values x 2 repeats are 6 cases of one physical case, run as 1 simulation;
+/// the rows share `sim_id`, their noisy features differ, and the values are the same for 1 and
+/// 2 threads and for 3 shards.
+#[test]
+fn post_processing_axes_and_repeats_share_one_simulation() {
+    let d = scratch("postaxes");
+    let spec = write_spec(
+        &d,
+        "p.toml",
+        &format!(
+            "repeats = 2\n{}[sensor]\nrate_hz = 10000\n[[design]]\nkind = \"grid\"\naxes.noise_snr_db = [10.0, 20.0, 30.0]\n",
+            head(0.05)
+        ),
+    );
+    let mut digests = Vec::new();
+    for (dir, args) in [
+        ("t1", vec!["--threads", "1"]),
+        ("t2", vec!["--threads", "2"]),
+        ("sh", vec!["--threads", "1", "--shard", "0/3"]),
+    ] {
+        let out = d.join(dir);
+        let (c, e) = sweep(&spec, &out, &args);
+        assert_eq!(c, 0, "{e}");
+        if dir == "sh" {
+            assert!(e.contains("1 simulation for 2 cases"), "{e}");
+            for shard in ["1/3", "2/3"] {
+                let (c, e) = sweep(&spec, &out, &["--threads", "1", "--shard", shard]);
+                assert_eq!(c, 0, "{e}");
+            }
+        } else {
+            assert!(e.contains("1 simulation for 6 cases"), "{e}");
+        }
+        let m = merge(&out, &[]);
+        assert!(m.complete, "{m:?}");
+        digests.push(m.values_digest.clone());
+    }
+    assert!(digests.iter().all(|x| *x == digests[0] && x.is_some()), "{digests:?}");
+    let rows = sim_rows(&d.join("t1"), "motor_torque__std");
+    assert_eq!(rows.len(), 6);
+    assert!(rows.iter().all(|r| r.1 == rows[0].1), "one sim_id: {rows:?}");
+    // Noise raises the standard deviation, more at a lower SNR; repeats differ in noise only.
+    let std: Vec<f64> = rows.iter().map(|r| r.2).collect();
+    let distinct: std::collections::BTreeSet<u64> = std.iter().map(|v| v.to_bits()).collect();
+    assert_eq!(distinct.len(), 6, "{std:?}");
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -20,7 +20,7 @@ pub use dry_run::{DryRun, dry_run, shard_len};
 use crate::dataset::manifest::{RunRecord, ShardManifest, now_unix};
 use crate::dataset::{self, CaseRow, DatasetDir, Divergence, Layout, Status, WaveRow};
 use crate::error::SweepError;
-use crate::exec::{Outcome, Post, Scratch, WaveformWindow, execute};
+use crate::exec::{Outcome, Post, Scratch, WaveformWindow, process, simulate};
 use crate::spec::Sweep;
 use gearsim_core::model::faults::FaultLabels;
 use writer::Writer;
@@ -170,6 +170,8 @@ pub struct RunSummary {
     pub skipped: u64,
     /// Run now.
     pub ran: u64,
+    /// Simulations the cases of this run needed (cases that share a `sim_id` share one).
+    pub simulations: u64,
     /// Statuses of the cases run now.
     pub counts: BTreeMap<&'static str, u64>,
     /// Cases of the shard not `ok` in the dataset after the run.
@@ -236,7 +238,8 @@ pub fn run(
     let seq = dir.next_seq(&label)?;
     let mut writer = Writer::new(sweep, &layout, &dir, label, opts.shard.to_string(), seq);
     progress.start(ready.todo.len() as u64, ready.selected);
-    let pooled = run_pool(sweep, &pool, &ready.todo, &mut writer, progress, stop);
+    let groups = pool.install(|| sim_groups(sweep, &ready.todo));
+    let pooled = run_pool(sweep, &pool, &groups, &mut writer, progress, stop);
     let t_final = Instant::now();
     let result = pooled.result.and_then(|_| writer.roll());
     writer.busy += t_final.elapsed();
@@ -247,6 +250,7 @@ pub fn run(
         selected: ready.selected,
         skipped: ready.selected - ready.todo.len() as u64,
         ran: pooled.ran,
+        simulations: groups.len() as u64,
         counts: pooled.counts,
         not_ok: ready.prior_not_ok + pooled.not_ok,
         interrupted,
@@ -277,7 +281,7 @@ enum Msg {
 fn run_pool(
     sweep: &Sweep,
     pool: &rayon::ThreadPool,
-    todo: &[u64],
+    groups: &[Vec<u64>],
     writer: &mut Writer<'_>,
     progress: &mut dyn Progress,
     stop: &AtomicBool,
@@ -291,14 +295,15 @@ fn run_pool(
         let workers = scope.spawn(|| {
             let tx = tx;
             pool.install(|| {
-                todo.iter().par_bridge().for_each_init(Scratch::default, |scratch, &i| {
+                groups.par_iter().for_each_init(Scratch::default, |scratch, group| {
                     if stop.load(Ordering::Relaxed) || writer_failed.load(Ordering::Relaxed) {
                         return;
                     }
-                    if let Some(msg) = run_one(sweep, i, window.as_ref(), timeout, stop, scratch) {
+                    let send = |msg| {
                         // A closed channel means the writer failed: stop quietly.
                         let _ = tx.send(msg);
-                    }
+                    };
+                    run_group(sweep, group, window.as_ref(), timeout, stop, scratch, &send);
                 });
             });
         });
@@ -335,37 +340,66 @@ fn run_pool(
     out
 }
 
-/// Runs case `i`; `None` when it was interrupted (not a result).
-fn run_one(
+/// The cases of `todo` grouped by simulation: cases that share a `sim_id` (they differ only in
+/// their sensor chain, features or noise seed) run one simulation. Groups keep the order of
+/// their first case; a case that does not resolve is a group of its own.
+pub(crate) fn sim_groups(sweep: &Sweep, todo: &[u64]) -> Vec<Vec<u64>> {
+    let ids: Vec<Option<String>> =
+        todo.par_iter().map(|&i| sweep.case(i).ok().map(|c| sweep.sim_id(&c.config))).collect();
+    let mut groups: Vec<Vec<u64>> = Vec::new();
+    let mut at: std::collections::HashMap<&str, usize> = std::collections::HashMap::new();
+    for (&i, id) in todo.iter().zip(&ids) {
+        match id.as_deref().and_then(|id| at.get(id).copied()) {
+            Some(g) => groups[g].push(i),
+            None => {
+                if let Some(id) = id {
+                    at.insert(id, groups.len());
+                }
+                groups.push(vec![i]);
+            }
+        }
+    }
+    groups
+}
+
+/// The row of a case that did not resolve (cannot happen after validation; kept as a row
+/// rather than a crash).
+fn invalid_row(sweep: &Sweep, i: u64, error: String) -> Msg {
+    let p = sweep.plan.case(i);
+    let row = CaseRow {
+        index: i,
+        id: format!("invalid-{i}"),
+        sim_id: format!("invalid-{i}"),
+        labels: Default::default(),
+        status: Status::Failed,
+        error: Some(error),
+        wall_s: 0.0,
+        seed: p.seed,
+        repeat: p.repeat,
+        diverged: None,
+        axes: p.values,
+        features: None,
+    };
+    Msg::Row(Box::new(row), None)
+}
+
+/// Runs one simulation group (see [`sim_groups`]): the first case's simulation, then every
+/// case's post-processing, each row handed to `send`. Nothing is sent for cases interrupted
+/// by `stop` (they are not results). A case's `wall_s` is its own post-processing, plus the
+/// simulation for the group's first case.
+fn run_group(
     sweep: &Sweep,
-    i: u64,
+    group: &[u64],
     window: Option<&WaveformWindow>,
     timeout: Option<Duration>,
     stop: &AtomicBool,
     scratch: &mut Scratch,
-) -> Option<Msg> {
+    send: &dyn Fn(Msg),
+) {
     let started = Instant::now();
-    let case = match sweep.case(i) {
+    let cases: Vec<_> = match group.iter().map(|&i| sweep.case(i)).collect::<Result<Vec<_>, _>>() {
         Ok(c) => c,
-        Err(e) => {
-            // Cannot happen after validation; kept as a row rather than a crash.
-            let p = sweep.plan.case(i);
-            let row = CaseRow {
-                index: i,
-                id: format!("invalid-{i}"),
-                sim_id: format!("invalid-{i}"),
-                labels: Default::default(),
-                status: Status::Failed,
-                error: Some(e),
-                wall_s: 0.0,
-                seed: p.seed,
-                repeat: p.repeat,
-                diverged: None,
-                axes: p.values,
-                features: None,
-            };
-            return Some(Msg::Row(Box::new(row), None));
-        }
+        Err(e) => return group.iter().for_each(|&i| send(invalid_row(sweep, i, e.clone()))),
     };
     let timed_out = AtomicBool::new(false);
     let calls = std::cell::Cell::new(0u32);
@@ -384,63 +418,78 @@ fn run_one(
         }
         false
     };
-    let outcome = catch_unwind(AssertUnwindSafe(|| {
-        let post = Post {
-            sensor: &sweep.spec.sensor,
-            features: &sweep.spec.features,
-            seed: case.params.seed,
+    let simulated = catch_unwind(AssertUnwindSafe(|| simulate(&cases[0].config, &cancel)));
+    let sim_s = started.elapsed().as_secs_f64();
+    for (k, case) in cases.into_iter().enumerate() {
+        if stop.load(Ordering::Relaxed) {
+            return;
+        }
+        let t0 = Instant::now();
+        let outcome = match &simulated {
+            Ok(Ok(sim)) => catch_unwind(AssertUnwindSafe(|| {
+                let post =
+                    Post { sensor: &case.sensor, features: &case.features, seed: case.params.seed };
+                process(sim, post, &sweep.feature_columns, window, scratch)
+            }))
+            .map_err(|p| panic_message(p.as_ref())),
+            Ok(Err(outcome)) => Ok(outcome.clone()),
+            Err(panic) => Err(panic_message(panic.as_ref())),
         };
-        execute(&case.config, post, &sweep.feature_columns, window, &cancel, scratch)
-    }));
-    let wall_s = started.elapsed().as_secs_f64();
-    let mut row = CaseRow {
-        index: i,
-        sim_id: sweep.sim_id(&case.config),
-        labels: FaultLabels::of(&case.config),
-        id: case.id,
-        status: Status::Ok,
-        error: None,
-        wall_s,
-        seed: case.params.seed,
-        repeat: case.params.repeat,
-        diverged: None,
-        axes: case.params.values,
-        features: None,
-    };
-    let mut wave = None;
-    match outcome {
-        Ok(Outcome::Ok { features, waveforms }) => {
-            row.features = Some(features);
-            if window.is_some() {
-                wave = Some(Box::new(WaveRow { index: i, id: row.id.clone(), waves: waveforms }));
+        let wall_s = t0.elapsed().as_secs_f64() + if k == 0 { sim_s } else { 0.0 };
+        let mut row = CaseRow {
+            index: case.params.index,
+            sim_id: sweep.sim_id(&case.config),
+            labels: FaultLabels::of(&case.config),
+            id: case.id,
+            status: Status::Ok,
+            error: None,
+            wall_s,
+            seed: case.params.seed,
+            repeat: case.params.repeat,
+            diverged: None,
+            axes: case.params.values,
+            features: None,
+        };
+        let mut wave = None;
+        match outcome {
+            Ok(Outcome::Ok { features, waveforms }) => {
+                row.features = Some(features);
+                if window.is_some() {
+                    let waves = waveforms;
+                    wave = Some(Box::new(WaveRow { index: row.index, id: row.id.clone(), waves }));
+                }
+            }
+            Ok(Outcome::Diverged { time_s, step, location, message }) => {
+                row.status = Status::Diverged;
+                row.error = Some(message);
+                row.diverged = Some(Divergence { time_s, step, location });
+            }
+            Ok(Outcome::Failed(m)) => (row.status, row.error) = (Status::Failed, Some(m)),
+            Ok(Outcome::Stalled { message }) => {
+                (row.status, row.error) = (Status::Stalled, Some(message))
+            }
+            Ok(Outcome::Cancelled) if timed_out.load(Ordering::Relaxed) => {
+                row.status = Status::Timeout;
+                let limit = timeout.map_or(0.0, |t| t.as_secs_f64());
+                row.error = Some(format!("exceeded the per-case time limit of {limit} s"));
+            }
+            Ok(Outcome::Cancelled) => return,
+            Err(msg) => {
+                *scratch = Scratch::default();
+                (row.status, row.error) = (Status::Failed, Some(format!("panic: {msg}")));
             }
         }
-        Ok(Outcome::Diverged { time_s, step, location, message }) => {
-            row.status = Status::Diverged;
-            row.error = Some(message);
-            row.diverged = Some(Divergence { time_s, step, location });
-        }
-        Ok(Outcome::Failed(m)) => (row.status, row.error) = (Status::Failed, Some(m)),
-        Ok(Outcome::Stalled { message }) => {
-            (row.status, row.error) = (Status::Stalled, Some(message))
-        }
-        Ok(Outcome::Cancelled) if timed_out.load(Ordering::Relaxed) => {
-            row.status = Status::Timeout;
-            let limit = timeout.map_or(0.0, |t| t.as_secs_f64());
-            row.error = Some(format!("exceeded the per-case time limit of {limit} s"));
-        }
-        Ok(Outcome::Cancelled) => return None,
-        Err(panic) => {
-            *scratch = Scratch::default();
-            let msg = panic
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| panic.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown panic payload".into());
-            (row.status, row.error) = (Status::Failed, Some(format!("panic: {msg}")));
-        }
+        send(Msg::Row(Box::new(row), wave));
     }
-    Some(Msg::Row(Box::new(row), wave))
+}
+
+/// The message of a caught panic.
+fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
+    panic
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic payload".into())
 }
 
 fn write_shard_manifest(

@@ -62,6 +62,18 @@ pub const WELL_KNOWN_AXES: &[(&str, &str, ColumnType, &str)] = &[
     ("hertz_k", "meshes.*.hertz_k", ColumnType::Float64, "Hertz stiffness of every mesh (N/m^n)"),
     ("load_torque", "load.torque_n_m", ColumnType::Float64, "constant resisting torque (N m)"),
     (
+        "noise_snr_db",
+        "sensor.noise_snr_db",
+        ColumnType::Float64,
+        "sensor noise SNR (dB): post-processing, one simulation serves every value",
+    ),
+    (
+        "sensor_rate_hz",
+        "sensor.rate_hz",
+        ColumnType::Float64,
+        "sensor sample rate (Hz): post-processing, one simulation serves every value",
+    ),
+    (
         "shaft_beta",
         "shafts.*.rayleigh_beta",
         ColumnType::Float64,

@@ -4,6 +4,8 @@
 use std::collections::BTreeMap;
 use std::ops::Range;
 
+use gearsim_core::acquisition::SensorChain;
+use gearsim_core::features::FeatureSettings;
 use gearsim_core::{Model, ModelConfig};
 use rayon::prelude::*;
 
@@ -21,9 +23,16 @@ pub struct ResolvedCase {
     pub params: CaseParams,
     /// Config.
     pub config: ModelConfig,
+    /// Its sensor chain (the spec's, with its `sensor.*` axes applied).
+    pub sensor: SensorChain,
+    /// Its feature settings (the spec's, with its `features.*` axes applied).
+    pub features: FeatureSettings,
     /// Case id.
     pub id: String,
 }
+
+/// A case's settings: model config, sensor chain, feature settings.
+type CaseSettings = (ModelConfig, SensorChain, FeatureSettings);
 
 impl Sweep {
     /// The config of a case, or the axis (index) whose value could not be applied and why.
@@ -31,13 +40,37 @@ impl Sweep {
         &self,
         params: &CaseParams,
     ) -> Result<ModelConfig, (Option<usize>, String)> {
+        self.try_settings(params).map(|s| s.0)
+    }
+
+    /// The settings of a case (axes applied to the model, the sensor chain and the features),
+    /// or the axis (index) whose value could not be applied and why.
+    pub(crate) fn try_settings(
+        &self,
+        params: &CaseParams,
+    ) -> Result<CaseSettings, (Option<usize>, String)> {
         let mut json = self.base_json.clone();
         for (k, (axis, v)) in self.spec.axes.iter().zip(&params.values).enumerate() {
             if let Some(v) = v {
                 apply(&mut json, &axis.paths, &v.to_json()).map_err(|e| (Some(k), e))?;
             }
         }
-        to_config(&json).map_err(|e| (self.blame(params), e))
+        let (sensor, features) = split_post(&mut json);
+        let post_axis = |prefix: &str| {
+            self.spec
+                .axes
+                .iter()
+                .zip(&params.values)
+                .position(|(a, v)| v.is_some() && a.paths.iter().any(|p| p.starts_with(prefix)))
+        };
+        let sensor: SensorChain = serde_json::from_value(sensor)
+            .map_err(|e| (post_axis("sensor."), format!("sensor: {e}")))?;
+        sensor.validate().map_err(|e| (post_axis("sensor."), e.to_string()))?;
+        let features: FeatureSettings = serde_json::from_value(features)
+            .map_err(|e| (post_axis("features."), format!("features: {e}")))?;
+        features.validate().map_err(|e| (post_axis("features."), format!("features: {e}")))?;
+        let config = to_config(&json).map_err(|e| (self.blame(params), e))?;
+        Ok((config, sensor, features))
     }
 
     /// The axis whose value alone makes the config fail to deserialise, if one does.
@@ -45,8 +78,9 @@ impl Sweep {
         (0..self.spec.axes.len()).find(|&k| {
             let Some(v) = &params.values[k] else { return false };
             let mut json = self.base_json.clone();
-            apply(&mut json, &self.spec.axes[k].paths, &v.to_json()).is_err()
-                || to_config(&json).is_err()
+            let applied = apply(&mut json, &self.spec.axes[k].paths, &v.to_json());
+            split_post(&mut json);
+            applied.is_err() || to_config(&json).is_err()
         })
     }
 
@@ -58,15 +92,16 @@ impl Sweep {
     /// Case id: the first 16 hex digits of SHA-256 over the canonical JSON of
     /// `{config, features, model_version, seed}`, plus `sensor` when the chain is not the
     /// default (so that ids of specs without `[sensor]` stay as they were).
-    pub fn case_id(&self, params: &CaseParams, config: &ModelConfig) -> String {
+    pub fn case_id(&self, params: &CaseParams, settings: &CaseSettings) -> String {
+        let (config, sensor, features) = settings;
         let mut v = serde_json::json!({
             "config": serde_json::to_value(config).expect("config serialises"),
-            "features": serde_json::to_value(&self.spec.features).expect("features serialise"),
+            "features": serde_json::to_value(features).expect("features serialise"),
             "model_version": self.spec.model_version,
             "seed": params.seed,
         });
-        if self.spec.sensor != gearsim_core::acquisition::SensorChain::default() {
-            v["sensor"] = serde_json::to_value(&self.spec.sensor).expect("sensor serialises");
+        if *sensor != SensorChain::default() {
+            v["sensor"] = serde_json::to_value(sensor).expect("sensor serialises");
         }
         sha256_hex(canonical_json(&v).as_bytes())[..16].to_string()
     }
@@ -85,9 +120,10 @@ impl Sweep {
     /// Resolves case `index`.
     pub fn case(&self, index: u64) -> Result<ResolvedCase, String> {
         let params = self.plan.case(index);
-        let config = self.case_config(&params)?;
-        let id = self.case_id(&params, &config);
-        Ok(ResolvedCase { params, config, id })
+        let settings = self.try_settings(&params).map_err(|(_, e)| e)?;
+        let id = self.case_id(&params, &settings);
+        let (config, sensor, features) = settings;
+        Ok(ResolvedCase { params, config, sensor, features, id })
     }
 
     /// `axis=value` pairs of a case, for messages.
@@ -138,6 +174,14 @@ impl Sweep {
             }
         }
     }
+}
+
+/// Takes the post-processing settings (`sensor`, `features`) out of an axis-root JSON, leaving
+/// the model config.
+fn split_post(json: &mut serde_json::Value) -> (serde_json::Value, serde_json::Value) {
+    let m = json.as_object_mut().expect("the axis root is an object");
+    let [s, f] = super::POST_KEYS.map(|k| m.remove(k).unwrap_or(serde_json::Value::Null));
+    (s, f)
 }
 
 /// Specs of up to this many cases have every case checked before anything runs.

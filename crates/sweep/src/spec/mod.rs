@@ -145,8 +145,27 @@ pub struct Sweep {
     /// Cases checked before running (all of them up to `cases::VALIDATE_ALL`), and the largest
     /// memory estimate among them `(case, estimate)`; `None` for a sweep read from a dataset.
     pub checked: Option<(u64, (u64, crate::memory::CaseMemory))>,
+    /// The base config's JSON with the spec's `sensor` and `features` settings under those two
+    /// keys: axes set paths in it, model paths and post-processing paths alike.
     base_json: serde_json::Value,
 }
+
+/// The base JSON axes apply to: the model config, plus `sensor` and `features`.
+fn axis_root(
+    base: &serde_json::Value,
+    sensor: &SensorChain,
+    features: &FeatureConfig,
+) -> serde_json::Value {
+    let mut root = base.clone();
+    if let Some(m) = root.as_object_mut() {
+        m.insert(POST_KEYS[0].into(), serde_json::to_value(sensor).expect("sensor serialises"));
+        m.insert(POST_KEYS[1].into(), serde_json::to_value(features).expect("features serialise"));
+    }
+    root
+}
+
+/// The top-level keys of the axis root that are post-processing settings, not the model.
+pub(crate) const POST_KEYS: [&str; 2] = ["sensor", "features"];
 
 /// The spec hash: SHA-256 of the canonical JSON of `spec` without its free-text `description`.
 pub fn spec_hash(spec: &Spec) -> String {
@@ -206,7 +225,8 @@ impl Sweep {
             .map(|n| waveforms::resolve(&cx, n, &base.model, &base.config.sim, &sensor))
             .transpose()?;
         let run = run::run(&cx, node("run"))?;
-        let d = designs::resolve(&cx, node("design"), &base.json, &base.fixed, top.master_seed)?;
+        let root = axis_root(&base.json, &sensor, &features);
+        let d = designs::resolve(&cx, node("design"), &root, &base.fixed, top.master_seed)?;
         warnings.extend(d.warnings.iter().cloned());
         let mut total: u64 = u64::from(top.repeats);
         for (b, span) in &d.blocks {
@@ -237,7 +257,7 @@ impl Sweep {
             designs: d.blocks.iter().map(|(b, _)| b.clone()).collect(),
             split,
         };
-        let mut sweep = Sweep::assemble(spec, run, base.json, feature_cols, warnings);
+        let mut sweep = Sweep::assemble(spec, run, root, feature_cols, warnings);
         let spans: Vec<_> = d.axes.iter().map(|a| (a.span.clone(), a.field.clone())).collect();
         let checked = cases::validate(&cx, &sweep, &spans, d.blocks.first().map(|b| b.1.clone()))?;
         if checked.checked < sweep.plan.len() {
@@ -312,7 +332,8 @@ impl Sweep {
         let cols = feature_columns(&model, &spec.features)
             .map_err(|e| format!("stored feature settings: {e}"))?;
         let base_json = serde_json::to_value(&spec.base).expect("config serialises");
-        Ok(Sweep::assemble(spec, RunSettings::default(), base_json, cols, Vec::new()))
+        let root = axis_root(&base_json, &spec.sensor, &spec.features);
+        Ok(Sweep::assemble(spec, RunSettings::default(), root, cols, Vec::new()))
     }
 
     /// The warnings to print: all but those whose code `[run] allow_warnings` or `also` lists.
