@@ -19,10 +19,11 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::features::sensor::interpolate_linear;
+use crate::features::sensor::{add_white_noise, interpolate_linear};
+use crate::features::time_domain::time_stats;
 use crate::features::{FeatureError, Resampler};
 use crate::model::{SignalSpec, Source};
-use crate::rng::{GaussianRng, stream_seed};
+use crate::rng::stream_seed;
 use crate::signals::{SignalBuffer, glob_match};
 
 /// Physical settings of the channels whose names match a pattern.
@@ -287,17 +288,14 @@ impl FrontEnd {
         let steady_part = &out[steady.min(out.len())..];
         let sigma = match (ch.and_then(|c| c.noise_rms), self.chain.noise_snr_db) {
             (Some(rms), _) => rms,
-            (None, Some(snr)) => std_of(steady_part) * 10f64.powf(-snr / 20.0),
+            (None, Some(snr)) => time_stats(steady_part).std * 10f64.powf(-snr / 20.0),
             (None, None) => 0.0,
         };
         let range = self
             .chain
             .adc_bits
             .map(|_| ch.and_then(|c| c.range).unwrap_or_else(|| auto_range(steady_part)));
-        if sigma > 0.0 && sigma.is_finite() {
-            let mut g = GaussianRng::new(stream_seed(seed, &spec.name));
-            out.iter_mut().for_each(|v| *v += sigma * g.next_gaussian());
-        }
+        add_white_noise(out, sigma, stream_seed(seed, &spec.name));
         if let (Some(bits), Some(range)) = (self.chain.adc_bits, range) {
             // Mid-tread quantiser over +-range: 2^bits codes, one LSB = 2 range / 2^bits.
             let lsb = 2.0 * range / 2f64.powi(bits as i32);
@@ -319,15 +317,6 @@ impl FrontEnd {
             out,
         );
     }
-}
-
-fn std_of(x: &[f64]) -> f64 {
-    if x.len() < 2 {
-        return 0.0;
-    }
-    let n = x.len() as f64;
-    let mean = x.iter().sum::<f64>() / n;
-    (x.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n).sqrt()
 }
 
 /// The full scale an auto-ranging input picks: the 1-2-5 step at or above 1.25 x the peak.
@@ -447,7 +436,7 @@ mod tests {
         let noise_std = |k: usize, out: &SignalBuffer| {
             let d: Vec<f64> =
                 out.columns[k].iter().zip(&raw.columns[k]).map(|(m, r)| m - r).collect();
-            std_of(&d)
+            time_stats(&d).std
         };
         assert!((noise_std(0, &a) / 0.5 - 1.0).abs() < 0.03, "{}", noise_std(0, &a));
         let expected = 2.0 / 2f64.sqrt() * 0.1;

@@ -628,19 +628,24 @@ mod tests {
             .collect()
     }
 
-    #[test]
-    fn features_gear_fm4_near_three_then_rises_with_tooth_impulse() {
-        // Test 5 of issue 3. M = 4096 points: FM4 of Gaussian noise is 3 with a standard error
-        // of sqrt(24 / M) = 0.077; allow 4 of them.
-        let m = 4096;
-        let sets = OrderSets {
+    /// A 30-tooth gear, 3 mesh harmonics (all regular), shaft orders 1-2, first sidebands.
+    fn thirty_teeth_sets() -> OrderSets {
+        OrderSets {
             teeth: 30,
             harmonics: 3,
             shaft_orders: 2,
             sidebands: 1,
             regular_harmonics: Some(3),
             ..Default::default()
-        };
+        }
+    }
+
+    #[test]
+    fn features_gear_fm4_near_three_then_rises_with_tooth_impulse() {
+        // Test 5 of issue 3. M = 4096 points: FM4 of Gaussian noise is 3 with a standard error
+        // of sqrt(24 / M) = 0.077; allow 4 of them.
+        let m = 4096;
+        let sets = thirty_teeth_sets();
         let mut an = OrderAnalyzer::new();
         let healthy = an.analyze(&gear_tsa(m, 0.0, 0.01, 1), &sets);
         // The mesh amplitudes are read exactly from the order spectrum.
@@ -673,14 +678,7 @@ mod tests {
         // docs/features.md: with no noise and only regular content, the difference signal is
         // round-off and its moments are reported as NaN instead of as noise statistics.
         let m = 4096;
-        let sets = OrderSets {
-            teeth: 30,
-            harmonics: 3,
-            shaft_orders: 2,
-            sidebands: 1,
-            regular_harmonics: Some(3),
-            ..Default::default()
-        };
+        let sets = thirty_teeth_sets();
         let clean: Vec<f64> =
             (0..m).map(|j| (30.0 * 2.0 * PI * j as f64 / m as f64).sin() + 2.0).collect();
         let ind = OrderAnalyzer::new().analyze(&clean, &sets);

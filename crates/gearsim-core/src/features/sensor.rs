@@ -227,14 +227,19 @@ pub fn interpolate_linear(x: &[f64], positions: impl Iterator<Item = f64>, out: 
 /// [`crate::rng::stream_seed`] of the case seed and signal name). Returns the noise standard
 /// deviation; a constant signal gets none.
 pub fn add_noise(x: &mut [f64], snr_db: f64, seed: u64) -> f64 {
-    let sigma_signal = time_stats(x).std;
-    let sigma =
-        if sigma_signal.is_finite() { sigma_signal * 10f64.powf(-snr_db / 20.0) } else { 0.0 };
-    if sigma > 0.0 {
-        let mut g = GaussianRng::new(seed);
-        for v in x.iter_mut() {
-            *v += sigma * g.next_gaussian();
-        }
+    let sigma = time_stats(x).std * 10f64.powf(-snr_db / 20.0);
+    add_white_noise(x, sigma, seed)
+}
+
+/// Adds white Gaussian noise of standard deviation `sigma` (none when `sigma` is not a finite
+/// positive number) from the stream seeded by `seed`; returns the `sigma` used (0 for none).
+pub fn add_white_noise(x: &mut [f64], sigma: f64, seed: u64) -> f64 {
+    if !(sigma.is_finite() && sigma > 0.0) {
+        return 0.0;
+    }
+    let mut g = GaussianRng::new(seed);
+    for v in x.iter_mut() {
+        *v += sigma * g.next_gaussian();
     }
     sigma
 }

@@ -281,7 +281,7 @@ enum Msg {
 fn run_pool(
     sweep: &Sweep,
     pool: &rayon::ThreadPool,
-    groups: &[Vec<u64>],
+    groups: &[SimGroup],
     writer: &mut Writer<'_>,
     progress: &mut dyn Progress,
     stop: &AtomicBool,
@@ -343,23 +343,31 @@ fn run_pool(
 /// The cases of `todo` grouped by simulation: cases that share a `sim_id` (they differ only in
 /// their sensor chain, features or noise seed) run one simulation. Groups keep the order of
 /// their first case; a case that does not resolve is a group of its own.
-pub(crate) fn sim_groups(sweep: &Sweep, todo: &[u64]) -> Vec<Vec<u64>> {
+pub(crate) fn sim_groups(sweep: &Sweep, todo: &[u64]) -> Vec<SimGroup> {
     let ids: Vec<Option<String>> =
         todo.par_iter().map(|&i| sweep.case(i).ok().map(|c| sweep.sim_id(&c.config))).collect();
-    let mut groups: Vec<Vec<u64>> = Vec::new();
-    let mut at: std::collections::HashMap<&str, usize> = std::collections::HashMap::new();
-    for (&i, id) in todo.iter().zip(&ids) {
-        match id.as_deref().and_then(|id| at.get(id).copied()) {
-            Some(g) => groups[g].push(i),
+    let mut groups: Vec<SimGroup> = Vec::new();
+    let mut at: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
+    for (&i, id) in todo.iter().zip(ids) {
+        match id.as_ref().and_then(|id| at.get(id).copied()) {
+            Some(g) => groups[g].cases.push(i),
             None => {
-                if let Some(id) = id {
-                    at.insert(id, groups.len());
+                if let Some(id) = &id {
+                    at.insert(id.clone(), groups.len());
                 }
-                groups.push(vec![i]);
+                groups.push(SimGroup { sim_id: id, cases: vec![i] });
             }
         }
     }
     groups
+}
+
+/// Cases of a shard that share one simulation.
+pub(crate) struct SimGroup {
+    /// Their `sim_id`; `None` for a case that does not resolve (a group of its own).
+    sim_id: Option<String>,
+    /// Case indices, in shard order.
+    cases: Vec<u64>,
 }
 
 /// The row of a case that did not resolve (cannot happen after validation; kept as a row
@@ -389,7 +397,7 @@ fn invalid_row(sweep: &Sweep, i: u64, error: String) -> Msg {
 /// simulation for the group's first case.
 fn run_group(
     sweep: &Sweep,
-    group: &[u64],
+    group: &SimGroup,
     window: Option<&WaveformWindow>,
     timeout: Option<Duration>,
     stop: &AtomicBool,
@@ -397,10 +405,14 @@ fn run_group(
     send: &dyn Fn(Msg),
 ) {
     let started = Instant::now();
-    let cases: Vec<_> = match group.iter().map(|&i| sweep.case(i)).collect::<Result<Vec<_>, _>>() {
+    let resolved = group.cases.iter().map(|&i| sweep.case(i)).collect::<Result<Vec<_>, _>>();
+    let cases = match resolved {
         Ok(c) => c,
-        Err(e) => return group.iter().for_each(|&i| send(invalid_row(sweep, i, e.clone()))),
+        Err(e) => {
+            return group.cases.iter().for_each(|&i| send(invalid_row(sweep, i, e.clone())));
+        }
     };
+    let sim_id = group.sim_id.clone().unwrap_or_else(|| sweep.sim_id(&cases[0].config));
     let timed_out = AtomicBool::new(false);
     let calls = std::cell::Cell::new(0u32);
     let cancel = || {
@@ -438,7 +450,7 @@ fn run_group(
         let wall_s = t0.elapsed().as_secs_f64() + if k == 0 { sim_s } else { 0.0 };
         let mut row = CaseRow {
             index: case.params.index,
-            sim_id: sweep.sim_id(&case.config),
+            sim_id: sim_id.clone(),
             labels: FaultLabels::of(&case.config),
             id: case.id,
             status: Status::Ok,
