@@ -1,47 +1,98 @@
-//! Solver benchmarks: the paper preset (100 teeth, 8 elements per shaft), 1 simulated second
-//! at the paper's dt = 10 us, sampled at 100 kHz (every step) and at 1 kHz; the same for the
-//! `rig` preset.
+//! Solver benchmarks, at the presets' dt = 10 us, every step sampled (100 kHz):
+//!
+//! * `startup`: the first 0.2 simulated s from rest (20,000 steps), where contacts close
+//!   hard and the impulses are sub-cycled;
+//! * `steady`: 0.2 s (20,000 steps) from the state at 1 s, reached outside the timing, with
+//!   the power ledger running as in every case's steady window;
+//! * `case_5s`: one whole 5 s case (500,000 steps), as `gearsim simulate` runs it;
+//! * `elements`: steady steps with 2, 8 and 16 elements per shaft (how the cost grows with
+//!   the model's size).
+//!
+//! Steps per second = 20,000 / the reported time (500,000 for `case_5s`).
 
+use gearsim_core::config::ModelConfig as Config;
 use gearsim_core::signals::SignalBuffer;
-use gearsim_core::{Model, presets, solver};
+use gearsim_core::solver::{self, Integrator};
+use gearsim_core::{Model, presets};
 
 fn main() {
     divan::main();
 }
 
-fn paper_one_second(output_rate_hz: f64) -> Model {
+/// Steps of a timed window: 0.2 s at 10 us.
+const STEPS: usize = 20_000;
+
+fn preset(name: &str) -> Config {
+    match name {
+        "paper" => presets::paper(),
+        "rig" => presets::rig(),
+        other => panic!("no preset {other}"),
+    }
+}
+
+fn model(mut cfg: Config, t_end_s: f64, steady_start_s: f64) -> Model {
+    cfg.sim.t_end_s = t_end_s;
+    cfg.sim.steady_start_s = steady_start_s;
+    cfg.sim.output_rate_hz = 1.0 / cfg.sim.dt_s;
+    Model::new(&cfg).expect("preset is valid").0
+}
+
+/// Steps `integ` `steps` times, writing every sample as the run loop does.
+fn advance(integ: &mut dyn Integrator, steps: usize, row: &mut [f64]) {
+    for _ in 0..steps {
+        integ.step().expect("runs");
+        solver::write_sample(integ.model(), &*integ, row).expect("finite");
+    }
+}
+
+/// An integrator at 1 s, its ledger started at 0.5 s (as the run loop starts it).
+fn at_one_second(model: &Model) -> Box<dyn Integrator + '_> {
+    let mut integ = solver::integrator(model);
+    let mut row = vec![0.0; model.signals.len()];
+    advance(integ.as_mut(), 50_000, &mut row);
+    integ.start_ledger();
+    advance(integ.as_mut(), 50_000, &mut row);
+    integ
+}
+
+#[divan::bench(args = ["paper", "rig"], sample_count = 10)]
+fn startup(bencher: divan::Bencher, preset_name: &str) {
+    let model = model(preset(preset_name), 0.2, 0.1);
+    bencher.bench_local(|| {
+        let mut buf = SignalBuffer::default();
+        solver::simulate(&model, &mut buf).expect("runs")
+    });
+}
+
+#[divan::bench(args = ["paper", "rig"], sample_count = 10)]
+fn steady(bencher: divan::Bencher, preset_name: &str) {
+    let model = model(preset(preset_name), 2.0, 0.5);
+    let mut row = vec![0.0; model.signals.len()];
+    bencher
+        .with_inputs(|| at_one_second(&model))
+        .bench_local_values(|mut integ| advance(integ.as_mut(), STEPS, &mut row));
+}
+
+/// One whole 5 s paper case, every step sampled, as a sweep's case runs it.
+#[divan::bench(sample_count = 5)]
+fn case_5s(bencher: divan::Bencher) {
+    let model = model(presets::paper(), 5.0, 1.0);
+    bencher.bench_local(|| {
+        let mut buf = SignalBuffer::default();
+        solver::simulate(&model, &mut buf).expect("runs")
+    });
+}
+
+/// Steady steps of the paper preset with every shaft cut into `elements` elements.
+#[divan::bench(args = [2, 8, 16], sample_count = 10)]
+fn elements(bencher: divan::Bencher, elements: u32) {
     let mut cfg = presets::paper();
-    cfg.sim.t_end_s = 1.0;
-    cfg.sim.steady_start_s = 0.5;
-    cfg.sim.output_rate_hz = output_rate_hz;
-    Model::new(&cfg).expect("preset is valid").0
-}
-
-/// 100,000 steps; steps per second = 1e5 / the reported time.
-#[divan::bench(args = [100_000.0, 1_000.0], sample_count = 10)]
-fn paper_1s(bencher: divan::Bencher, output_rate_hz: f64) {
-    let model = paper_one_second(output_rate_hz);
-    bencher.bench_local(|| {
-        let mut buf = SignalBuffer::default();
-        solver::simulate(&model, &mut buf).expect("runs")
-    });
-}
-
-fn rig_one_second(output_rate_hz: f64) -> Model {
-    let mut cfg = presets::rig();
-    cfg.sim.t_end_s = 1.0;
-    cfg.sim.steady_start_s = 0.5;
-    cfg.sim.output_rate_hz = output_rate_hz;
-    Model::new(&cfg).expect("preset is valid").0
-}
-
-/// The `rig` preset (loaded, relief, friction, mesh damper, brake): 100,000 steps from its
-/// operating point.
-#[divan::bench(args = [100_000.0, 1_000.0], sample_count = 10)]
-fn rig_1s(bencher: divan::Bencher, output_rate_hz: f64) {
-    let model = rig_one_second(output_rate_hz);
-    bencher.bench_local(|| {
-        let mut buf = SignalBuffer::default();
-        solver::simulate(&model, &mut buf).expect("runs")
-    });
+    for s in &mut cfg.shafts {
+        s.elements = elements;
+    }
+    let model = model(cfg, 2.0, 0.5);
+    let mut row = vec![0.0; model.signals.len()];
+    bencher
+        .with_inputs(|| at_one_second(&model))
+        .bench_local_values(|mut integ| advance(integ.as_mut(), STEPS, &mut row));
 }

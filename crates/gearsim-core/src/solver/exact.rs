@@ -43,6 +43,7 @@
 use nalgebra::DMatrix;
 
 use super::contact::{self, ContactState, FlankState, MAX_CONTACTS, MeshPosition, PairMemory};
+use super::teeth::{OwnStates, ToothProp};
 use super::{EnergyLedger, Integrator, SolverStats, StateView};
 use crate::config::MotorLaw;
 use crate::error::SimError;
@@ -51,7 +52,9 @@ use crate::model::{Model, Source, Warning};
 /// Chain state layout and exact propagator.
 struct ChainSys {
     dim: usize,
-    /// `exp(A dt / 2^level)` for each sub-cycling level, row-major.
+    /// `exp(A dt / 2^level)` for each sub-cycling level, column-major, its columns padded
+    /// with zero rows to a multiple of [`ROW_BLOCK`] (`x` and `tmp` have that padded length,
+    /// the padding stays 0).
     phi: Vec<Vec<f64>>,
     /// Rows of `A` giving each DOF's angular acceleration, row-major `dofs x dim`.
     acc: Vec<f64>,
@@ -59,6 +62,34 @@ struct ChainSys {
     tmp: Vec<f64>,
     dofs: usize,
     motor: Option<usize>,
+    /// The shaft damping matrix's nonzeros `(i, j, c)`, row by row, for the ledger.
+    damping: Vec<(usize, usize, f64)>,
+}
+
+/// Rows of a chain propagator handled together in registers by [`ChainSys::drift`].
+const ROW_BLOCK: usize = 16;
+
+impl ChainSys {
+    /// `x <- exp(A h) x` at sub-cycling `level`. Every row's sum runs over the columns in
+    /// order, as a row-by-row dot product would (so the result is the same to the bit), but
+    /// eight rows at a time in registers: the loads are the propagator's, once each, and the
+    /// eight sums are independent, so the loop vectorises.
+    #[inline]
+    fn drift(&mut self, level: usize) {
+        let rows = self.x.len();
+        let phi = &self.phi[level];
+        for r0 in (0..rows).step_by(ROW_BLOCK) {
+            let mut acc = [0.0f64; ROW_BLOCK];
+            for (j, &xj) in self.x[..self.dim].iter().enumerate() {
+                let column = &phi[j * rows + r0..j * rows + r0 + ROW_BLOCK];
+                for (a, p) in acc.iter_mut().zip(column) {
+                    *a += p * xj;
+                }
+            }
+            self.tmp[r0..r0 + ROW_BLOCK].copy_from_slice(&acc);
+        }
+        std::mem::swap(&mut self.x, &mut self.tmp);
+    }
 }
 
 /// Teeth of one gear sharing (m, k, c).
@@ -71,24 +102,6 @@ struct Class {
     count: usize,
     /// Index of `y` in the chain state; `y'`, `W`, `W'` follow.
     base: usize,
-}
-
-/// How a tooth's own state `w_i` is advanced: the class's, or (a tooth whose stiffness the
-/// manufacturing scatter moved) its own.
-struct ToothProp {
-    /// Exact propagator of `m w'' + c w' + k w = 0` over `dt / 2^level`, row-major 2x2.
-    prop: [[f64; 4]; LEVELS],
-    /// Impulse filter on `w_i` per level (see the module doc): 1 + O((w h)^2).
-    filter: [f64; LEVELS],
-}
-
-impl ToothProp {
-    fn new(k: f64, c: f64, m: f64, dt: f64) -> Self {
-        let h = |l: usize| dt / (1u64 << l) as f64;
-        let prop: [[f64; 4]; LEVELS] = std::array::from_fn(|l| exp_2x2(k, c, m, h(l)));
-        let filter = std::array::from_fn(|l| impulse_filter(k, m, &prop[l], h(l)));
-        Self { prop, filter }
-    }
 }
 
 struct GearIx {
@@ -144,6 +157,8 @@ struct ContactWork {
 
 struct MeshSys {
     memory: PairMemory,
+    /// The pairs whose teeth this mesh holds (see `teeth`): its zone at the latest evaluation.
+    held: Option<(i64, i64)>,
     frozen: Option<(i64, i64)>,
     contacts: [ContactState; MAX_CONTACTS],
     work: [ContactWork; MAX_CONTACTS],
@@ -213,11 +228,8 @@ pub struct ExactSplit<'m> {
     gears: Vec<GearIx>,
     meshes: Vec<MeshSys>,
     tooth_class: Vec<usize>,
-    /// Propagators of the teeth's own states, and each tooth's.
-    props: Vec<ToothProp>,
-    prop_of: Vec<usize>,
-    w: Vec<f64>,
-    wd: Vec<f64>,
+    /// The teeth's own states `w_i`, held or lazy (`teeth`).
+    own: OwnStates,
     dt: f64,
     step: u64,
     /// Sub-step of the current (sub-)step \[s\] and its level.
@@ -245,29 +257,6 @@ pub struct ExactSplit<'m> {
     probe_of: Vec<Option<usize>>,
     ledger: Option<Ledger>,
     stats: SolverStats,
-}
-
-fn exp_2x2(k: f64, c: f64, m: f64, dt: f64) -> [f64; 4] {
-    let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -k / m, -c / m]) * dt;
-    let e = a.exp();
-    [e[(0, 0)], e[(0, 1)], e[(1, 0)], e[(1, 1)]]
-}
-
-/// The impulse filter of a tooth class (see the module doc): the factor on a half-step
-/// impulse `F h / 2` on `w_i` that puts the fixed point of kick, propagate `p` over `h`, kick
-/// at the static deflection `F / k`. Undamped it is `tan(x) / x`, `x = w h / 2`.
-fn impulse_filter(k: f64, m: f64, p: &[f64; 4], h: f64) -> f64 {
-    let x = 0.5 * h * (k / m).sqrt();
-    if x < 1e-3 {
-        return 1.0 + x * x / 3.0;
-    }
-    // Fixed point w* of w <- P (w + g) + g with g = (0, a): (I - P) w* = (P + I) g. For a = 1,
-    // w*_0 = [(I - P)^-1 (P + I) e_1]_0; the filter scales a so that w*_0 = F / k.
-    let (i00, i01, i10, i11) = (1.0 - p[0], -p[1], -p[2], 1.0 - p[3]);
-    let (r0, r1) = (p[1], p[3] + 1.0);
-    let w0 = (i11 * r0 - i01 * r1) / (i00 * i11 - i01 * i10);
-    // a = 1 / (k w0) is the velocity kick per unit force; the plain one is h / (2 m).
-    (1.0 / (k * w0)) / (0.5 * h / m)
 }
 
 /// The exact-split integrator's warning about the time step: when even the deepest
@@ -305,10 +294,10 @@ pub fn dt_warnings(model: &Model) -> Vec<Warning> {
 /// Tooth classes: per gear, teeth with bitwise-equal stiffness before the manufacturing
 /// scatter share a class (so that the scatter does not give every tooth a class of its own
 /// and the chain systems four states per tooth; see [`StiffnessFix`]). Returns the classes
-/// (without their place in the chain state yet), each global tooth's class, the propagators
-/// of the teeth's own states and each tooth's propagator: its class's, or its own when the
-/// scatter moved its stiffness.
-fn tooth_classes(model: &Model) -> (Vec<Class>, Vec<usize>, Vec<ToothProp>, Vec<usize>) {
+/// (without their place in the chain state yet), each global tooth's class, and the teeth's
+/// own states, whose propagator is their class's or, when the scatter moved a tooth's
+/// stiffness, its own.
+fn tooth_classes(model: &Model) -> (Vec<Class>, Vec<usize>, OwnStates) {
     let dt = model.dt_s();
     let mut classes: Vec<Class> = Vec::new();
     let (mut tooth_class, mut props, mut class_prop, mut prop_of) =
@@ -336,7 +325,8 @@ fn tooth_classes(model: &Model) -> (Vec<Class>, Vec<usize>, Vec<ToothProp>, Vec<
             }
         }
     }
-    (classes, tooth_class, props, prop_of)
+    let own = OwnStates::new(props, prop_of, tooth_class.clone(), class_prop, dt);
+    (classes, tooth_class, own)
 }
 
 /// Where the extra states of a chain sit after its `2 n` angles and speeds.
@@ -463,12 +453,20 @@ fn chain_system(model: &Model, ci: usize, classes: &mut [Class]) -> (ChainSys, D
     let (acc, minv) = chain_accelerations(model, ci, &lay, classes);
     let a = chain_matrix(model, ci, &lay, classes, &acc);
     let dt = model.dt_s();
+    let rows = lay.dim.div_ceil(ROW_BLOCK) * ROW_BLOCK;
     let phi = (0..LEVELS)
-        .map(|l| (&a * (dt / (1u64 << l) as f64)).exp().transpose().as_slice().to_vec())
+        .map(|l| {
+            let e = (&a * (dt / (1u64 << l) as f64)).exp();
+            let mut padded = vec![0.0; rows * lay.dim];
+            for (j, column) in e.column_iter().enumerate() {
+                padded[j * rows..j * rows + lay.dim].copy_from_slice(column.as_slice());
+            }
+            padded
+        })
         .collect();
     let ch = &model.chains[ci];
     let n = ch.dofs();
-    let mut x = vec![0.0; lay.dim];
+    let mut x = vec![0.0; rows];
     for i in 0..n {
         x[n + i] = ch.initial_omega_rad_s;
     }
@@ -484,9 +482,14 @@ fn chain_system(model: &Model, ci: usize, classes: &mut [Class]) -> (ChainSys, D
         phi,
         acc: acc.transpose().as_slice().to_vec(),
         x,
-        tmp: vec![0.0; lay.dim],
+        tmp: vec![0.0; rows],
         dofs: n,
         motor: lay.motor,
+        damping: (0..n)
+            .flat_map(|i| (0..n).map(move |j| (i, j)))
+            .map(|(i, j)| (i, j, ch.damping[(i, j)]))
+            .filter(|&(_, _, c)| c != 0.0)
+            .collect(),
     };
     (sys, minv)
 }
@@ -549,7 +552,7 @@ impl<'m> ExactSplit<'m> {
     /// state.
     pub fn new(model: &'m Model) -> Self {
         let dt = model.dt_s();
-        let (mut classes, tooth_class, props, prop_of) = tooth_classes(model);
+        let (mut classes, tooth_class, own) = tooth_classes(model);
         let (chains, minvs): (Vec<ChainSys>, Vec<DMatrix<f64>>) =
             (0..model.chains.len()).map(|ci| chain_system(model, ci, &mut classes)).unzip();
         let gears: Vec<GearIx> = model
@@ -573,10 +576,7 @@ impl<'m> ExactSplit<'m> {
             gears,
             meshes: Vec::new(),
             tooth_class,
-            props,
-            prop_of,
-            w: vec![0.0; teeth],
-            wd: vec![0.0; teeth],
+            own,
             dt,
             step: 0,
             h: dt,
@@ -609,6 +609,7 @@ impl<'m> ExactSplit<'m> {
             let frozen = model.config.sim.freeze_pairs.then(|| s.mesh_position(mesh, None).zone);
             s.meshes.push(MeshSys {
                 memory: PairMemory::default(),
+                held: None,
                 frozen,
                 contacts: [ContactState::default(); MAX_CONTACTS],
                 work: [ContactWork::default(); MAX_CONTACTS],
@@ -631,8 +632,14 @@ impl<'m> ExactSplit<'m> {
                 if s.probe_of[t].is_none() {
                     s.probe_of[t] = Some(s.probes.len());
                     s.probes.push(Probe { tooth: t, gear, ..Probe::default() });
+                    // Sampled every step, and for the step-mean acceleration.
+                    s.own.hold(t);
                 }
             }
+        }
+        // A stiffness fix reads and kicks its tooth at every evaluation.
+        for f in &s.fixes {
+            s.own.hold(f.tooth);
         }
         // Validation rejects negative gaps, so nothing overlaps at t = 0 unless the caller
         // sets teeth; a deeper overlap then surfaces at the first step.
@@ -668,10 +675,8 @@ impl<'m> ExactSplit<'m> {
         let ch = &self.chains[gear.chain];
         let n = ch.dofs;
         let b = self.classes[self.tooth_class[t]].base;
-        (
-            gear.r * ch.x[gear.dof] + ch.x[b] + self.w[t],
-            gear.r * ch.x[n + gear.dof] + ch.x[b + 1] + self.wd[t],
-        )
+        let (w, wd) = self.own.state(t);
+        (gear.r * ch.x[gear.dof] + ch.x[b] + w, gear.r * ch.x[n + gear.dof] + ch.x[b + 1] + wd)
     }
 
     /// Positions changed: find the pairs in contact, the force each carries over the step and
@@ -714,11 +719,46 @@ impl<'m> ExactSplit<'m> {
         }
     }
 
+    /// Holds the teeth of the pairs in mesh `mi`'s zone `lo..=hi` (their states are read and
+    /// kicked at every sub-step) and releases those of the pairs that left it.
+    fn hold_zone(&mut self, mi: usize, zone: (i64, i64)) {
+        let old = self.meshes[mi].held;
+        if old == Some(zone) {
+            return;
+        }
+        let mesh = &self.model.meshes[mi];
+        let (za, zb) =
+            (self.model.gears[mesh.driving].teeth(), self.model.gears[mesh.driven].teeth());
+        let first = (self.gears[mesh.driving].first_tooth, self.gears[mesh.driven].first_tooth);
+        let teeth =
+            |m: i64| (first.0 + contact::tooth_of(m, za), first.1 + contact::tooth_of(m, zb));
+        let inside = |m: i64, z: Option<(i64, i64)>| z.is_some_and(|(lo, hi)| lo <= m && m <= hi);
+        // Hold the new pairs before releasing the old, so a tooth in both is never lazy.
+        for m in zone.0..=zone.1 {
+            if !inside(m, old) {
+                let (a, b) = teeth(m);
+                self.own.hold(a);
+                self.own.hold(b);
+            }
+        }
+        if let Some((lo, hi)) = old {
+            for m in lo..=hi {
+                if !inside(m, Some(zone)) {
+                    let (a, b) = teeth(m);
+                    self.own.release(a);
+                    self.own.release(b);
+                }
+            }
+        }
+        self.meshes[mi].held = Some(zone);
+    }
+
     /// One mesh of [`Self::evaluate`].
     fn evaluate_mesh(&mut self, mi: usize) -> Result<(), SimError> {
         let model = self.model;
         let mesh = &model.meshes[mi];
         let pos = self.mesh_position(mesh, self.meshes[mi].frozen);
+        self.hold_zone(mi, pos.zone);
         let inv_mu = 1.0 / self.gears[mesh.driving].m + 1.0 / self.gears[mesh.driven].m;
         let first = (self.gears[mesh.driving].first_tooth, self.gears[mesh.driven].first_tooth);
         let (ka, kb) = (
@@ -859,8 +899,7 @@ impl<'m> ExactSplit<'m> {
         for i in 0..self.fixes.len() {
             let f = self.fixes[i];
             let inv_m = h / self.gears[f.gear].m;
-            self.wd[f.tooth] +=
-                f.force_own_n * inv_m * self.props[self.prop_of[f.tooth]].filter[self.level];
+            self.own.kick(f.tooth, f.force_own_n * inv_m, self.level);
             let c = &self.classes[self.tooth_class[f.tooth]];
             self.chains[c.chain].x[c.base + 3] += f.force_class_n * inv_m;
         }
@@ -902,25 +941,15 @@ impl<'m> ExactSplit<'m> {
     fn apply_impulse(&mut self, g: usize, t: usize, j: f64) {
         let dv = j / self.gears[g].m;
         let c = &self.classes[self.tooth_class[t]];
-        self.wd[t] += dv * self.props[self.prop_of[t]].filter[self.level];
+        self.own.kick(t, dv, self.level);
         self.chains[c.chain].x[c.base + 3] += dv;
     }
 
     fn drift(&mut self) {
         for ch in &mut self.chains {
-            let d = ch.dim;
-            for (i, out) in ch.tmp.iter_mut().enumerate() {
-                let row = &ch.phi[self.level][i * d..(i + 1) * d];
-                *out = row.iter().zip(&ch.x).map(|(a, b)| a * b).sum();
-            }
-            std::mem::swap(&mut ch.x, &mut ch.tmp);
+            ch.drift(self.level);
         }
-        for t in 0..self.w.len() {
-            let p = &self.props[self.prop_of[t]].prop[self.level];
-            let (w, v) = (self.w[t], self.wd[t]);
-            self.w[t] = p[0] * w + p[1] * v;
-            self.wd[t] = p[2] * w + p[3] * v;
-        }
+        self.own.drift(self.level);
     }
 
     /// The ledger's step-boundary rates: air-gap power, slip loss, load power, shaft and
@@ -945,17 +974,23 @@ impl<'m> ExactSplit<'m> {
             if let Some(d) = ch.load_dof {
                 output = tl * om[d];
             }
-            for i in 0..n {
-                let row: f64 = (0..n).map(|j| ch.damping[(i, j)] * om[j]).sum();
-                shaft += om[i] * row;
+            // The banded damping's nonzeros, in the dense sum's order (the zeros add nothing).
+            let mut row = 0.0;
+            let mut i_row = 0;
+            for &(i, j, c) in &self.chains[ci].damping {
+                if i != i_row {
+                    shaft += om[i_row] * row;
+                    (row, i_row) = (0.0, i);
+                }
+                row += c * om[j];
             }
+            shaft += om[i_row] * row;
         }
         let mut tooth = 0.0;
-        for (gi, g) in model.gears.iter().enumerate() {
-            let first = self.gears[gi].first_tooth;
-            let rates: f64 =
-                (0..g.teeth()).map(|t| self.tooth_deflection(first + t).1.powi(2)).sum();
-            tooth += g.tooth_damping_n_s_m * rates;
+        for (ci, c) in self.classes.iter().enumerate() {
+            let y_rate = self.chains[c.chain].x[c.base + 1];
+            let damping = model.gears[c.gear].tooth_damping_n_s_m;
+            tooth += damping * self.own.class_rate_square_sum(ci, y_rate);
         }
         [m * w0, m * (w0 - motor_omega), output, shaft, tooth]
     }
@@ -1016,7 +1051,8 @@ impl StateView for ExactSplit<'_> {
     fn tooth_deflection(&self, t: usize) -> (f64, f64) {
         let c = &self.classes[self.tooth_class[t]];
         let x = &self.chains[c.chain].x;
-        (x[c.base] + self.w[t], x[c.base + 1] + self.wd[t])
+        let (w, wd) = self.own.state(t);
+        (x[c.base] + w, x[c.base + 1] + wd)
     }
 
     fn contacts(&self, mesh: usize) -> &[ContactState] {
@@ -1098,8 +1134,7 @@ impl Integrator for ExactSplit<'_> {
         let t = self.gears[gear].first_tooth + tooth;
         let (u, ud) = self.tooth_deflection(t);
         let (du, dv) = (deflection_m - u, rate_m_s - ud);
-        self.w[t] += du;
-        self.wd[t] += dv;
+        self.own.shift(t, du, dv);
         let c = &self.classes[self.tooth_class[t]];
         let x = &mut self.chains[c.chain].x;
         x[c.base + 2] += du;

@@ -1,0 +1,370 @@
+//! The teeth's own states `w_i` of the exact-split integrator (see `exact`), advanced only
+//! where they are needed.
+//!
+//! Of the paper's 100 teeth at most a dozen are in a contact zone at a time; the others ring
+//! freely, and a free tooth's own state obeys `m w'' + c w' + k w = 0`, whose propagator over
+//! any duration has a closed form. So a tooth is *held* (advanced every sub-step, like the
+//! chains) while something needs it every sub-step: a contact zone it is in, a signal that
+//! samples it, a stiffness correction of the manufacturing scatter. Otherwise it is *lazy*: its
+//! state is kept at the sub-step clock tick it was released, and is carried to the present by
+//! the closed form when it is held again or read.
+//!
+//! What the power ledger needs of every tooth each step, `sum_i (y' + w_i')^2`, comes for the
+//! lazy teeth from their first and second moments, kept per class and advanced by the class's
+//! propagator (`M1 <- P M1`, `M2 <- P M2 P^T`): O(1) per class instead of O(teeth).
+//!
+//! Against advancing every tooth every sub-step (the eager path) this changes only rounding:
+//! the closed form and the product of per-step propagators agree to a few ulp per step of the
+//! gap: within a relative 1e-12 of the tooth's free ringing after 20,000 steps (unit test). The impulses,
+//! which are where the dynamics couple, are applied to held teeth only, exactly as before.
+
+use nalgebra::DMatrix;
+
+use super::exact::LEVELS;
+
+/// How a tooth's own state is advanced over the sub-steps of each level, and over any duration
+/// when it is lazy.
+pub(super) struct ToothProp {
+    /// Exact propagator of `m w'' + c w' + k w = 0` over `dt / 2^level`, row-major 2x2.
+    pub prop: [[f64; 4]; LEVELS],
+    /// Impulse filter on `w_i` per level (see `exact`'s module doc): 1 + O((w h)^2).
+    pub filter: [f64; LEVELS],
+    /// Bending stiffness \[N/m\], damping \[N s/m\] and mass \[kg\].
+    k: f64,
+    c: f64,
+    m: f64,
+}
+
+impl ToothProp {
+    pub fn new(k: f64, c: f64, m: f64, dt: f64) -> Self {
+        let h = |l: usize| dt / (1u64 << l) as f64;
+        let prop: [[f64; 4]; LEVELS] = std::array::from_fn(|l| exp_2x2(k, c, m, h(l)));
+        let filter = std::array::from_fn(|l| impulse_filter(k, m, &prop[l], h(l)));
+        Self { prop, filter, k, c, m }
+    }
+
+    /// The propagator over `h` \[s\], in closed form for an underdamped tooth.
+    fn over(&self, h: f64) -> [f64; 4] {
+        free_propagator(self.k, self.c, self.m, h)
+    }
+}
+
+fn exp_2x2(k: f64, c: f64, m: f64, dt: f64) -> [f64; 4] {
+    let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -k / m, -c / m]) * dt;
+    let e = a.exp();
+    [e[(0, 0)], e[(0, 1)], e[(1, 0)], e[(1, 1)]]
+}
+
+/// `exp(A h)` of `m w'' + c w' + k w = 0`, row-major: the damped cosine and sine of an
+/// underdamped oscillator, the matrix exponential otherwise.
+pub(super) fn free_propagator(k: f64, c: f64, m: f64, h: f64) -> [f64; 4] {
+    let wn2 = k / m;
+    let sigma = 0.5 * c / m;
+    let wd2 = wn2 - sigma * sigma;
+    if !(wd2 > 0.0) {
+        return exp_2x2(k, c, m, h);
+    }
+    let wd = wd2.sqrt();
+    let (s, co) = (wd * h).sin_cos();
+    let e = (-sigma * h).exp();
+    [e * (co + sigma / wd * s), e * s / wd, -e * wn2 / wd * s, e * (co - sigma / wd * s)]
+}
+
+/// The impulse filter of a tooth class (see `exact`'s module doc): the factor on a half-step
+/// impulse `F h / 2` on `w_i` that puts the fixed point of kick, propagate `p` over `h`, kick
+/// at the static deflection `F / k`. Undamped it is `tan(x) / x`, `x = w h / 2`.
+fn impulse_filter(k: f64, m: f64, p: &[f64; 4], h: f64) -> f64 {
+    let x = 0.5 * h * (k / m).sqrt();
+    if x < 1e-3 {
+        return 1.0 + x * x / 3.0;
+    }
+    // Fixed point w* of w <- P (w + g) + g with g = (0, a): (I - P) w* = (P + I) g. For a = 1,
+    // w*_0 = [(I - P)^-1 (P + I) e_1]_0; the filter scales a so that w*_0 = F / k.
+    let (i00, i01, i10, i11) = (1.0 - p[0], -p[1], -p[2], 1.0 - p[3]);
+    let (r0, r1) = (p[1], p[3] + 1.0);
+    let w0 = (i11 * r0 - i01 * r1) / (i00 * i11 - i01 * i10);
+    // a = 1 / (k w0) is the velocity kick per unit force; the plain one is h / (2 m).
+    (1.0 / (k * w0)) / (0.5 * h / m)
+}
+
+#[inline]
+fn apply(p: &[f64; 4], (w, v): (f64, f64)) -> (f64, f64) {
+    (p[0] * w + p[1] * v, p[2] * w + p[3] * v)
+}
+
+/// First and second moments of a class's lazy teeth's own states at the present tick.
+#[derive(Clone, Copy, Default)]
+struct Moments {
+    count: usize,
+    w: f64,
+    v: f64,
+    ww: f64,
+    wv: f64,
+    vv: f64,
+}
+
+impl Moments {
+    fn add(&mut self, (w, v): (f64, f64), sign: f64) {
+        self.w += sign * w;
+        self.v += sign * v;
+        self.ww += sign * w * w;
+        self.wv += sign * w * v;
+        self.vv += sign * v * v;
+    }
+
+    fn propagate(&mut self, p: &[f64; 4]) {
+        (self.w, self.v) = apply(p, (self.w, self.v));
+        let (a, b, d) = (self.ww, self.wv, self.vv);
+        let (r00, r01) = (p[0] * a + p[1] * b, p[0] * b + p[1] * d);
+        let (r10, r11) = (p[2] * a + p[3] * b, p[2] * b + p[3] * d);
+        self.ww = r00 * p[0] + r01 * p[1];
+        self.wv = r00 * p[2] + r01 * p[3];
+        self.vv = r10 * p[2] + r11 * p[3];
+    }
+}
+
+/// Sub-step clock ticks per full step: the finest sub-step is one tick.
+const TICKS_PER_STEP: u64 = 1 << (LEVELS - 1);
+
+/// The teeth's own states, held or lazy (see the module doc). Teeth are numbered globally.
+pub(super) struct OwnStates {
+    w: Vec<f64>,
+    wd: Vec<f64>,
+    /// The tick a lazy tooth's stored state refers to.
+    tick: Vec<u64>,
+    /// How many needs hold the tooth (zones it is in, a probe, a stiffness fix); lazy at 0.
+    hold: Vec<u32>,
+    /// The held teeth, and each tooth's place in that list.
+    held: Vec<usize>,
+    held_at: Vec<usize>,
+    /// The present tick and the tick's duration \[s\].
+    now: u64,
+    tick_s: f64,
+    props: Vec<ToothProp>,
+    prop_of: Vec<usize>,
+    class_of: Vec<usize>,
+    /// Each class's propagator (its lazy teeth's), and the moments of its lazy teeth.
+    class_prop: Vec<usize>,
+    lazy: Vec<Moments>,
+}
+
+impl OwnStates {
+    /// All teeth at rest and lazy. `class_of` gives each tooth's class, `class_prop` each
+    /// class's propagator in `props`, `prop_of` each tooth's (its class's unless the scatter
+    /// gave it its own stiffness: such a tooth must be held for good).
+    pub fn new(
+        props: Vec<ToothProp>,
+        prop_of: Vec<usize>,
+        class_of: Vec<usize>,
+        class_prop: Vec<usize>,
+        dt: f64,
+    ) -> Self {
+        let teeth = prop_of.len();
+        let mut lazy = vec![Moments::default(); class_prop.len()];
+        for &c in &class_of {
+            lazy[c].count += 1;
+        }
+        Self {
+            w: vec![0.0; teeth],
+            wd: vec![0.0; teeth],
+            tick: vec![0; teeth],
+            hold: vec![0; teeth],
+            held: Vec::with_capacity(teeth),
+            held_at: vec![usize::MAX; teeth],
+            now: 0,
+            tick_s: dt / TICKS_PER_STEP as f64,
+            props,
+            prop_of,
+            class_of,
+            class_prop,
+            lazy,
+        }
+    }
+
+    /// Own deflection and rate of tooth `t` at the present.
+    #[inline]
+    pub fn state(&self, t: usize) -> (f64, f64) {
+        let s = (self.w[t], self.wd[t]);
+        if self.hold[t] > 0 || self.tick[t] == self.now {
+            return s;
+        }
+        apply(&self.props[self.prop_of[t]].over(self.lapse_s(t)), s)
+    }
+
+    fn lapse_s(&self, t: usize) -> f64 {
+        (self.now - self.tick[t]) as f64 * self.tick_s
+    }
+
+    /// Brings a lazy tooth's stored state to the present (its moments are unchanged: they
+    /// already stand at the present).
+    fn catch_up(&mut self, t: usize) {
+        if self.hold[t] == 0 && self.tick[t] != self.now {
+            (self.w[t], self.wd[t]) = self.state(t);
+            self.tick[t] = self.now;
+        }
+    }
+
+    /// One more need holds tooth `t`: from now on it is advanced every sub-step.
+    pub fn hold(&mut self, t: usize) {
+        if self.hold[t] == 0 {
+            self.catch_up(t);
+            let s = (self.w[t], self.wd[t]);
+            let m = &mut self.lazy[self.class_of[t]];
+            m.add(s, -1.0);
+            m.count -= 1;
+            self.held_at[t] = self.held.len();
+            self.held.push(t);
+        }
+        self.hold[t] += 1;
+    }
+
+    /// One need of tooth `t` ends; with none left it turns lazy at the present tick.
+    pub fn release(&mut self, t: usize) {
+        debug_assert!(self.hold[t] > 0, "tooth {t} released but not held");
+        self.hold[t] -= 1;
+        if self.hold[t] == 0 {
+            let s = (self.w[t], self.wd[t]);
+            let m = &mut self.lazy[self.class_of[t]];
+            m.add(s, 1.0);
+            m.count += 1;
+            self.tick[t] = self.now;
+            let at = self.held_at[t];
+            self.held.swap_remove(at);
+            if let Some(&moved) = self.held.get(at) {
+                self.held_at[moved] = at;
+            }
+            self.held_at[t] = usize::MAX;
+        }
+    }
+
+    /// A velocity kick `dv` \[m/s\] on a held tooth's own state, through its impulse filter at
+    /// sub-cycling `level`.
+    #[inline]
+    pub fn kick(&mut self, t: usize, dv: f64, level: usize) {
+        debug_assert!(self.hold[t] > 0, "tooth {t} kicked while lazy");
+        self.wd[t] += dv * self.props[self.prop_of[t]].filter[level];
+    }
+
+    /// Adds `(dw, dv)` to tooth `t`'s own state (tests, initial conditions).
+    pub fn shift(&mut self, t: usize, dw: f64, dv: f64) {
+        self.catch_up(t);
+        let lazy = self.hold[t] == 0;
+        let m = &mut self.lazy[self.class_of[t]];
+        if lazy {
+            m.add((self.w[t], self.wd[t]), -1.0);
+        }
+        self.w[t] += dw;
+        self.wd[t] += dv;
+        if lazy {
+            m.add((self.w[t], self.wd[t]), 1.0);
+        }
+    }
+
+    /// Advances the held teeth and the lazy teeth's moments over one sub-step of `level`.
+    pub fn drift(&mut self, level: usize) {
+        for &t in &self.held {
+            let p = &self.props[self.prop_of[t]].prop[level];
+            (self.w[t], self.wd[t]) = apply(p, (self.w[t], self.wd[t]));
+        }
+        for (m, &p) in self.lazy.iter_mut().zip(&self.class_prop) {
+            if m.count > 0 {
+                m.propagate(&self.props[p].prop[level]);
+            }
+        }
+        self.now += TICKS_PER_STEP >> level;
+    }
+
+    /// `sum over the class's teeth of (y_rate + w_i')^2` \[m^2/s^2\], given the class's
+    /// rim-following rate `y_rate` \[m/s\].
+    pub fn class_rate_square_sum(&self, class: usize, y_rate: f64) -> f64 {
+        let m = &self.lazy[class];
+        let mut sum = m.count as f64 * y_rate * y_rate + 2.0 * y_rate * m.v + m.vv;
+        for &t in self.held.iter().filter(|&&t| self.class_of[t] == class) {
+            sum += (y_rate + self.wd[t]).powi(2);
+        }
+        sum
+    }
+
+    #[cfg(test)]
+    fn held_count(&self) -> usize {
+        self.held.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DT: f64 = 1e-5;
+
+    fn paper_like() -> ToothProp {
+        // A paper-sized tooth: k 5e8 N/m, m 0.013 kg, damping ratio 1e-3 (it rings through
+        // the test's 0.2 s).
+        let (k, m) = (5.0e8, 0.013);
+        ToothProp::new(k, 2e-3 * (k * m).sqrt(), m, DT)
+    }
+
+    #[test]
+    fn the_closed_form_is_the_matrix_exponential() {
+        let p = paper_like();
+        for l in 0..LEVELS {
+            let h = DT / (1u64 << l) as f64;
+            let c = p.over(h);
+            for (a, b) in c.iter().zip(&p.prop[l]) {
+                assert!((a - b).abs() <= 1e-12 * (1.0 + b.abs()), "level {l}: {a} vs {b}");
+            }
+        }
+        // Overdamped falls back to the exponential.
+        let o = free_propagator(1.0, 10.0, 1.0, 0.1);
+        let e = exp_2x2(1.0, 10.0, 1.0, 0.1);
+        assert_eq!(o, e);
+    }
+
+    /// Lazy teeth give the eager path's states to a stated rounding bound, and their moments
+    /// the eager sums.
+    #[test]
+    fn lazy_teeth_follow_the_eager_path_to_rounding() {
+        let props = || vec![paper_like()];
+        let teeth = 6;
+        let mut lazy = OwnStates::new(props(), vec![0; teeth], vec![0; teeth], vec![0], DT);
+        let mut eager = OwnStates::new(props(), vec![0; teeth], vec![0; teeth], vec![0], DT);
+        let omega = (5.0e8f64 / 0.013).sqrt();
+        let mut amplitude = vec![0.0; teeth];
+        for t in 0..teeth {
+            eager.hold(t);
+            let dv = 0.01 * (t as f64 + 1.0);
+            eager.shift(t, 1e-6, dv);
+            lazy.shift(t, 1e-6, dv);
+            amplitude[t] = 1e-6f64.hypot(dv / omega);
+        }
+        let level_of = |i: usize| if i % 7 == 3 { 2 } else { 0 };
+        for i in 0..20_000 {
+            // Teeth come and go, as pairs through a zone.
+            if i % 500 == 0 {
+                lazy.hold(i / 500 % teeth);
+            }
+            if i % 500 == 250 {
+                lazy.release(i / 500 % teeth);
+            }
+            let l = level_of(i);
+            for _ in 0..1u64 << l {
+                lazy.drift(l);
+                eager.drift(l);
+            }
+            if i % 97 == 0 {
+                for t in 0..teeth {
+                    // Against the tooth's initial amplitude: a relative 1e-12 after 20,000
+                    // steps of 10 us.
+                    let (a, b, r) = (lazy.state(t), eager.state(t), amplitude[t]);
+                    assert!((a.0 - b.0).abs() < 1e-12 * r, "step {i} tooth {t}");
+                    assert!((a.1 - b.1).abs() < 1e-12 * r * omega, "step {i} tooth {t}");
+                }
+                let (sl, se) =
+                    (lazy.class_rate_square_sum(0, 0.3), eager.class_rate_square_sum(0, 0.3));
+                assert!((sl - se).abs() < 1e-10 * se, "step {i}: {sl} vs {se}");
+            }
+        }
+        assert!(lazy.held_count() <= 1);
+        assert_eq!(eager.held_count(), teeth);
+    }
+}
