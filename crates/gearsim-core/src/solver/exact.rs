@@ -207,6 +207,9 @@ struct StiffnessFix {
     tooth: usize,
     /// Scattered minus class stiffness \[N/m\].
     dk: f64,
+    /// The tooth's class's chain and place in it (`y` at `base`, `W'` at `base + 3`).
+    chain: usize,
+    base: usize,
     /// `-dk y` and `-dk u_i` at the latest evaluation \[N\].
     force_own_n: f64,
     force_class_n: f64,
@@ -256,6 +259,8 @@ pub struct ExactSplit<'m> {
     /// Probe index of each global tooth.
     probe_of: Vec<Option<usize>>,
     ledger: Option<Ledger>,
+    /// Each class's rim-following rate and its teeth's rate square sum, for the ledger.
+    class_scratch: (Vec<f64>, Vec<f64>),
     stats: SolverStats,
 }
 
@@ -539,6 +544,8 @@ fn stiffness_fixes(model: &Model) -> Vec<StiffnessFix> {
                 gear: gi,
                 tooth: first + t,
                 dk: k - k_class,
+                chain: 0,
+                base: 0,
                 force_own_n: 0.0,
                 force_class_n: 0.0,
             });
@@ -590,6 +597,7 @@ impl<'m> ExactSplit<'m> {
             fixes: stiffness_fixes(model),
             probe_of: vec![None; teeth],
             ledger: None,
+            class_scratch: (Vec::new(), Vec::new()),
             stats: SolverStats::default(),
         };
         if model.operating.random_load.is_some() {
@@ -638,8 +646,10 @@ impl<'m> ExactSplit<'m> {
             }
         }
         // A stiffness fix reads and kicks its tooth at every evaluation.
-        for f in &s.fixes {
+        for f in &mut s.fixes {
             s.own.hold(f.tooth);
+            let c = &s.classes[s.tooth_class[f.tooth]];
+            (f.chain, f.base) = (c.chain, c.base);
         }
         // Validation rejects negative gaps, so nothing overlaps at t = 0 unless the caller
         // sets teeth; a deeper overlap then surfaces at the first step.
@@ -708,13 +718,12 @@ impl<'m> ExactSplit<'m> {
     /// The scatter's stiffness corrections at the current deflections, and their hub
     /// reactions into the hub torques.
     fn evaluate_fixes(&mut self) {
-        for i in 0..self.fixes.len() {
-            let f = self.fixes[i];
-            let c = &self.classes[self.tooth_class[f.tooth]];
-            let y = self.chains[c.chain].x[c.base];
-            let u = self.tooth_deflection(f.tooth).0;
-            self.fixes[i].force_own_n = -f.dk * y;
-            self.fixes[i].force_class_n = -f.dk * u;
+        for f in &mut self.fixes {
+            // The tooth is held: its own state is current.
+            let y = self.chains[f.chain].x[f.base];
+            let u = y + self.own.held_w(f.tooth);
+            f.force_own_n = -f.dk * y;
+            f.force_class_n = -f.dk * u;
             self.hub_torque[f.gear] += self.gears[f.gear].r * f.dk * u;
         }
     }
@@ -896,12 +905,10 @@ impl<'m> ExactSplit<'m> {
                 self.apply_impulse(gb, c.b, j);
             }
         }
-        for i in 0..self.fixes.len() {
-            let f = self.fixes[i];
+        for f in &self.fixes {
             let inv_m = h / self.gears[f.gear].m;
             self.own.kick(f.tooth, f.force_own_n * inv_m, self.level);
-            let c = &self.classes[self.tooth_class[f.tooth]];
-            self.chains[c.chain].x[c.base + 3] += f.force_class_n * inv_m;
+            self.chains[f.chain].x[f.base + 3] += f.force_class_n * inv_m;
         }
         for g in 0..self.gears.len() {
             let torque = self.hub_torque[g];
@@ -954,7 +961,7 @@ impl<'m> ExactSplit<'m> {
 
     /// The ledger's step-boundary rates: air-gap power, slip loss, load power, shaft and
     /// tooth dissipation \[W\].
-    fn ledger_rates(&self) -> [f64; 5] {
+    fn ledger_rates(&mut self) -> [f64; 5] {
         let model = self.model;
         let mo = &model.motor;
         let mc = mo.chain;
@@ -962,9 +969,12 @@ impl<'m> ExactSplit<'m> {
         let m = self.motor_torque_n_m();
         let load = &model.config.load;
         let t = self.time_s();
-        let tl = load.torque_n_m
-            + load.amplitude_n_m * (2.0 * std::f64::consts::PI * load.frequency_hz * t).sin()
-            + model.operating.random_load_n_m(t);
+        let sine = if load.amplitude_n_m != 0.0 {
+            load.amplitude_n_m * (2.0 * std::f64::consts::PI * load.frequency_hz * t).sin()
+        } else {
+            0.0
+        };
+        let tl = load.torque_n_m + sine + model.operating.random_load_n_m(t);
         let w0 = mo.w0_rad_s * model.operating.supply_scale(t);
         let mut output = 0.0;
         let mut shaft = 0.0;
@@ -986,12 +996,15 @@ impl<'m> ExactSplit<'m> {
             }
             shaft += om[i_row] * row;
         }
-        let mut tooth = 0.0;
-        for (ci, c) in self.classes.iter().enumerate() {
-            let y_rate = self.chains[c.chain].x[c.base + 1];
-            let damping = model.gears[c.gear].tooth_damping_n_s_m;
-            tooth += damping * self.own.class_rate_square_sum(ci, y_rate);
-        }
+        let (mut rates, mut sums) = std::mem::take(&mut self.class_scratch);
+        rates.clear();
+        rates.extend(self.classes.iter().map(|c| self.chains[c.chain].x[c.base + 1]));
+        sums.resize(rates.len(), 0.0);
+        self.own.rate_square_sums(&rates, &mut sums);
+        let tooth: f64 = (self.classes.iter().zip(&sums))
+            .map(|(c, sum)| model.gears[c.gear].tooth_damping_n_s_m * sum)
+            .sum();
+        self.class_scratch = (rates, sums);
         [m * w0, m * (w0 - motor_omega), output, shaft, tooth]
     }
 

@@ -237,6 +237,13 @@ impl OwnStates {
         }
     }
 
+    /// Own deflection of a held tooth (current by construction).
+    #[inline]
+    pub fn held_w(&self, t: usize) -> f64 {
+        debug_assert!(self.hold[t] > 0, "tooth {t} read as held while lazy");
+        self.w[t]
+    }
+
     /// A velocity kick `dv` \[m/s\] on a held tooth's own state, through its impulse filter at
     /// sub-cycling `level`.
     #[inline]
@@ -274,15 +281,17 @@ impl OwnStates {
         self.now += TICKS_PER_STEP >> level;
     }
 
-    /// `sum over the class's teeth of (y_rate + w_i')^2` \[m^2/s^2\], given the class's
-    /// rim-following rate `y_rate` \[m/s\].
-    pub fn class_rate_square_sum(&self, class: usize, y_rate: f64) -> f64 {
-        let m = &self.lazy[class];
-        let mut sum = m.count as f64 * y_rate * y_rate + 2.0 * y_rate * m.v + m.vv;
-        for &t in self.held.iter().filter(|&&t| self.class_of[t] == class) {
-            sum += (y_rate + self.wd[t]).powi(2);
+    /// For every class, `sum over its teeth of (y_rate + w_i')^2` \[m^2/s^2\] into `out`, given
+    /// each class's rim-following rate `y_rate` \[m/s\]: the lazy teeth from their moments,
+    /// the held ones in one pass.
+    pub fn rate_square_sums(&self, y_rate: &[f64], out: &mut [f64]) {
+        for ((o, m), &y) in out.iter_mut().zip(&self.lazy).zip(y_rate) {
+            *o = m.count as f64 * y * y + 2.0 * y * m.v + m.vv;
         }
-        sum
+        for &t in &self.held {
+            let c = self.class_of[t];
+            out[c] += (y_rate[c] + self.wd[t]).powi(2);
+        }
     }
 
     #[cfg(test)]
@@ -359,8 +368,10 @@ mod tests {
                     assert!((a.0 - b.0).abs() < 1e-12 * r, "step {i} tooth {t}");
                     assert!((a.1 - b.1).abs() < 1e-12 * r * omega, "step {i} tooth {t}");
                 }
-                let (sl, se) =
-                    (lazy.class_rate_square_sum(0, 0.3), eager.class_rate_square_sum(0, 0.3));
+                let (mut sl, mut se) = ([0.0], [0.0]);
+                lazy.rate_square_sums(&[0.3], &mut sl);
+                eager.rate_square_sums(&[0.3], &mut se);
+                let (sl, se) = (sl[0], se[0]);
                 assert!((sl - se).abs() < 1e-10 * se, "step {i}: {sl} vs {se}");
             }
         }
