@@ -96,24 +96,3 @@ fn elements(bencher: divan::Bencher, elements: u32) {
         .with_inputs(|| at_one_second(&model))
         .bench_local_values(|mut integ| advance(integ.as_mut(), STEPS, &mut row));
 }
-
-#[divan::bench(sample_count = 10)]
-fn tmp_nosample(bencher: divan::Bencher) {
-    let model = model(presets::paper(), 2.0, 0.5);
-    bencher.with_inputs(|| at_one_second(&model)).bench_local_values(|mut integ| {
-        for _ in 0..STEPS {
-            integ.step().expect("runs");
-        }
-    });
-}
-
-#[divan::bench(sample_count = 10)]
-fn tmp_noledger(bencher: divan::Bencher) {
-    let model = model(presets::paper(), 2.0, 1.9);
-    let mut row = vec![0.0; model.signals.len()];
-    bencher.with_inputs(|| {
-        let mut integ = solver::integrator(&model);
-        advance(integ.as_mut(), 100_000, &mut vec![0.0; model.signals.len()]);
-        integ
-    }).bench_local_values(|mut integ| advance(integ.as_mut(), STEPS, &mut row));
-}

@@ -167,9 +167,12 @@ pub fn for_each_flank(
     let (lo, hi) = pos.zone;
     // The eccentricities move every pair of the mesh alike: once per evaluation.
     let ecc = mesh.scatter.as_ref().map(|sc| sc.eccentricity_at([pos.hubs[0].0, pos.hubs[1].0]));
+    // The teeth of pair lo, then one on per pair: a 64-bit division per gear, not per pair.
+    let (mut ta, mut tb) = (tooth_of(lo, za), tooth_of(lo, zb));
     for m in lo..=hi {
-        let a = first.0 + tooth_of(m, za);
-        let b = first.1 + tooth_of(m, zb);
+        let (a, b) = (first.0 + ta, first.1 + tb);
+        ta = if ta + 1 == za { 0 } else { ta + 1 };
+        tb = if tb + 1 == zb { 0 } else { tb + 1 };
         let ((qa, va), (qb, vb)) = (tooth(mesh.driving, a), tooth(mesh.driven, b));
         let sigma = pos.s - m as f64;
         let (relief, relief_slope_m) =
