@@ -2,8 +2,8 @@
 //!
 //! * `startup`: the first 0.2 simulated s from rest (20,000 steps), where contacts close
 //!   hard and the impulses are sub-cycled;
-//! * `steady`: 0.2 s (20,000 steps) from the state at 1 s, reached outside the timing, with
-//!   the power ledger running as in every case's steady window;
+//! * `steady`: the run loop for 0.2 s (20,000 steps) from the state at 1 s, reached outside
+//!   the timing, with the power ledger running as in every case's steady window;
 //! * `case_5s`: one whole 5 s case (500,000 steps), as `gearsim simulate` runs it;
 //! * `elements`: steady steps with 2, 8 and 16 elements per shaft (how the cost grows with
 //!   the model's size).
@@ -19,8 +19,9 @@ fn main() {
     divan::main();
 }
 
-/// Steps of a timed window: 0.2 s at 10 us.
-const STEPS: usize = 20_000;
+/// The timed steady window \[s\]: 20,000 steps at 10 us (the model's `t_end_s`; the run loop
+/// takes that many steps from wherever the integrator stands).
+const STEADY_S: f64 = 0.2;
 
 fn preset(name: &str) -> Config {
     match name {
@@ -37,22 +38,23 @@ fn model(mut cfg: Config, t_end_s: f64, steady_start_s: f64) -> Model {
     Model::new(&cfg).expect("preset is valid").0
 }
 
-/// Steps `integ` `steps` times, writing every sample as the run loop does.
-fn advance(integ: &mut dyn Integrator, steps: usize, row: &mut [f64]) {
-    for _ in 0..steps {
-        integ.step().expect("runs");
-        solver::write_sample(integ.model(), &*integ, row).expect("finite");
-    }
-}
-
 /// An integrator at 1 s, its ledger started at 0.5 s (as the run loop starts it).
 fn at_one_second(model: &Model) -> Box<dyn Integrator + '_> {
     let mut integ = solver::integrator(model);
-    let mut row = vec![0.0; model.signals.len()];
-    advance(integ.as_mut(), 50_000, &mut row);
-    integ.start_ledger();
-    advance(integ.as_mut(), 50_000, &mut row);
+    for i in 0..100_000 {
+        if i == 50_000 {
+            integ.start_ledger();
+        }
+        integ.step().expect("runs");
+    }
     integ
+}
+
+/// The run loop (every step sampled into a buffer, as a case collects it) for the model's
+/// `t_end_s` from the integrator's present state.
+fn run_on(integ: &mut dyn Integrator) -> solver::RunStats {
+    let mut buf = SignalBuffer::default();
+    solver::run(integ, &mut buf).expect("runs")
 }
 
 #[divan::bench(args = ["paper", "rig"], sample_count = 10)]
@@ -66,11 +68,10 @@ fn startup(bencher: divan::Bencher, preset_name: &str) {
 
 #[divan::bench(args = ["paper", "rig"], sample_count = 10)]
 fn steady(bencher: divan::Bencher, preset_name: &str) {
-    let model = model(preset(preset_name), 2.0, 0.5);
-    let mut row = vec![0.0; model.signals.len()];
+    let model = model(preset(preset_name), STEADY_S, 0.1);
     bencher
         .with_inputs(|| at_one_second(&model))
-        .bench_local_values(|mut integ| advance(integ.as_mut(), STEPS, &mut row));
+        .bench_local_values(|mut integ| run_on(integ.as_mut()));
 }
 
 /// One whole 5 s paper case, every step sampled, as a sweep's case runs it.
@@ -90,9 +91,8 @@ fn elements(bencher: divan::Bencher, elements: u32) {
     for s in &mut cfg.shafts {
         s.elements = elements;
     }
-    let model = model(cfg, 2.0, 0.5);
-    let mut row = vec![0.0; model.signals.len()];
+    let model = model(cfg, STEADY_S, 0.1);
     bencher
         .with_inputs(|| at_one_second(&model))
-        .bench_local_values(|mut integ| advance(integ.as_mut(), STEPS, &mut row));
+        .bench_local_values(|mut integ| run_on(integ.as_mut()));
 }

@@ -67,6 +67,12 @@ pub trait Integrator: StateView {
     fn ledger(&self) -> Option<EnergyLedger> {
         None
     }
+    /// Writes the current sample row ([`write_sample`]). Implementors keep this default: it is
+    /// compiled for each integrator, so the state reads inside are static calls even when the
+    /// run loop holds a `dyn Integrator` (one dynamic call per sample, not one per signal).
+    fn write_row(&self, out: &mut [f64]) -> Result<(), SimError> {
+        write_sample(self.model(), self, out)
+    }
     /// Warnings about the run so far (a damper capped by the time step, a relief too small
     /// for the load); the run loop adds them to the case's warnings.
     fn run_warnings(&self) -> Vec<Warning> {
@@ -180,9 +186,9 @@ pub trait IntegratorExt: Integrator {
     fn energy_j(&self) -> f64 {
         energy_j(self.model(), self)
     }
-    /// Writes the current sample row ([`write_sample`]).
+    /// Writes the current sample row ([`Integrator::write_row`]).
     fn write_sample(&self, out: &mut [f64]) -> Result<(), SimError> {
-        write_sample(self.model(), self, out)
+        self.write_row(out)
     }
 }
 
