@@ -12,7 +12,9 @@
 //!   the same linear operator `m u'' + c u' + k u = -m R phi'' + F`, so by superposition
 //!   `u_i = y + w_i`: `y` (one per class) is the response to the rim's acceleration and is
 //!   carried inside the chain's exact system; `w_i` is tooth i's own response to its contact
-//!   impulses, advanced by an exact 2x2 propagator. The gear sees `sum_i (k u_i + c u_i')`
+//!   impulses, advanced by an exact 2x2 propagator (`teeth`: every sub-step while a zone, a
+//!   probe or a stiffness fix holds the tooth, in closed form when it is next needed
+//!   otherwise). The gear sees `sum_i (k u_i + c u_i')`
 //!   through `y` and `W = sum_i w_i`, which is also carried in the chain system.
 //!
 //! Contact impulses change tooth velocities (`w_i'` and `W'`); the forces a contact exerts on
@@ -72,8 +74,8 @@ const ROW_BLOCK: usize = 16;
 impl ChainSys {
     /// `x <- exp(A h) x` at sub-cycling `level`. Every row's sum runs over the columns in
     /// order, as a row-by-row dot product would (so the result is the same to the bit), but
-    /// eight rows at a time in registers: the loads are the propagator's, once each, and the
-    /// eight sums are independent, so the loop vectorises.
+    /// [`ROW_BLOCK`] rows at a time in registers: the loads are the propagator's, once each,
+    /// and the rows' sums are independent, so the loop vectorises.
     #[inline]
     fn drift(&mut self, level: usize) {
         let rows = self.x.len();
