@@ -14,9 +14,9 @@
 //! propagator (`M1 <- P M1`, `M2 <- P M2 P^T`): O(1) per class instead of O(teeth).
 //!
 //! Against advancing every tooth every sub-step (the eager path) this changes only rounding:
-//! the closed form and the product of per-step propagators agree to a few ulp per step of the
-//! gap: within a relative 1e-12 of the tooth's free ringing after 20,000 steps (unit test). The impulses,
-//! which are where the dynamics couple, are applied to held teeth only, exactly as before.
+//! the closed form and the product of per-step propagators agree within a relative 1e-12 of
+//! the tooth's free ringing after 20,000 steps (unit test). The impulses, which are where the
+//! dynamics couple, are applied to held teeth only, exactly as before.
 
 use nalgebra::DMatrix;
 
@@ -223,6 +223,8 @@ impl OwnStates {
         debug_assert!(self.hold[t] > 0, "tooth {t} released but not held");
         self.hold[t] -= 1;
         if self.hold[t] == 0 {
+            // A lazy tooth rides its class's moments, so it must have its class's propagator.
+            debug_assert_eq!(self.prop_of[t], self.class_prop[self.class_of[t]]);
             let s = (self.w[t], self.wd[t]);
             let m = &mut self.lazy[self.class_of[t]];
             m.add(s, 1.0);
