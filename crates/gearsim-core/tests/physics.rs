@@ -3,7 +3,7 @@
 mod common;
 
 use gearsim_core::signals::SignalBuffer;
-use gearsim_core::solver::{self, IntegratorExt};
+use gearsim_core::solver;
 use gearsim_core::{Model, ModelConfig, presets};
 
 fn run(cfg: &ModelConfig) -> SignalBuffer {

@@ -67,10 +67,11 @@ pub trait Integrator: StateView {
     fn ledger(&self) -> Option<EnergyLedger> {
         None
     }
-    /// Writes the current sample row ([`write_sample`]). Implementors keep this default: it is
-    /// compiled for each integrator, so the state reads inside are static calls even when the
-    /// run loop holds a `dyn Integrator` (one dynamic call per sample, not one per signal).
-    fn write_row(&self, out: &mut [f64]) -> Result<(), SimError> {
+    /// Writes the current sample row (the free function [`write_sample`]). Implementors keep
+    /// this default: it is compiled for each integrator, so the state reads inside are static
+    /// calls even when the run loop holds a `dyn Integrator` (one dynamic call per sample, not
+    /// one per signal).
+    fn write_sample(&self, out: &mut [f64]) -> Result<(), SimError> {
         write_sample(self.model(), self, out)
     }
     /// Warnings about the run so far (a damper capped by the time step, a relief too small
@@ -185,10 +186,6 @@ pub trait IntegratorExt: Integrator {
     /// Total mechanical energy \[J\] ([`energy_j`]).
     fn energy_j(&self) -> f64 {
         energy_j(self.model(), self)
-    }
-    /// Writes the current sample row ([`Integrator::write_row`]).
-    fn write_sample(&self, out: &mut [f64]) -> Result<(), SimError> {
-        self.write_row(out)
     }
 }
 

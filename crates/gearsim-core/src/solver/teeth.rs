@@ -26,9 +26,9 @@ use super::exact::LEVELS;
 /// when it is lazy.
 pub(super) struct ToothProp {
     /// Exact propagator of `m w'' + c w' + k w = 0` over `dt / 2^level`, row-major 2x2.
-    pub prop: [[f64; 4]; LEVELS],
+    prop: [[f64; 4]; LEVELS],
     /// Impulse filter on `w_i` per level (see `exact`'s module doc): 1 + O((w h)^2).
-    pub filter: [f64; LEVELS],
+    filter: [f64; LEVELS],
     /// Bending stiffness \[N/m\], damping \[N s/m\] and mass \[kg\].
     k: f64,
     c: f64,
@@ -57,7 +57,7 @@ fn exp_2x2(k: f64, c: f64, m: f64, dt: f64) -> [f64; 4] {
 
 /// `exp(A h)` of `m w'' + c w' + k w = 0`, row-major: the damped cosine and sine of an
 /// underdamped oscillator, the matrix exponential otherwise.
-pub(super) fn free_propagator(k: f64, c: f64, m: f64, h: f64) -> [f64; 4] {
+fn free_propagator(k: f64, c: f64, m: f64, h: f64) -> [f64; 4] {
     let wn2 = k / m;
     let sigma = 0.5 * c / m;
     let wd2 = wn2 - sigma * sigma;
