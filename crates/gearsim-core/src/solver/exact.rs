@@ -720,28 +720,13 @@ impl<'m> ExactSplit<'m> {
     /// The scatter's stiffness corrections at the current deflections, and their hub
     /// reactions into the hub torques.
     fn evaluate_fixes(&mut self) {
-        // The hub torque gathers in a register over each gear's run of fixes (the same sum,
-        // in the same order, as adding to `hub_torque` one by one).
-        let mut run: Option<(usize, f64)> = None;
         for f in &mut self.fixes {
             // The tooth is held: its own state is current.
             let y = self.chains[f.chain].x[f.base];
             let u = y + self.own.held_w(f.tooth);
             f.force_own_n = -f.dk * y;
             f.force_class_n = -f.dk * u;
-            let sum = match run {
-                Some((g, sum)) if g == f.gear => sum,
-                other => {
-                    if let Some((g, sum)) = other {
-                        self.hub_torque[g] = sum;
-                    }
-                    self.hub_torque[f.gear]
-                }
-            };
-            run = Some((f.gear, sum + self.gears[f.gear].r * f.dk * u));
-        }
-        if let Some((g, sum)) = run {
-            self.hub_torque[g] = sum;
+            self.hub_torque[f.gear] += self.gears[f.gear].r * f.dk * u;
         }
     }
 
@@ -922,30 +907,14 @@ impl<'m> ExactSplit<'m> {
                 self.apply_impulse(gb, c.b, j);
             }
         }
-        // The class's `W'` gathers its fixes' impulses in a register over each run of fixes
-        // of one class (the same sums in the same order as adding to the state one by one,
-        // without a store and reload per tooth); `h / m` once per gear.
+        // `h / m` once per gear, not per tooth (the same value).
         let mut inv_m = (usize::MAX, 0.0);
-        let mut run: Option<(usize, usize, f64)> = None;
         for f in &self.fixes {
             if inv_m.0 != f.gear {
                 inv_m = (f.gear, h / self.gears[f.gear].m);
             }
             self.own.kick(f.tooth, f.force_own_n * inv_m.1, self.level);
-            let at = f.base + 3;
-            let sum = match run {
-                Some((c, i, sum)) if c == f.chain && i == at => sum,
-                other => {
-                    if let Some((c, i, sum)) = other {
-                        self.chains[c].x[i] = sum;
-                    }
-                    self.chains[f.chain].x[at]
-                }
-            };
-            run = Some((f.chain, at, sum + f.force_class_n * inv_m.1));
-        }
-        if let Some((c, i, sum)) = run {
-            self.chains[c].x[i] = sum;
+            self.chains[f.chain].x[f.base + 3] += f.force_class_n * inv_m.1;
         }
         for g in 0..self.gears.len() {
             let torque = self.hub_torque[g];
