@@ -3,7 +3,8 @@
 //! * `startup`: the first 0.2 simulated s from rest (20,000 steps), where contacts close
 //!   hard and the impulses are sub-cycled;
 //! * `steady`: the run loop for 0.2 s (20,000 steps) from the state at 1 s, reached outside
-//!   the timing, with the power ledger running as in every case's steady window;
+//!   the timing, with the power ledger running (started at 0.5 s, and again by the run loop
+//!   0.1 s into the window, its `steady_start_s`) as in every case's steady window;
 //! * `case_5s`: one whole 5 s case (500,000 steps), as `gearsim simulate` runs it;
 //! * `elements`: steady steps with 2, 8 and 16 elements per shaft (how the cost grows with
 //!   the model's size).
