@@ -123,16 +123,6 @@ fn rig_transmission_error_does_not_move_with_dt_and_holds_only_gear_lines() {
                 "D = {d} {name}: {x:.5e} at 10 us, {y:.5e} at 5 us ({:+.2} %)",
                 100.0 * (x / y - 1.0)
             );
-            if d == 0.0 && name.ends_with("fm4") {
-                // Healthy, the difference signal is what the TSA leaves once every mesh line
-                // is removed (ER 0.009), and its kurtosis moves with dt (1.74, 1.66, 1.58 at
-                // 10, 5, 2.5 us): the 3 % is not met here (docs/model.md). What a vibration
-                // engineer reads from it holds at every dt: a healthy, non-impulsive mesh.
-                let z = get(&run(&rig(50.0, "gear1", d, 2.5e-6)).features("gear1", 30), name);
-                println!("D = 0 {name}: {z:.5e} at 2.5 us");
-                assert!([x, y, z].iter().all(|v| *v > 1.0 && *v < 2.5), "{name}: {x}, {y}, {z}");
-                continue;
-            }
             assert!((x / y - 1.0).abs() < 0.03, "{name}: {x} vs {y}");
         }
         if d > 0.0 {

@@ -254,40 +254,58 @@ pub fn separation_torques(
 }
 
 /// Hub torques \[N m\] (driving, driven; each in its gear's direction of rotation) of a flank
-/// in contact whose teeth carry `contact_n` \[N\] and whose total normal load, mesh damper
-/// share included, is `normal_n`: those of the separation ([`separation_torques`]), and on
-/// the drive flank the Coulomb friction `mu F` at lever arms `rho_a`, `rho_b` from the base
-/// tangent points, reversing at the pitch point. `omega_a` is the driving hub's speed (its
-/// sign fixes the direction of sliding).
+/// in contact whose teeth carry `contact_n` \[N\]: those of the separation
+/// ([`separation_torques`]), and on the drive flank the friction force `friction_n`
+/// ([`friction_force`]) at lever arms `rho_a`, `rho_b` from the base tangent points.
 #[inline]
 pub fn hub_torques(
     model: &Model,
     mesh: &Mesh,
     fl: &FlankState,
     contact_n: f64,
-    normal_n: f64,
-    omega_a: f64,
+    friction_n: f64,
 ) -> (f64, f64) {
     let (mut t_a, mut t_b) = separation_torques(model, mesh, fl, contact_n);
     if let (Flank::Drive, Some(p)) = (fl.flank, mesh.path.filter(|_| mesh.friction > 0.0)) {
         let rho_a = p.start_m + fl.sigma * mesh.base_pitch_m;
         let rho_b = p.tangents_m - rho_a;
-        let f = friction_force(mesh, fl, normal_n, omega_a);
-        t_a -= f * rho_a;
-        t_b += f * rho_b;
+        t_a -= friction_n * rho_a;
+        t_b += friction_n * rho_b;
     }
     (t_a, t_b)
 }
 
 /// The Coulomb friction force \[N\] of a flank whose normal load is `normal_n`: `mu F`,
-/// signed by the direction of sliding (reversing at the pitch point); 0 on the coast flank
-/// and without a path of contact.
+/// signed by the direction of sliding, which reverses at the pitch point; 0 on the coast
+/// flank and without a path of contact. `omega_a` is the driving hub's speed (its sign fixes
+/// the direction of sliding).
+///
+/// `roll_half_width_pitches` > 0 gives the force's mean over the roll interval
+/// `sigma +- roll_half_width_pitches` instead of its value at `sigma`: the sign becomes
+/// `clamp((sigma - sigma_pitch) / half_width, -1, 1)`. An integrator that applies a force
+/// evaluated at one instant as an impulse over a step passes the half-width the pair rolls in
+/// that step; then the reversal acts at its true time inside the step (to O(h^2) in the
+/// impulse, as if located), not at the step whose sample first sees the new sign, whose
+/// timing error would recur at every reversal with the step grid's beat against the mesh and
+/// fill the transmission error with broadband noise. The mean of a sign over an interval
+/// about `sigma` keeps the sign of `sigma - sigma_pitch`, so friction still only dissipates.
 #[inline]
-pub fn friction_force(mesh: &Mesh, fl: &FlankState, normal_n: f64, omega_a: f64) -> f64 {
+pub fn friction_force(
+    mesh: &Mesh,
+    fl: &FlankState,
+    normal_n: f64,
+    omega_a: f64,
+    roll_half_width_pitches: f64,
+) -> f64 {
     match (fl.flank, mesh.path) {
         (Flank::Drive, Some(p)) if mesh.friction > 0.0 => {
-            let slide = (fl.sigma - p.pitch_point_pitches).signum() * omega_a.signum();
-            mesh.friction * normal_n * slide
+            let from_pitch = fl.sigma - p.pitch_point_pitches;
+            let side = if roll_half_width_pitches > 0.0 {
+                (from_pitch / roll_half_width_pitches).clamp(-1.0, 1.0)
+            } else {
+                from_pitch.signum()
+            };
+            mesh.friction * normal_n * side * omega_a.signum()
         }
         _ => 0.0,
     }

@@ -862,9 +862,11 @@ impl<'m> ExactSplit<'m> {
             ct.hub_n = d;
             damper_sum += d;
             let fl = flanks[i].as_ref().expect("a flank per contact");
-            ct.friction_n = contact::friction_force(mesh, fl, ct.force + ct.sign * d, omega_a);
-            let (a, b) =
-                contact::hub_torques(model, mesh, fl, ct.force, ct.force + ct.sign * d, omega_a);
+            // The kicks spread this evaluation's force over the step: so is its reversal.
+            let roll_half_width = 0.5 * h * pos.s_rate.abs();
+            ct.friction_n =
+                contact::friction_force(mesh, fl, ct.force + ct.sign * d, omega_a, roll_half_width);
+            let (a, b) = contact::hub_torques(model, mesh, fl, ct.force, ct.friction_n);
             let ra = self.gears[mesh.driving].r;
             let rb = self.gears[mesh.driven].r;
             // What is not the separation's (conservative) reaction is friction.

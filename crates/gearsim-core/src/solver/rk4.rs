@@ -312,15 +312,10 @@ impl<'m> Rk4<'m> {
                 let d = contact::damper_share(ct.sign, ct.force, share);
                 ct.hub_n = d;
                 let fl = flanks[mi][i].as_ref().expect("a flank per contact");
-                ct.friction_n = contact::friction_force(mesh, fl, ct.force + ct.sign * d, omega_a);
-                let (a, b) = contact::hub_torques(
-                    model,
-                    mesh,
-                    fl,
-                    ct.force,
-                    ct.force + ct.sign * d,
-                    omega_a,
-                );
+                // RK4 samples the force at its stages: the plain Coulomb law.
+                ct.friction_n =
+                    contact::friction_force(mesh, fl, ct.force + ct.sign * d, omega_a, 0.0);
+                let (a, b) = contact::hub_torques(model, mesh, fl, ct.force, ct.friction_n);
                 self.contact_torque[mesh.driving] += a - ga.base_radius_m * d;
                 self.contact_torque[mesh.driven] += b + gb.base_radius_m * d;
             }
