@@ -448,6 +448,49 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// The friction a kick applies for a step whose roll spans `sigma +- w` is the mean of the
+    /// plain Coulomb law over that roll (midpoint quadrature of it, an independent answer),
+    /// and it never pushes the way of sliding.
+    #[test]
+    fn the_kicks_friction_is_the_coulomb_laws_mean_over_the_steps_roll() {
+        let (model, _) = crate::validate(&crate::presets::rig()).unwrap();
+        let mesh = &model.meshes[0];
+        let pitch = mesh.path.expect("the rig has a path of contact").pitch_point_pitches;
+        let flank = |sigma: f64| FlankState {
+            m: 0,
+            flank: Flank::Drive,
+            a: 0,
+            b: 0,
+            sign: 1.0,
+            delta: 1e-6,
+            rate: 0.0,
+            sigma,
+            separation_slope_m: 0.0,
+            hub_lever_m: [0.0; 2],
+            pit: None,
+        };
+        let (normal_n, n) = (1000.0, 200_000);
+        for omega_a in [300.0, -300.0] {
+            for w in [1e-3, 0.02] {
+                for offset in [-1.5, -0.7, -0.2, 0.0, 0.3, 0.95, 2.0] {
+                    let sigma = pitch + offset * w;
+                    let smeared = friction_force(mesh, &flank(sigma), normal_n, omega_a, w);
+                    let mean = (0..n)
+                        .map(|i| {
+                            let s = sigma - w + 2.0 * w * (i as f64 + 0.5) / n as f64;
+                            friction_force(mesh, &flank(s), normal_n, omega_a, 0.0)
+                        })
+                        .sum::<f64>()
+                        / n as f64;
+                    let scale = mesh.friction * normal_n;
+                    assert!((smeared - mean).abs() < 1e-4 * scale, "{offset}: {smeared} vs {mean}");
+                    let plain = friction_force(mesh, &flank(sigma), normal_n, omega_a, 0.0);
+                    assert!(smeared * plain >= 0.0, "{offset}: {smeared} vs {plain}");
+                }
+            }
+        }
+    }
+
     proptest! {
         /// The zone holds exactly the pairs with `0 <= s - m < contact_ratio`.
         #[test]
