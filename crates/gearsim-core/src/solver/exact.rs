@@ -266,6 +266,26 @@ pub struct ExactSplit<'m> {
     stats: SolverStats,
 }
 
+/// [`ExactSplit::tooth_abs`] on the fields it reads, so that a mesh's evaluation can read
+/// teeth while it writes its own contact records in place.
+#[inline]
+fn tooth_abs(
+    gears: &[GearIx],
+    chains: &[ChainSys],
+    classes: &[Class],
+    tooth_class: &[usize],
+    own: &OwnStates,
+    g: usize,
+    t: usize,
+) -> (f64, f64) {
+    let gear = &gears[g];
+    let ch = &chains[gear.chain];
+    let n = ch.dofs;
+    let b = classes[tooth_class[t]].base;
+    let (w, wd) = own.state(t);
+    (gear.r * ch.x[gear.dof] + ch.x[b] + w, gear.r * ch.x[n + gear.dof] + ch.x[b + 1] + wd)
+}
+
 /// The exact-split integrator's warning about the time step: when even the deepest
 /// sub-cycling of the contact impulses would not resolve a mesh's contact mode at a force of
 /// three times the motor's breakdown torque (or the load) over the smallest base radius.
@@ -683,12 +703,7 @@ impl<'m> ExactSplit<'m> {
     /// action.
     #[inline]
     fn tooth_abs(&self, g: usize, t: usize) -> (f64, f64) {
-        let gear = &self.gears[g];
-        let ch = &self.chains[gear.chain];
-        let n = ch.dofs;
-        let b = self.classes[self.tooth_class[t]].base;
-        let (w, wd) = self.own.state(t);
-        (gear.r * ch.x[gear.dof] + ch.x[b] + w, gear.r * ch.x[n + gear.dof] + ch.x[b + 1] + wd)
+        tooth_abs(&self.gears, &self.chains, &self.classes, &self.tooth_class, &self.own, g, t)
     }
 
     /// Positions changed: find the pairs in contact, the force each carries over the step and
@@ -780,18 +795,18 @@ impl<'m> ExactSplit<'m> {
         let mut flanks: [Option<FlankState>; MAX_CONTACTS] = [None; MAX_CONTACTS];
         let mut pair_k = [0.0f64; MAX_CONTACTS];
         let (mut n, mut stiffest, mut bad) = (0, self.stiffest, None);
-        let ms = &mut self.meshes[mi];
-        let mut contacts = ms.contacts;
-        let mut work = ms.work;
-        let mut memory = std::mem::take(&mut ms.memory);
         let (mut capped, mut hard) = (0u64, 0u64);
-        let view = &*self;
+        // Disjoint borrows: the teeth are read while this mesh's records are written in
+        // place (copying them out and back cost a few percent of a step).
+        let Self { meshes, gears, chains, classes, tooth_class, own, .. } = &mut *self;
+        let ms = &mut meshes[mi];
+        let (memory, contacts, work) = (&mut ms.memory, &mut ms.contacts, &mut ms.work);
         contact::for_each_flank(
             model,
             mesh,
             pos,
             first,
-            |g, t| view.tooth_abs(g, t),
+            |g, t| tooth_abs(gears, chains, classes, tooth_class, own, g, t),
             |fl| {
                 let onset = memory.update(fl.m, fl.flank, fl.delta > 0.0, fl.rate);
                 if fl.flank == contact::Flank::Coast || mesh.coast_gap_m.is_none() {
@@ -829,7 +844,6 @@ impl<'m> ExactSplit<'m> {
             },
         );
         if let Some(fl) = bad {
-            self.meshes[mi].memory = memory;
             return Err(self.diverged(
                 format!("mesh{} pair {} ({:?} flank)", mi + 1, fl.m, fl.flank),
                 format!(
@@ -847,6 +861,7 @@ impl<'m> ExactSplit<'m> {
         let k_mesh: f64 = pair_k[..n].iter().sum();
         let c = contact::mesh_damper(mesh, k_mesh);
         let v_rel = self.gears[mesh.driving].r * omega_a - self.gears[mesh.driven].r * omega_b;
+        let (ra, rb) = (self.gears[mesh.driving].r, self.gears[mesh.driven].r);
         let ms = &mut self.meshes[mi];
         let (damper, damper_rate) = if c > 0.0 && k_mesh > 0.0 {
             damper_force(c, v_rel, ms.hub_mobility, h)
@@ -855,7 +870,7 @@ impl<'m> ExactSplit<'m> {
         };
         let (mut ta, mut tb, mut damper_sum, mut friction_w) = (0.0, 0.0, 0.0, 0.0);
         for i in 0..n {
-            let ct = &mut contacts[i];
+            let ct = &mut ms.contacts[i];
             let share = if k_mesh > 0.0 { damper * pair_k[i] / k_mesh } else { 0.0 };
             // The flank's total load along its normal may not go below zero.
             let d = contact::damper_share(ct.sign, ct.force, share);
@@ -867,17 +882,12 @@ impl<'m> ExactSplit<'m> {
             ct.friction_n =
                 contact::friction_force(mesh, fl, ct.force + ct.sign * d, omega_a, roll_half_width);
             let (a, b) = contact::hub_torques(model, mesh, fl, ct.force, ct.friction_n);
-            let ra = self.gears[mesh.driving].r;
-            let rb = self.gears[mesh.driven].r;
             // What is not the separation's (conservative) reaction is friction.
             let (sa, sb) = contact::separation_torques(model, mesh, fl, ct.force);
             friction_w -= (a - sa) * omega_a + (b - sb) * omega_b;
             ta += a - ra * d;
             tb += b + rb * d;
         }
-        ms.memory = memory;
-        ms.contacts = contacts;
-        ms.work = work;
         ms.n = n;
         ms.torque_a = ta;
         ms.torque_b = tb;
