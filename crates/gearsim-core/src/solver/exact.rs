@@ -860,14 +860,16 @@ impl<'m> ExactSplit<'m> {
         // the pairs by stiffness, never pulling a flank apart.
         let k_mesh: f64 = pair_k[..n].iter().sum();
         let c = contact::mesh_damper(mesh, k_mesh);
-        let v_rel = self.gears[mesh.driving].r * omega_a - self.gears[mesh.driven].r * omega_b;
         let (ra, rb) = (self.gears[mesh.driving].r, self.gears[mesh.driven].r);
+        let v_rel = ra * omega_a - rb * omega_b;
         let ms = &mut self.meshes[mi];
         let (damper, damper_rate) = if c > 0.0 && k_mesh > 0.0 {
             damper_force(c, v_rel, ms.hub_mobility, h)
         } else {
             (0.0, v_rel)
         };
+        // The kicks spread this evaluation's force over the step: so is friction's reversal.
+        let roll_half_width = 0.5 * h * pos.s_rate.abs();
         let (mut ta, mut tb, mut damper_sum, mut friction_w) = (0.0, 0.0, 0.0, 0.0);
         for i in 0..n {
             let ct = &mut ms.contacts[i];
@@ -877,8 +879,6 @@ impl<'m> ExactSplit<'m> {
             ct.hub_n = d;
             damper_sum += d;
             let fl = flanks[i].as_ref().expect("a flank per contact");
-            // The kicks spread this evaluation's force over the step: so is its reversal.
-            let roll_half_width = 0.5 * h * pos.s_rate.abs();
             ct.friction_n =
                 contact::friction_force(mesh, fl, ct.force + ct.sign * d, omega_a, roll_half_width);
             let (a, b) = contact::hub_torques(model, mesh, fl, ct.force, ct.friction_n);
