@@ -1142,6 +1142,13 @@ impl Integrator for ExactSplit<'_> {
         for (gi, g) in self.model.gears.iter().enumerate() {
             let first = self.gears[gi].first_tooth;
             for t in 0..g.teeth() {
+                let c = &self.classes[self.tooth_class[first + t]];
+                let y = self.chains[c.chain].x[c.base];
+                // The free ringing's bound spares most lazy teeth their closed form; a tooth
+                // it cannot clear is checked at its present deflection, as before.
+                if y.abs() < 0.5e-2 && self.own.surely_below(first + t, 0.5e-2) {
+                    continue;
+                }
                 let (u, _) = self.tooth_deflection(first + t);
                 if !(u.abs() < 1e-2) {
                     return Err(self.diverged(

@@ -47,6 +47,16 @@ impl ToothProp {
     fn over(&self, h: f64) -> [f64; 4] {
         free_propagator(self.k, self.c, self.m, h)
     }
+
+    /// A bound on `|w|` at any time after the free state `(w, w')`: the amplitude
+    /// `sqrt(w^2 + ((w' + sigma w) / w_d)^2)` of the damped oscillation
+    /// `e^(-sigma t) (w cos w_d t + (w' + sigma w) / w_d sin w_d t)`. `None` unless
+    /// underdamped.
+    fn amplitude_bound(&self, (w, wd): (f64, f64)) -> Option<f64> {
+        let sigma = 0.5 * self.c / self.m;
+        let wd2 = self.k / self.m - sigma * sigma;
+        (wd2 > 0.0).then(|| w.hypot((wd + sigma * w) / wd2.sqrt()))
+    }
 }
 
 fn exp_2x2(k: f64, c: f64, m: f64, dt: f64) -> [f64; 4] {
@@ -191,6 +201,19 @@ impl OwnStates {
         apply(&self.props[self.prop_of[t]].over(self.lapse_s(t)), s)
     }
 
+    /// Whether `|w_t|` now is certainly below `limit` without carrying a lazy tooth to the
+    /// present (its free ringing never exceeds its amplitude at release); when this cannot
+    /// tell, the present state decides.
+    pub fn surely_below(&self, t: usize, limit: f64) -> bool {
+        if self.hold[t] == 0 && self.tick[t] != self.now {
+            let bound = self.props[self.prop_of[t]].amplitude_bound((self.w[t], self.wd[t]));
+            if bound.is_some_and(|b| b < limit) {
+                return true;
+            }
+        }
+        self.state(t).0.abs() < limit
+    }
+
     fn lapse_s(&self, t: usize) -> f64 {
         (self.now - self.tick[t]) as f64 * self.tick_s
     }
@@ -329,6 +352,39 @@ mod tests {
         let o = free_propagator(1.0, 10.0, 1.0, 0.1);
         let e = exp_2x2(1.0, 10.0, 1.0, 0.1);
         assert_eq!(o, e);
+    }
+
+    /// The amplitude bound is the envelope of the free ringing: never exceeded over many
+    /// periods and reached at the first crest, to the decay of half a period; and
+    /// `surely_below` agrees with the present state wherever the bound clears it.
+    #[test]
+    fn a_free_tooth_never_rings_beyond_its_amplitude_bound() {
+        let p = paper_like();
+        let omega = (5.0e8f64 / 0.013).sqrt();
+        for (w, wd) in [(1e-6, 0.0), (0.0, 0.05), (-3e-6, 0.2), (2e-6, -0.1)] {
+            let bound = p.amplitude_bound((w, wd)).expect("underdamped");
+            let mut peak = 0.0f64;
+            for i in 0..20_000 {
+                let (x, _) = apply(&p.over(i as f64 * 1e-7), (w, wd));
+                assert!(x.abs() <= bound * (1.0 + 1e-12), "{x} beyond {bound}");
+                peak = peak.max(x.abs());
+            }
+            // 20,000 x 0.1 us covers 2 ms, about 62 periods: the first crest is in it.
+            assert!(peak > bound * (1.0 - 2e-3 * std::f64::consts::PI), "{peak} vs {bound}");
+            assert!(2e-3 > 2.0 * std::f64::consts::PI / omega);
+        }
+        assert!(ToothProp::new(1.0, 10.0, 1.0, DT).amplitude_bound((1.0, 0.0)).is_none());
+        let mut own = OwnStates::new(vec![paper_like()], vec![0; 1], vec![0; 1], vec![0], DT);
+        own.shift(0, 1e-6, 0.0);
+        for _ in 0..7 {
+            own.drift(0);
+        }
+        let now = own.state(0).0.abs();
+        assert!(now > 0.1e-6 && now < 0.9e-6, "{now}");
+        assert!(own.surely_below(0, 1.01e-6));
+        for limit in [0.1e-6, 0.5e-6, 0.9e-6] {
+            assert_eq!(own.surely_below(0, limit), now < limit, "{limit} vs {now}");
+        }
     }
 
     /// Lazy teeth give the eager path's states to a stated rounding bound, and their moments
