@@ -58,13 +58,17 @@ fn run_on(integ: &mut dyn Integrator) -> solver::RunStats {
     solver::run(integ, &mut buf).expect("runs")
 }
 
-#[divan::bench(args = ["paper", "rig"], sample_count = 10)]
-fn startup(bencher: divan::Bencher, preset_name: &str) {
-    let model = model(preset(preset_name), 0.2, 0.1);
+/// Whole runs of `model` from rest, as `gearsim simulate` runs them.
+fn from_rest(bencher: divan::Bencher, model: &Model) {
     bencher.bench_local(|| {
         let mut buf = SignalBuffer::default();
-        solver::simulate(&model, &mut buf).expect("runs")
+        solver::simulate(model, &mut buf).expect("runs")
     });
+}
+
+#[divan::bench(args = ["paper", "rig"], sample_count = 10)]
+fn startup(bencher: divan::Bencher, preset_name: &str) {
+    from_rest(bencher, &model(preset(preset_name), 0.2, 0.1));
 }
 
 #[divan::bench(args = ["paper", "rig"], sample_count = 10)]
@@ -78,11 +82,7 @@ fn steady(bencher: divan::Bencher, preset_name: &str) {
 /// One whole 5 s paper case, every step sampled, as a sweep's case runs it.
 #[divan::bench(sample_count = 5)]
 fn case_5s(bencher: divan::Bencher) {
-    let model = model(presets::paper(), 5.0, 1.0);
-    bencher.bench_local(|| {
-        let mut buf = SignalBuffer::default();
-        solver::simulate(&model, &mut buf).expect("runs")
-    });
+    from_rest(bencher, &model(presets::paper(), 5.0, 1.0));
 }
 
 /// Steady steps of the paper preset with every shaft cut into `elements` elements.

@@ -248,6 +248,18 @@ impl Model {
         self.config.sim.dt_s
     }
 
+    /// The load torque at `t_s` \[N m\]: the mean, the sine (none without an amplitude, so no
+    /// `sin` is evaluated for it) and the random load.
+    pub fn load_torque_n_m(&self, t_s: f64) -> f64 {
+        let load = &self.config.load;
+        let sine = if load.amplitude_n_m != 0.0 {
+            load.amplitude_n_m * (2.0 * std::f64::consts::PI * load.frequency_hz * t_s).sin()
+        } else {
+            0.0
+        };
+        load.torque_n_m + sine + self.operating.random_load_n_m(t_s)
+    }
+
     /// Output sample interval \[s\].
     pub fn sample_interval_s(&self) -> f64 {
         self.dt_s() * self.decimation as f64

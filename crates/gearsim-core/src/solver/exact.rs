@@ -555,19 +555,21 @@ fn dof_kick(
     kick
 }
 
-/// Every tooth whose scattered stiffness differs from its class's.
-fn stiffness_fixes(model: &Model) -> Vec<StiffnessFix> {
+/// Every tooth whose scattered stiffness differs from its class's (`classes` placed in their
+/// chains already).
+fn stiffness_fixes(model: &Model, classes: &[Class], tooth_class: &[usize]) -> Vec<StiffnessFix> {
     let mut out = Vec::new();
     for (gi, g) in model.gears.iter().enumerate() {
         let first = super::first_tooth(model, gi);
         let pairs = g.tooth_stiffness_n_m.iter().zip(g.unscattered_stiffness_n_m());
         for (t, (&k, &k_class)) in pairs.enumerate().filter(|(_, (k, c))| k != c) {
+            let c = &classes[tooth_class[first + t]];
             out.push(StiffnessFix {
                 gear: gi,
                 tooth: first + t,
                 dk: k - k_class,
-                chain: 0,
-                base: 0,
+                chain: c.chain,
+                base: c.base,
                 force_own_n: 0.0,
                 force_class_n: 0.0,
             });
@@ -584,6 +586,7 @@ impl<'m> ExactSplit<'m> {
         let (mut classes, tooth_class, own) = tooth_classes(model);
         let (chains, minvs): (Vec<ChainSys>, Vec<DMatrix<f64>>) =
             (0..model.chains.len()).map(|ci| chain_system(model, ci, &mut classes)).unzip();
+        let fixes = stiffness_fixes(model, &classes, &tooth_class);
         let gears: Vec<GearIx> = model
             .gears
             .iter()
@@ -616,7 +619,7 @@ impl<'m> ExactSplit<'m> {
             hub_torque: vec![0.0; model.gears.len()],
             omega_prev: None,
             probes: Vec::new(),
-            fixes: stiffness_fixes(model),
+            fixes,
             probe_of: vec![None; teeth],
             ledger: None,
             class_scratch: (Vec::new(), Vec::new()),
@@ -668,10 +671,8 @@ impl<'m> ExactSplit<'m> {
             }
         }
         // A stiffness fix reads and kicks its tooth at every evaluation.
-        for f in &mut s.fixes {
+        for f in &s.fixes {
             s.own.hold(f.tooth);
-            let c = &s.classes[s.tooth_class[f.tooth]];
-            (f.chain, f.base) = (c.chain, c.base);
         }
         // Validation rejects negative gaps, so nothing overlaps at t = 0 unless the caller
         // sets teeth; a deeper overlap then surfaces at the first step.
@@ -985,14 +986,8 @@ impl<'m> ExactSplit<'m> {
         let mc = mo.chain;
         let motor_omega = self.dof(mc, model.chains[mc].motor_dof.expect("motor DOF")).1;
         let m = self.motor_torque_n_m();
-        let load = &model.config.load;
         let t = self.time_s();
-        let sine = if load.amplitude_n_m != 0.0 {
-            load.amplitude_n_m * (2.0 * std::f64::consts::PI * load.frequency_hz * t).sin()
-        } else {
-            0.0
-        };
-        let tl = load.torque_n_m + sine + model.operating.random_load_n_m(t);
+        let tl = model.load_torque_n_m(t);
         let w0 = mo.w0_rad_s * model.operating.supply_scale(t);
         let mut output = 0.0;
         let mut shaft = 0.0;

@@ -325,10 +325,7 @@ impl<'m> Rk4<'m> {
     /// The chains' and the motor's part of the right-hand side, given the gear torques.
     fn chain_derivatives(&mut self, t: f64, y: &[f64], dy: &mut [f64]) {
         let model = self.model;
-        let load = &model.config.load;
-        let load_torque = load.torque_n_m
-            + load.amplitude_n_m * (2.0 * std::f64::consts::PI * load.frequency_hz * t).sin()
-            + model.operating.random_load_n_m(t);
+        let load_torque = model.load_torque_n_m(t);
         let supply = model.operating.supply_scale(t);
         for (ci, (ch, ix)) in model.chains.iter().zip(&self.chains).enumerate() {
             let n = ix.n;

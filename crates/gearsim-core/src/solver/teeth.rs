@@ -53,10 +53,16 @@ impl ToothProp {
     /// `e^(-sigma t) (w cos w_d t + (w' + sigma w) / w_d sin w_d t)`. `None` unless
     /// underdamped.
     fn amplitude_bound(&self, (w, wd): (f64, f64)) -> Option<f64> {
-        let sigma = 0.5 * self.c / self.m;
-        let wd2 = self.k / self.m - sigma * sigma;
-        (wd2 > 0.0).then(|| w.hypot((wd + sigma * w) / wd2.sqrt()))
+        underdamped(self.k, self.c, self.m).map(|(sigma, w_d)| w.hypot((wd + sigma * w) / w_d))
     }
+}
+
+/// The decay rate `sigma = c / 2m` and damped frequency `w_d` \[1/s\] of
+/// `m w'' + c w' + k w = 0`, when it is underdamped.
+fn underdamped(k: f64, c: f64, m: f64) -> Option<(f64, f64)> {
+    let sigma = 0.5 * c / m;
+    let wd2 = k / m - sigma * sigma;
+    (wd2 > 0.0).then(|| (sigma, wd2.sqrt()))
 }
 
 fn exp_2x2(k: f64, c: f64, m: f64, dt: f64) -> [f64; 4] {
@@ -68,13 +74,10 @@ fn exp_2x2(k: f64, c: f64, m: f64, dt: f64) -> [f64; 4] {
 /// `exp(A h)` of `m w'' + c w' + k w = 0`, row-major: the damped cosine and sine of an
 /// underdamped oscillator, the matrix exponential otherwise.
 fn free_propagator(k: f64, c: f64, m: f64, h: f64) -> [f64; 4] {
-    let wn2 = k / m;
-    let sigma = 0.5 * c / m;
-    let wd2 = wn2 - sigma * sigma;
-    if !(wd2 > 0.0) {
+    let Some((sigma, wd)) = underdamped(k, c, m) else {
         return exp_2x2(k, c, m, h);
-    }
-    let wd = wd2.sqrt();
+    };
+    let wn2 = k / m;
     let (s, co) = (wd * h).sin_cos();
     let e = (-sigma * h).exp();
     [e * (co + sigma / wd * s), e * s / wd, -e * wn2 / wd * s, e * (co - sigma / wd * s)]
