@@ -5,7 +5,9 @@
 //! * `steady`: the run loop for 0.2 s (20,000 steps) from the state at 1 s, reached outside
 //!   the timing, with the power ledger running (started at 0.5 s, and again by the run loop
 //!   0.1 s into the window, its `steady_start_s`) as in every case's steady window;
-//! * `case_5s`: one whole 5 s case (500,000 steps), as `gearsim simulate` runs it;
+//! * `case_5s`: one whole 5 s case (500,000 steps), as `gearsim simulate` runs it, into a
+//!   fresh sample buffer; `case_5s_reused`: the same into the buffer of the previous run, as
+//!   a sweep worker runs its cases (the 84 MB of samples are not faulted in again);
 //! * `elements`: steady steps with 2, 8 and 16 elements per shaft (how the cost grows with
 //!   the model's size).
 //!
@@ -83,6 +85,14 @@ fn steady(bencher: divan::Bencher, preset_name: &str) {
 #[divan::bench(sample_count = 5)]
 fn case_5s(bencher: divan::Bencher) {
     from_rest(bencher, &model(presets::paper(), 5.0, 1.0));
+}
+
+/// [`case_5s`] into the previous run's buffer, as a sweep worker runs its cases.
+#[divan::bench(sample_count = 5)]
+fn case_5s_reused(bencher: divan::Bencher) {
+    let model = model(presets::paper(), 5.0, 1.0);
+    let mut buf = SignalBuffer::default();
+    bencher.bench_local(|| solver::simulate(&model, &mut buf).expect("runs"));
 }
 
 /// Steady steps of the paper preset with every shaft cut into `elements` elements.

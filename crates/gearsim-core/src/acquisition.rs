@@ -252,7 +252,9 @@ impl FrontEnd {
         let timing = self.timing(fs_in, n_in)?;
         let t0 = raw.t_s.first().copied().unwrap_or(0.0);
         out.signals = which.iter().map(|&i| raw.signals[i].clone()).collect();
-        out.t_s = (0..timing.len).map(|j| timing.time_s(t0, fs_in, j)).collect();
+        // Into `out`'s allocations: a buffer reused from case to case keeps its pages.
+        out.t_s.clear();
+        out.t_s.extend((0..timing.len).map(|j| timing.time_s(t0, fs_in, j)));
         out.columns.resize_with(which.len(), Vec::new);
         let steady = out.index_at(steady_start_s).min(timing.len);
         for (col, &i) in out.columns.iter_mut().zip(which) {

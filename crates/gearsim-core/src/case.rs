@@ -89,9 +89,20 @@ impl PostProcessor {
         seed: u64,
         extra: &[String],
     ) -> Result<(SignalBuffer, Vec<f64>), FeatureError> {
+        self.process_into(sim, seed, extra, SignalBuffer::default())
+    }
+
+    /// [`Self::process`] into `record`, a buffer of an earlier case whose allocations it
+    /// reuses.
+    pub fn process_into(
+        &mut self,
+        sim: &Simulated,
+        seed: u64,
+        extra: &[String],
+        mut record: SignalBuffer,
+    ) -> Result<(SignalBuffer, Vec<f64>), FeatureError> {
         let model = &sim.model;
         let which = recorded_signals(model, self.extractor.settings(), extra);
-        let mut record = SignalBuffer::default();
         let fs = 1.0 / model.sample_interval_s();
         let steady = model.config.sim.steady_start_s;
         let timing = self.front_end.record(&sim.signals, fs, &which, steady, seed, &mut record)?;
@@ -324,8 +335,19 @@ impl Observer for Collect<'_> {
 
 /// Simulates one case. `cancel` is polled at every output sample (time limits, Ctrl-C).
 pub fn simulate_case(cfg: &ModelConfig, cancel: &dyn Fn() -> bool) -> Result<Simulated, CaseError> {
+    simulate_case_into(cfg, cancel, SignalBuffer::default())
+}
+
+/// [`simulate_case`] into `signals`, the buffer of an earlier case, whose allocations it
+/// reuses: a 5 s case at 100 kHz holds 84 MB of samples, and a fresh buffer has every page
+/// faulted in and zeroed by the kernel again (a tenth of the case's time).
+pub fn simulate_case_into(
+    cfg: &ModelConfig,
+    cancel: &dyn Fn() -> bool,
+    signals: SignalBuffer,
+) -> Result<Simulated, CaseError> {
     let (model, mut warnings) = crate::validate(cfg)?;
-    let mut obs = Collect { buf: SignalBuffer::default(), cancel };
+    let mut obs = Collect { buf: signals, cancel };
     let stats = solver::simulate(&model, &mut obs)?;
     warnings.extend(stats.warnings.iter().cloned());
     Ok(Simulated { model, warnings, signals: obs.buf, stats })

@@ -39,10 +39,16 @@ impl SignalBuffer {
 }
 
 impl Observer for SignalBuffer {
+    /// Keeps the buffer's allocations: a buffer reused from case to case does not fault its
+    /// pages in again (at 100 kHz a 5 s case holds 84 MB).
     fn start(&mut self, signals: &[SignalSpec], samples: usize) {
-        self.signals = signals.to_vec();
-        self.t_s = Vec::with_capacity(samples);
-        self.columns = signals.iter().map(|_| Vec::with_capacity(samples)).collect();
+        self.signals.clear();
+        self.signals.extend_from_slice(signals);
+        self.columns.resize_with(signals.len(), Vec::new);
+        for c in std::iter::once(&mut self.t_s).chain(&mut self.columns) {
+            c.clear();
+            c.reserve(samples);
+        }
     }
 
     fn sample(&mut self, t_s: f64, values: &[f64]) {

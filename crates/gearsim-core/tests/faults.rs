@@ -451,6 +451,10 @@ fn a_pit_adds_its_depth_to_the_separation_exactly_where_it_lies() {
                 s,
                 s_rate: 0.0,
                 zone: contact::zone(s, eps),
+                lo_teeth: (
+                    contact::tooth_of(contact::zone(s, eps).0, 30),
+                    contact::tooth_of(contact::zone(s, eps).0, 20),
+                ),
                 hubs: [(0.0, 0.0); 2],
             };
             let flanks = |m: &Model| {

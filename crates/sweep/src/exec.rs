@@ -10,11 +10,11 @@
 use gearsim_core::acquisition::SensorChain;
 use gearsim_core::case::{
     CaseError, FeatureKey, PostProcessor, Simulated, feature_columns as case_columns, feature_key,
-    simulate_case,
+    simulate_case_into,
 };
 use gearsim_core::features::{FeatureError, FeatureExtractor, FeatureSettings};
 use gearsim_core::model::Model;
-use gearsim_core::signals::glob_match;
+use gearsim_core::signals::{SignalBuffer, glob_match};
 use gearsim_core::{ModelConfig, SimError};
 
 /// The spec's `[features]` table: `gearsim_core`'s feature settings (see `docs/features.md`).
@@ -111,13 +111,19 @@ pub enum Outcome {
 }
 
 /// What a worker reuses from case to case: the post-processor (filters, FFT plans,
-/// buffers), built on first use, and the feature keys already checked against the dataset's
-/// columns (so a case costs a key comparison, not a rebuild of every column name).
+/// buffers), built on first use, the feature keys already checked against the dataset's
+/// columns (so a case costs a key comparison, not a rebuild of every column name), and the
+/// sample buffers of the last case (its signals and its sensor record: reused, their pages
+/// are not faulted in again, a tenth of a 5 s case at 100 kHz).
 #[derive(Debug, Default)]
 pub struct Scratch {
     post: Option<PostProcessor>,
     verified: Vec<FeatureKey>,
+    spare: Vec<SignalBuffer>,
 }
+
+/// Sample buffers a worker keeps between cases: a simulation's and its sensor record's.
+const SPARE_BUFFERS: usize = 2;
 
 /// How one case is post-processed: its sensor chain, its feature settings, its noise seed.
 #[derive(Debug, Clone, Copy)]
@@ -130,9 +136,15 @@ pub struct Post<'a> {
     pub seed: u64,
 }
 
-/// Simulates a case; an `Err` is the case's outcome (diverged, stalled, failed, cancelled).
-pub fn simulate(cfg: &ModelConfig, cancel: &dyn Fn() -> bool) -> Result<Simulated, Outcome> {
-    simulate_case(cfg, cancel).map_err(|e| match e {
+/// Simulates a case into a buffer of `scratch`'s; an `Err` is the case's outcome (diverged,
+/// stalled, failed, cancelled). Hand the signals back with [`Scratch::recycle`] when done.
+pub fn simulate(
+    cfg: &ModelConfig,
+    cancel: &dyn Fn() -> bool,
+    scratch: &mut Scratch,
+) -> Result<Simulated, Outcome> {
+    let buffer = scratch.spare.pop().unwrap_or_default();
+    simulate_case_into(cfg, cancel, buffer).map_err(|e| match e {
         CaseError::Sim(SimError::Cancelled { .. }) => Outcome::Cancelled,
         CaseError::Sim(e @ SimError::Diverged { .. }) => {
             let (time_s, step, location) = e.place().expect("a divergence has a place");
@@ -146,6 +158,13 @@ pub fn simulate(cfg: &ModelConfig, cancel: &dyn Fn() -> bool) -> Result<Simulate
 }
 
 impl Scratch {
+    /// Keeps a finished case's sample buffer for the next case.
+    pub fn recycle(&mut self, buffer: SignalBuffer) {
+        if self.spare.len() < SPARE_BUFFERS {
+            self.spare.push(buffer);
+        }
+    }
+
     /// The post-processor for `post`'s settings (rebuilt when they changed), once its
     /// feature columns for `model` are checked against `expected`, the dataset's: a case whose
     /// own list differs (its axes changed the signal set) fails instead of writing misaligned
@@ -188,15 +207,27 @@ pub fn process(
     window: Option<&WaveformWindow>,
     scratch: &mut Scratch,
 ) -> Outcome {
+    let buffer = scratch.spare.pop().unwrap_or_default();
     let processor = match scratch.processor(&sim.model, post, expected) {
         Ok(p) => p,
         Err(outcome) => return outcome,
     };
     let extra = window.map_or(&[][..], |w| w.signals.as_slice());
-    let (record, features) = match processor.process(sim, post.seed, extra) {
+    let (record, features) = match processor.process_into(sim, post.seed, extra, buffer) {
         Ok(r) => r,
         Err(e) => return Outcome::Failed(format!("features: {e}")),
     };
+    let outcome = cut_waveforms(&record, window, features);
+    scratch.recycle(record);
+    outcome
+}
+
+/// The case's outcome: its `features` and the waveform `window` cut from its `record`.
+fn cut_waveforms(
+    record: &SignalBuffer,
+    window: Option<&WaveformWindow>,
+    features: Vec<f64>,
+) -> Outcome {
     let mut waveforms = Vec::new();
     if let Some(w) = window {
         let start = record.index_at(w.start_s);
@@ -229,8 +260,12 @@ pub fn execute(
     cancel: &dyn Fn() -> bool,
     scratch: &mut Scratch,
 ) -> Outcome {
-    match simulate(cfg, cancel) {
-        Ok(sim) => process(&sim, post, expected, window, scratch),
+    match simulate(cfg, cancel, scratch) {
+        Ok(sim) => {
+            let outcome = process(&sim, post, expected, window, scratch);
+            scratch.recycle(sim.signals);
+            outcome
+        }
         Err(outcome) => outcome,
     }
 }

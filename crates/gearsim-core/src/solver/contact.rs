@@ -124,6 +124,8 @@ pub struct MeshPosition {
     pub s_rate: f64,
     /// Pairs `lo..=hi` in the contact zone (or the frozen pairs).
     pub zone: (i64, i64),
+    /// The teeth (0-based on the driving and the driven gear) of pair `lo`.
+    pub lo_teeth: (usize, usize),
     /// Angle \[rad\] and speed \[rad/s\] of the driving and the driven hub: where the
     /// eccentricities of the scatter stand.
     pub hubs: [(f64, f64); 2],
@@ -140,11 +142,30 @@ impl MeshPosition {
         hub_b: (f64, f64),
         frozen: Option<(i64, i64)>,
     ) -> Self {
+        Self::following(model, mesh, hub_a, hub_b, frozen, None)
+    }
+
+    /// [`Self::new`], with the teeth of the zone's first pair stepped from `previous`, this
+    /// mesh's position at an earlier evaluation, when the zone moved by at most a pair: the
+    /// two 64-bit divisions of [`tooth_of`] (tens of cycles each) took a tenth of a step.
+    #[inline]
+    pub fn following(
+        model: &Model,
+        mesh: &Mesh,
+        hub_a: (f64, f64),
+        hub_b: (f64, f64),
+        frozen: Option<(i64, i64)>,
+        previous: Option<&MeshPosition>,
+    ) -> Self {
         let s = position(model, mesh, hub_a.0);
+        let zone = frozen.unwrap_or_else(|| zone(s, mesh.contact_ratio));
+        let teeth = (model.gears[mesh.driving].teeth(), model.gears[mesh.driven].teeth());
+        let lo_teeth = pair_teeth(zone.0, teeth, previous.map(|p| (p.zone.0, p.lo_teeth)));
         Self {
             s,
             s_rate: model.gears[mesh.driving].base_radius_m * hub_a.1 / mesh.base_pitch_m,
-            zone: frozen.unwrap_or_else(|| zone(s, mesh.contact_ratio)),
+            zone,
+            lo_teeth,
             hubs: [hub_a, hub_b],
         }
     }
@@ -167,8 +188,7 @@ pub fn for_each_flank(
     let (lo, hi) = pos.zone;
     // The eccentricities move every pair of the mesh alike: once per evaluation.
     let ecc = mesh.scatter.as_ref().map(|sc| sc.eccentricity_at([pos.hubs[0].0, pos.hubs[1].0]));
-    // The teeth of pair lo, then one on per pair: a 64-bit division per gear, not per pair.
-    let (mut ta, mut tb) = (tooth_of(lo, za), tooth_of(lo, zb));
+    let (mut ta, mut tb) = pos.lo_teeth;
     for m in lo..=hi {
         let (a, b) = (first.0 + ta, first.1 + tb);
         ta = if ta + 1 == za { 0 } else { ta + 1 };
@@ -329,7 +349,13 @@ pub fn normal_load(contacts: &[ContactState]) -> f64 {
 /// series with the contact's linearised stiffness `kc_n_m` ([`contact_stiffness`]).
 #[inline]
 pub fn pair_stiffness(k_a: f64, k_b: f64, kc_n_m: f64) -> f64 {
-    1.0 / (1.0 / k_a + 1.0 / k_b + 1.0 / kc_n_m)
+    pair_stiffness_of_compliances(1.0 / k_a, 1.0 / k_b, kc_n_m)
+}
+
+/// [`pair_stiffness`] from the teeth's compliances `1 / k` \[m/N\], derived once per tooth.
+#[inline]
+pub fn pair_stiffness_of_compliances(compliance_a: f64, compliance_b: f64, kc_n_m: f64) -> f64 {
+    1.0 / (compliance_a + compliance_b + 1.0 / kc_n_m)
 }
 
 /// Linearised contact stiffness `dF/ddelta` \[N/m\] of a flank at penetration `delta` whose
@@ -394,6 +420,28 @@ pub fn zone(s: f64, contact_ratio: f64) -> (i64, i64) {
 /// Tooth index (0-based) of pair `m` on a gear with `z` teeth.
 pub fn tooth_of(m: i64, z: usize) -> usize {
     m.rem_euclid(z as i64) as usize
+}
+
+/// The teeth of pair `m` on gears of `teeth` = (driving, driven) teeth: [`tooth_of`] each,
+/// or stepped from `previous`, the teeth of pair `previous.0`, when that is at most one pair
+/// away (a zone moves by a pair at a time).
+#[inline]
+pub fn pair_teeth(
+    m: i64,
+    teeth: (usize, usize),
+    previous: Option<(i64, (usize, usize))>,
+) -> (usize, usize) {
+    let step = |t: usize, z: usize, by: i64| match by {
+        0 => t,
+        1 if t + 1 == z => 0,
+        1 => t + 1,
+        _ if t == 0 => z - 1,
+        _ => t - 1,
+    };
+    match previous.map(|(p, pt)| (m.wrapping_sub(p), pt)) {
+        Some((by @ -1..=1, (ta, tb))) => (step(ta, teeth.0, by), step(tb, teeth.1, by)),
+        _ => (tooth_of(m, teeth.0), tooth_of(m, teeth.1)),
+    }
 }
 
 /// Hertz part `K delta^n` for `delta > 0`, else 0.
@@ -511,6 +559,22 @@ mod tests {
         }
 
         /// Pair numbers map onto each gear's teeth in its direction of rotation.
+        #[test]
+        fn stepped_pair_teeth_are_the_pair_numbers_modulo_the_teeth(
+            m0 in -1_000_000i64..1_000_000,
+            moves in proptest::collection::vec(-3i64..=3, 1..200),
+            za in 1usize..200,
+            zb in 1usize..200,
+        ) {
+            let mut prev = (m0, pair_teeth(m0, (za, zb), None));
+            for by in moves {
+                let m = prev.0 + by;
+                let teeth = pair_teeth(m, (za, zb), Some(prev));
+                prop_assert_eq!(teeth, (tooth_of(m, za), tooth_of(m, zb)));
+                prev = (m, teeth);
+            }
+        }
+
         #[test]
         fn tooth_of_is_the_pair_number_modulo_the_teeth(m in any::<i64>(), z in 1usize..10_000) {
             let t = tooth_of(m, z);

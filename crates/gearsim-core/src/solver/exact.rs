@@ -161,6 +161,8 @@ struct MeshSys {
     memory: PairMemory,
     /// The pairs whose teeth this mesh holds (see `teeth`): its zone at the latest evaluation.
     held: Option<(i64, i64)>,
+    /// Its position at the latest evaluation, which the next one steps its teeth from.
+    pos: Option<MeshPosition>,
     frozen: Option<(i64, i64)>,
     contacts: [ContactState; MAX_CONTACTS],
     work: [ContactWork; MAX_CONTACTS],
@@ -176,6 +178,8 @@ struct MeshSys {
     /// `R_a^2 M^-1_aa + R_b^2 M^-1_bb - 2 R_a R_b M^-1_ab`: relative hub mobility on the line
     /// of action \[1/kg\].
     hub_mobility: f64,
+    /// `1 / m_a + 1 / m_b` of the two gears' tooth masses \[1/kg\].
+    inv_mu: f64,
     /// Evaluations whose Lankarani-Nikravesh damper was capped, and contacts that began on
     /// entering the zone while a relief is configured.
     capped: u64,
@@ -260,6 +264,8 @@ pub struct ExactSplit<'m> {
     fixes: Vec<StiffnessFix>,
     /// Probe index of each global tooth.
     probe_of: Vec<Option<usize>>,
+    /// Each global tooth's bending compliance `1 / k` \[m/N\].
+    compliance: Vec<f64>,
     ledger: Option<Ledger>,
     /// Each class's rim-following rate and its teeth's rate square sum, for the ledger.
     class_scratch: (Vec<f64>, Vec<f64>),
@@ -621,6 +627,11 @@ impl<'m> ExactSplit<'m> {
             probes: Vec::new(),
             fixes,
             probe_of: vec![None; teeth],
+            compliance: model
+                .gears
+                .iter()
+                .flat_map(|g| g.tooth_stiffness_n_m.iter().map(|k| 1.0 / k))
+                .collect(),
             ledger: None,
             class_scratch: (Vec::new(), Vec::new()),
             stats: SolverStats::default(),
@@ -639,10 +650,12 @@ impl<'m> ExactSplit<'m> {
                 mobility -=
                     2.0 * ga.base_radius_m * gb.base_radius_m * minvs[ga.chain][(ga.dof, gb.dof)];
             }
-            let frozen = model.config.sim.freeze_pairs.then(|| s.mesh_position(mesh, None).zone);
+            let frozen =
+                model.config.sim.freeze_pairs.then(|| s.mesh_position(mesh, None, None).zone);
             s.meshes.push(MeshSys {
                 memory: PairMemory::default(),
                 held: None,
+                pos: None,
                 frozen,
                 contacts: [ContactState::default(); MAX_CONTACTS],
                 work: [ContactWork::default(); MAX_CONTACTS],
@@ -653,6 +666,7 @@ impl<'m> ExactSplit<'m> {
                 damper_rate_m_s: 0.0,
                 friction_w: 0.0,
                 hub_mobility: mobility,
+                inv_mu: 1.0 / ga.tooth_mass_kg + 1.0 / gb.tooth_mass_kg,
                 capped: 0,
                 hard_entries: 0,
             });
@@ -693,11 +707,17 @@ impl<'m> ExactSplit<'m> {
         }
     }
 
-    /// The mesh's position, rate and zone (the frozen pairs when given).
-    fn mesh_position(&self, mesh: &crate::model::Mesh, frozen: Option<(i64, i64)>) -> MeshPosition {
+    /// The mesh's position, rate and zone (the frozen pairs when given), its teeth stepped
+    /// from `previous` (see [`MeshPosition::following`]).
+    fn mesh_position(
+        &self,
+        mesh: &crate::model::Mesh,
+        frozen: Option<(i64, i64)>,
+        previous: Option<&MeshPosition>,
+    ) -> MeshPosition {
         let (a, b) = (&self.gears[mesh.driving], &self.gears[mesh.driven]);
         let hub = |g: &GearIx| self.dof(g.chain, g.dof);
-        MeshPosition::new(self.model, mesh, hub(a), hub(b), frozen)
+        MeshPosition::following(self.model, mesh, hub(a), hub(b), frozen, previous)
     }
 
     /// Absolute displacement and velocity of global tooth `t` of gear `g` along the line of
@@ -784,14 +804,11 @@ impl<'m> ExactSplit<'m> {
     fn evaluate_mesh(&mut self, mi: usize) -> Result<(), SimError> {
         let model = self.model;
         let mesh = &model.meshes[mi];
-        let pos = self.mesh_position(mesh, self.meshes[mi].frozen);
+        let pos = self.mesh_position(mesh, self.meshes[mi].frozen, self.meshes[mi].pos.as_ref());
+        self.meshes[mi].pos = Some(pos);
         self.hold_zone(mi, pos.zone);
-        let inv_mu = 1.0 / self.gears[mesh.driving].m + 1.0 / self.gears[mesh.driven].m;
+        let inv_mu = self.meshes[mi].inv_mu;
         let first = (self.gears[mesh.driving].first_tooth, self.gears[mesh.driven].first_tooth);
-        let (ka, kb) = (
-            &model.gears[mesh.driving].tooth_stiffness_n_m,
-            &model.gears[mesh.driven].tooth_stiffness_n_m,
-        );
         let h = self.h;
         let mut flanks: [Option<FlankState>; MAX_CONTACTS] = [None; MAX_CONTACTS];
         let mut pair_k = [0.0f64; MAX_CONTACTS];
@@ -799,7 +816,7 @@ impl<'m> ExactSplit<'m> {
         let (mut capped, mut hard) = (0u64, 0u64);
         // Disjoint borrows: the teeth are read while this mesh's records are written in
         // place (copying them out and back cost a few percent of a step).
-        let Self { meshes, gears, chains, classes, tooth_class, own, .. } = &mut *self;
+        let Self { meshes, gears, chains, classes, tooth_class, own, compliance, .. } = &mut *self;
         let ms = &mut meshes[mi];
         let (memory, contacts, work) = (&mut ms.memory, &mut ms.contacts, &mut ms.work);
         contact::for_each_flank(
@@ -828,7 +845,8 @@ impl<'m> ExactSplit<'m> {
                 capped += u64::from(cap);
                 let kc = contact::contact_stiffness(mesh, fl.delta, fl.pit, fe);
                 stiffest = stiffest.max(kc * inv_mu);
-                pair_k[n] = contact::pair_stiffness(ka[fl.a - first.0], kb[fl.b - first.1], kc);
+                pair_k[n] =
+                    contact::pair_stiffness_of_compliances(compliance[fl.a], compliance[fl.b], kc);
                 contacts[n] = ContactState {
                     a: fl.a,
                     b: fl.b,

@@ -33,6 +33,9 @@ pub(super) struct ToothProp {
     k: f64,
     c: f64,
     m: f64,
+    /// [`underdamped`] of them, derived once: the divergence check reads it for every lazy
+    /// tooth, and a lazy tooth's catch-up too.
+    free: Option<(f64, f64)>,
 }
 
 impl ToothProp {
@@ -40,12 +43,12 @@ impl ToothProp {
         let h = |l: usize| dt / (1u64 << l) as f64;
         let prop: [[f64; 4]; LEVELS] = std::array::from_fn(|l| exp_2x2(k, c, m, h(l)));
         let filter = std::array::from_fn(|l| impulse_filter(k, m, &prop[l], h(l)));
-        Self { prop, filter, k, c, m }
+        Self { prop, filter, k, c, m, free: underdamped(k, c, m) }
     }
 
     /// The propagator over `h` \[s\], in closed form for an underdamped tooth.
     fn over(&self, h: f64) -> [f64; 4] {
-        free_propagator(self.k, self.c, self.m, h)
+        propagator(self.k, self.c, self.m, self.free, h)
     }
 
     /// A bound on `|w|` at any time after the free state `(w, w')`: the amplitude
@@ -53,7 +56,7 @@ impl ToothProp {
     /// `e^(-sigma t) (w cos w_d t + (w' + sigma w) / w_d sin w_d t)`. `None` unless
     /// underdamped.
     fn amplitude_bound(&self, (w, wd): (f64, f64)) -> Option<f64> {
-        underdamped(self.k, self.c, self.m).map(|(sigma, w_d)| w.hypot((wd + sigma * w) / w_d))
+        self.free.map(|(sigma, w_d)| w.hypot((wd + sigma * w) / w_d))
     }
 }
 
@@ -71,10 +74,10 @@ fn exp_2x2(k: f64, c: f64, m: f64, dt: f64) -> [f64; 4] {
     [e[(0, 0)], e[(0, 1)], e[(1, 0)], e[(1, 1)]]
 }
 
-/// `exp(A h)` of `m w'' + c w' + k w = 0`, row-major: the damped cosine and sine of an
-/// underdamped oscillator, the matrix exponential otherwise.
-fn free_propagator(k: f64, c: f64, m: f64, h: f64) -> [f64; 4] {
-    let Some((sigma, wd)) = underdamped(k, c, m) else {
+/// `exp(A h)` of `m w'' + c w' + k w = 0`, row-major, given its [`underdamped`] `free`: the
+/// damped cosine and sine of an underdamped oscillator, the matrix exponential otherwise.
+fn propagator(k: f64, c: f64, m: f64, free: Option<(f64, f64)>, h: f64) -> [f64; 4] {
+    let Some((sigma, wd)) = free else {
         return exp_2x2(k, c, m, h);
     };
     let wn2 = k / m;
@@ -352,7 +355,7 @@ mod tests {
             }
         }
         // Overdamped falls back to the exponential.
-        let o = free_propagator(1.0, 10.0, 1.0, 0.1);
+        let o = propagator(1.0, 10.0, 1.0, underdamped(1.0, 10.0, 1.0), 0.1);
         let e = exp_2x2(1.0, 10.0, 1.0, 0.1);
         assert_eq!(o, e);
     }

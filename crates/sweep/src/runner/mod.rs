@@ -420,7 +420,7 @@ fn run_group(
         }
         false
     };
-    let simulated = catch_unwind(AssertUnwindSafe(|| simulate(&cases[0].config, &cancel)));
+    let simulated = catch_unwind(AssertUnwindSafe(|| simulate(&cases[0].config, &cancel, scratch)));
     let sim_s = started.elapsed().as_secs_f64();
     for (k, case) in cases.into_iter().enumerate() {
         if stop.load(Ordering::Relaxed) {
@@ -470,6 +470,9 @@ fn run_group(
             }
         }
         send(Msg::Row(Box::new(row), wave));
+    }
+    if let Ok(Ok(sim)) = simulated {
+        scratch.recycle(sim.signals);
     }
 }
 
