@@ -64,8 +64,40 @@ struct ChainSys {
     tmp: Vec<f64>,
     dofs: usize,
     motor: Option<usize>,
-    /// The shaft damping matrix's nonzeros `(i, j, c)`, row by row, for the ledger.
-    damping: Vec<(usize, usize, f64)>,
+    /// The shaft damping matrix's nonzeros, for the ledger.
+    damping: SparseRows,
+}
+
+/// A matrix's nonzeros row by row (compressed rows): each nonempty row's index and the end of
+/// its entries in `entries` `(column, value)`.
+struct SparseRows {
+    rows: Vec<(usize, usize)>,
+    entries: Vec<(usize, f64)>,
+}
+
+impl SparseRows {
+    fn of(m: &DMatrix<f64>) -> Self {
+        let (mut rows, mut entries) = (Vec::new(), Vec::new());
+        for i in 0..m.nrows() {
+            entries.extend((0..m.ncols()).map(|j| (j, m[(i, j)])).filter(|&(_, c)| c != 0.0));
+            if rows.last().map_or(0, |&(_, end)| end) < entries.len() {
+                rows.push((i, entries.len()));
+            }
+        }
+        Self { rows, entries }
+    }
+
+    /// Adds `v^T M v` to `total`, row by row, each row's sum over its columns in order: the
+    /// dense sum's order (the zeros add nothing).
+    #[inline]
+    fn add_quadratic_form(&self, v: &[f64], total: &mut f64) {
+        let mut start = 0;
+        for &(i, end) in &self.rows {
+            let row: f64 = self.entries[start..end].iter().map(|&(j, c)| c * v[j]).sum();
+            *total += v[i] * row;
+            start = end;
+        }
+    }
 }
 
 /// Rows of a chain propagator handled together in registers by [`ChainSys::drift`].
@@ -518,11 +550,7 @@ fn chain_system(model: &Model, ci: usize, classes: &mut [Class]) -> (ChainSys, D
         tmp: vec![0.0; rows],
         dofs: n,
         motor: lay.motor,
-        damping: (0..n)
-            .flat_map(|i| (0..n).map(move |j| (i, j)))
-            .map(|(i, j)| (i, j, ch.damping[(i, j)]))
-            .filter(|&(_, _, c)| c != 0.0)
-            .collect(),
+        damping: SparseRows::of(&ch.damping),
     };
     (sys, minv)
 }
@@ -1015,17 +1043,7 @@ impl<'m> ExactSplit<'m> {
             if let Some(d) = ch.load_dof {
                 output = tl * om[d];
             }
-            // The banded damping's nonzeros, in the dense sum's order (the zeros add nothing).
-            let mut row = 0.0;
-            let mut i_row = 0;
-            for &(i, j, c) in &self.chains[ci].damping {
-                if i != i_row {
-                    shaft += om[i_row] * row;
-                    (row, i_row) = (0.0, i);
-                }
-                row += c * om[j];
-            }
-            shaft += om[i_row] * row;
+            self.chains[ci].damping.add_quadratic_form(om, &mut shaft);
         }
         let (mut rates, mut sums) = std::mem::take(&mut self.class_scratch);
         rates.clear();
@@ -1243,5 +1261,33 @@ impl Integrator for ExactSplit<'_> {
             }
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The ledger's sparse `v^T C v` is the dense row-by-row sum to the bit (the zeros it
+    /// skips add nothing), for every chain's damping matrix of both presets.
+    #[test]
+    fn the_sparse_quadratic_form_is_the_dense_sum() {
+        let mut damped = 0;
+        for cfg in [crate::presets::paper(), crate::presets::rig()] {
+            let model = Model::new(&cfg).expect("preset is valid").0;
+            for ch in &model.chains {
+                let c = &ch.damping;
+                let n = c.nrows();
+                let v: Vec<f64> = (0..n).map(|i| 300.0 + (i as f64 * 0.7).sin()).collect();
+                let dense = (0..n).fold(0.0, |total, i| {
+                    total + v[i] * (0..n).fold(0.0, |row, j| row + c[(i, j)] * v[j])
+                });
+                let mut sparse = 0.0;
+                SparseRows::of(c).add_quadratic_form(&v, &mut sparse);
+                damped += usize::from(dense != 0.0);
+                assert_eq!(sparse.to_bits(), dense.to_bits(), "{sparse} vs {dense}");
+            }
+        }
+        assert!(damped >= 4, "{damped} damped chains");
     }
 }
