@@ -306,4 +306,52 @@ mod tests {
         }
         assert_eq!(execute(&cfg, post, &cols, None, &|| true, &mut scratch), Outcome::Cancelled);
     }
+
+    /// A worker's reused buffers change nothing: cases of different lengths, rates and
+    /// sensor chains run through one scratch give the outcomes they give on fresh ones, to
+    /// the bit.
+    #[test]
+    fn reused_buffers_give_the_fresh_outcomes() {
+        let case = |t_end: &str, rate: &str, defect: &str| {
+            gearsim_core::presets::paper()
+                .with_overrides(&[
+                    &format!("sim.t_end_s={t_end}"),
+                    "sim.steady_start_s=0.02",
+                    &format!("sim.output_rate_hz={rate}"),
+                    &format!("defects.0.size={defect}"),
+                ])
+                .unwrap()
+        };
+        let cases = [
+            case("0.06", "20000", "0.8"),
+            case("0.04", "50000", "0.2"),
+            case("0.05", "20000", "0.5"),
+        ];
+        let f = FeatureConfig::default();
+        let decimated = SensorChain { rate_hz: Some(10_000.0), ..SensorChain::default() };
+        let sensors = [SensorChain::default(), decimated];
+        let mut shared = Scratch::default();
+        for (i, cfg) in cases.iter().enumerate() {
+            let (model, _) = Model::new(cfg).unwrap();
+            let cols = feature_columns(&model, &f).unwrap();
+            let w = WaveformWindow {
+                signals: vec!["mesh1_force".into()],
+                start_s: 0.03,
+                count: 50,
+                rate_hz: 10_000.0,
+            };
+            let post = Post { sensor: &sensors[i % 2], features: &f, seed: 7 };
+            let fresh = execute(cfg, post, &cols, Some(&w), &|| false, &mut Scratch::default());
+            let reused = execute(cfg, post, &cols, Some(&w), &|| false, &mut shared);
+            let bits = |o: &Outcome| match o {
+                Outcome::Ok { features, waveforms } => (
+                    features.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    waveforms.iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                ),
+                other => panic!("case {i}: {other:?}"),
+            };
+            assert_eq!(bits(&fresh), bits(&reused), "case {i}");
+        }
+        assert_eq!(shared.spare.len(), SPARE_BUFFERS);
+    }
 }
