@@ -287,9 +287,10 @@ pub struct ExactSplit<'m> {
     random_load: Option<(usize, Vec<f64>, f64)>,
     /// Hub torque per gear, summed over meshes, at the latest evaluation \[N m\].
     hub_torque: Vec<f64>,
-    /// Each gear's hub speed at the previous step boundary \[rad/s\] (`None` before the first
-    /// step): the step-mean accelerations of the samples.
-    omega_prev: Option<Vec<f64>>,
+    /// Each gear's hub speed at the previous step boundary \[rad/s\], valid once a step has
+    /// been taken: the step-mean accelerations of the samples.
+    omega_prev: Vec<f64>,
+    omega_prev_valid: bool,
     /// The teeth sampled by the model's signals, with their step-mean bookkeeping.
     probes: Vec<Probe>,
     /// Teeth whose stiffness the scatter moved off their class's.
@@ -651,7 +652,8 @@ impl<'m> ExactSplit<'m> {
             motor_rate: 0.0,
             random_load: None,
             hub_torque: vec![0.0; model.gears.len()],
-            omega_prev: None,
+            omega_prev: vec![0.0; model.gears.len()],
+            omega_prev_valid: false,
             probes: Vec::new(),
             fixes,
             probe_of: vec![None; teeth],
@@ -724,10 +726,11 @@ impl<'m> ExactSplit<'m> {
 
     /// Before a step: the boundary state the step means are taken from.
     fn remember_boundary(&mut self) {
-        let mut omega = self.omega_prev.take().unwrap_or_default();
-        omega.clear();
-        omega.extend(self.gears.iter().map(|g| self.dof(g.chain, g.dof).1));
-        self.omega_prev = Some(omega);
+        for (omega, g) in self.omega_prev.iter_mut().zip(&self.gears) {
+            let ch = &self.chains[g.chain];
+            *omega = ch.x[ch.dofs + g.dof];
+        }
+        self.omega_prev_valid = true;
         for i in 0..self.probes.len() {
             let p = self.probes[i];
             let (_, v) = self.tooth_abs(p.gear, p.tooth);
@@ -1081,22 +1084,21 @@ impl StateView for ExactSplit<'_> {
     /// t = 0 the instantaneous value.
     fn gear_alpha(&self, gear: usize) -> f64 {
         let g = &self.gears[gear];
-        match &self.omega_prev {
-            Some(prev) => (self.dof(g.chain, g.dof).1 - prev[gear]) / self.dt,
-            None => {
-                let ch = &self.chains[g.chain];
-                let row = &ch.acc[g.dof * ch.dim..(g.dof + 1) * ch.dim];
-                let linear: f64 = row.iter().zip(&ch.x).map(|(a, b)| a * b).sum();
-                // The hub torques of the contacts (relief, friction, damper) act here too.
-                let kicks: f64 = self
-                    .hub_torque
-                    .iter()
-                    .zip(&self.gears)
-                    .filter(|(t, other)| **t != 0.0 && other.chain == g.chain)
-                    .map(|(t, other)| t * other.kick[ch.dofs + g.dof])
-                    .sum();
-                linear + kicks
-            }
+        if self.omega_prev_valid {
+            (self.dof(g.chain, g.dof).1 - self.omega_prev[gear]) / self.dt
+        } else {
+            let ch = &self.chains[g.chain];
+            let row = &ch.acc[g.dof * ch.dim..(g.dof + 1) * ch.dim];
+            let linear: f64 = row.iter().zip(&ch.x).map(|(a, b)| a * b).sum();
+            // The hub torques of the contacts (relief, friction, damper) act here too.
+            let kicks: f64 = self
+                .hub_torque
+                .iter()
+                .zip(&self.gears)
+                .filter(|(t, other)| **t != 0.0 && other.chain == g.chain)
+                .map(|(t, other)| t * other.kick[ch.dofs + g.dof])
+                .sum();
+            linear + kicks
         }
     }
 
@@ -1208,7 +1210,7 @@ impl Integrator for ExactSplit<'_> {
         let x = &mut self.chains[c.chain].x;
         x[c.base + 2] += du;
         x[c.base + 3] += dv;
-        self.omega_prev = None;
+        self.omega_prev_valid = false;
         self.probes.iter_mut().for_each(|p| p.valid = false);
         let _ = self.evaluate();
     }
