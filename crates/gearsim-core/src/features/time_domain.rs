@@ -61,78 +61,125 @@ pub fn time_stats(x: &[f64]) -> TimeStats {
     if x.is_empty() {
         return TimeStats::NAN;
     }
-    let n = x.len() as f64;
-    let shift = shift_estimate(x);
-    // One pass over the samples: sums of powers of d = x - shift, where the shift is close to
-    // the mean, so that the moments about the mean follow without cancellation (see the
-    // module doc). Two independent lanes per sum: each sum then lives in one SSE2 register
-    // (eight sums, eight registers); four lanes spilled to the stack and ran at half speed.
-    const LANES: usize = 2;
-    let mut s1 = [0.0f64; LANES];
-    let mut s2 = [0.0f64; LANES];
-    let mut s3 = [0.0f64; LANES];
-    let mut s4 = [0.0f64; LANES];
-    let mut sum_sq = [0.0f64; LANES];
-    let mut sum_abs = [0.0f64; LANES];
-    let mut lo = [f64::INFINITY; LANES];
-    let mut hi = [f64::NEG_INFINITY; LANES];
-    let mut lane = |l: usize, v: f64| {
-        let d = v - shift;
-        let d2 = d * d;
-        s1[l] += d;
-        s2[l] += d2;
-        s3[l] += d2 * d;
-        s4[l] += d2 * d2;
-        sum_sq[l] += v * v;
-        sum_abs[l] += v.abs();
-        // Plain comparisons (not f64::min) compile to vector min/max instructions.
-        lo[l] = if v < lo[l] { v } else { lo[l] };
-        hi[l] = if v > hi[l] { v } else { hi[l] };
-    };
-    let chunks = x.chunks_exact(LANES);
-    let tail = chunks.remainder();
-    for c in chunks {
-        for l in 0..LANES {
-            lane(l, c[l]);
-        }
-    }
-    for (l, &v) in tail.iter().enumerate() {
-        lane(l, v);
-    }
-    let total = |a: [f64; LANES]| a.iter().sum::<f64>() / n;
-    let (r1, r2, r3, r4) = (total(s1), total(s2), total(s3), total(s4));
-    if !(r2.is_finite() && r4.is_finite()) {
-        // A diverged signal (NaN or infinite samples): nothing here is meaningful.
-        return TimeStats::NAN;
-    }
-    let mean = shift + r1;
-    // Central moments from the moments about the shift (binomial expansion).
-    let m2 = (r2 - r1 * r1).max(0.0);
-    let m3 = r3 - 3.0 * r1 * r2 + 2.0 * r1 * r1 * r1;
-    let m4 = r4 - 4.0 * r1 * r3 + 6.0 * r1 * r1 * r2 - 3.0 * r1 * r1 * r1 * r1;
-    let rms = total(sum_sq).sqrt();
-    let mean_abs = total(sum_abs);
-    let min = lo.iter().copied().fold(f64::INFINITY, f64::min);
-    let max = hi.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let peak = min.abs().max(max.abs());
-    let std = m2.sqrt();
-    let degenerate = !(std > DEGENERATE_STD_RATIO * rms);
-    let (skewness, kurtosis) =
-        if degenerate { (f64::NAN, f64::NAN) } else { (m3 / (m2 * std), m4 / (m2 * m2)) };
-    TimeStats {
-        mean,
-        std,
-        rms,
-        peak,
-        peak_to_peak: max - min,
-        crest_factor: ratio(peak, rms),
-        kurtosis,
-        skewness,
-        shape_factor: ratio(rms, mean_abs),
-        impulse_factor: ratio(peak, mean_abs),
-    }
+    let mut sums = MomentSums::new(shift_estimate(x));
+    sums.add(x);
+    sums.finish()
 }
 
+/// Lanes of [`MomentSums`]: sample `g` of a signal goes to lane `g % 2`.
+const LANES: usize = 2;
+
+/// The running sums of [`time_stats`]' single pass, fed one block of the signal after the
+/// other ([`MomentSums::add`]), so that a caller can interleave them with another pass over
+/// the same samples while they are in cache. Each sum has two lanes, sample `g` going to lane
+/// `g % 2` whatever the blocks, so the result never depends on how the signal was cut.
+#[derive(Debug, Clone)]
+pub(crate) struct MomentSums {
+    shift: f64,
+    /// Samples added so far: the parity of the next sample's lane.
+    count: usize,
+    /// Sums of `d`, `d^2`, `d^3`, `d^4` (`d = x - shift`), `x^2` and `|x|`, per lane.
+    sums: [[f64; LANES]; 6],
+    lo: [f64; LANES],
+    hi: [f64; LANES],
+}
+
+impl MomentSums {
+    /// Empty sums about `shift`, which must be within a few standard deviations of the mean
+    /// (see the module doc).
+    pub(crate) fn new(shift: f64) -> Self {
+        Self {
+            shift,
+            count: 0,
+            sums: [[0.0; LANES]; 6],
+            lo: [f64::INFINITY; LANES],
+            hi: [f64::NEG_INFINITY; LANES],
+        }
+    }
+
+    /// Adds the next samples of the signal. Not inlined: the sums then leave the loop through
+    /// memory, lane beside lane, and the optimiser packs each sum's two lanes into one SSE2
+    /// register. Inlined into `finish`, it paired the lanes of different sums instead (as the
+    /// final reductions do), which took half as many samples per cycle.
+    #[inline(never)]
+    pub(crate) fn add(&mut self, x: &[f64]) {
+        let (shift, added) = (self.shift, x.len());
+        let Self { sums: [s1, s2, s3, s4, sum_sq, sum_abs], lo, hi, .. } = self;
+        let mut lane = |l: usize, v: f64| {
+            let d = v - shift;
+            let d2 = d * d;
+            s1[l] += d;
+            s2[l] += d2;
+            s3[l] += d2 * d;
+            s4[l] += d2 * d2;
+            sum_sq[l] += v * v;
+            sum_abs[l] += v.abs();
+            // Plain comparisons (not f64::min) compile to vector min/max instructions.
+            lo[l] = if v < lo[l] { v } else { lo[l] };
+            hi[l] = if v > hi[l] { v } else { hi[l] };
+        };
+        let mut x = x;
+        if self.count % LANES == 1
+            && let Some((&v, rest)) = x.split_first()
+        {
+            lane(1, v);
+            x = rest;
+        }
+        let chunks = x.chunks_exact(LANES);
+        let tail = chunks.remainder();
+        for c in chunks {
+            for l in 0..LANES {
+                lane(l, c[l]);
+            }
+        }
+        for (l, &v) in tail.iter().enumerate() {
+            lane(l, v);
+        }
+        self.count += added;
+    }
+
+    /// The statistics of the samples added (NaN everywhere for none).
+    pub(crate) fn finish(&self) -> TimeStats {
+        if self.count == 0 {
+            return TimeStats::NAN;
+        }
+        let n = self.count as f64;
+        let shift = self.shift;
+        let [s1, s2, s3, s4, sum_sq, sum_abs] = self.sums;
+        let total = |a: [f64; LANES]| a.iter().sum::<f64>() / n;
+        let (r1, r2, r3, r4) = (total(s1), total(s2), total(s3), total(s4));
+        if !(r2.is_finite() && r4.is_finite()) {
+            // A diverged signal (NaN or infinite samples): nothing here is meaningful.
+            return TimeStats::NAN;
+        }
+        let mean = shift + r1;
+        // Central moments from the moments about the shift (binomial expansion).
+        let m2 = (r2 - r1 * r1).max(0.0);
+        let m3 = r3 - 3.0 * r1 * r2 + 2.0 * r1 * r1 * r1;
+        let m4 = r4 - 4.0 * r1 * r3 + 6.0 * r1 * r1 * r2 - 3.0 * r1 * r1 * r1 * r1;
+        let rms = total(sum_sq).sqrt();
+        let mean_abs = total(sum_abs);
+        let min = self.lo.iter().copied().fold(f64::INFINITY, f64::min);
+        let max = self.hi.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let peak = min.abs().max(max.abs());
+        let std = m2.sqrt();
+        let degenerate = !(std > DEGENERATE_STD_RATIO * rms);
+        let (skewness, kurtosis) =
+            if degenerate { (f64::NAN, f64::NAN) } else { (m3 / (m2 * std), m4 / (m2 * m2)) };
+        TimeStats {
+            mean,
+            std,
+            rms,
+            peak,
+            peak_to_peak: max - min,
+            crest_factor: ratio(peak, rms),
+            kurtosis,
+            skewness,
+            shape_factor: ratio(rms, mean_abs),
+            impulse_factor: ratio(peak, mean_abs),
+        }
+    }
+}
 /// A cheap estimate of the mean: the mean of at most ~4096 evenly strided samples. Any value
 /// within a few standard deviations of the mean serves as the shift of [`time_stats`].
 fn shift_estimate(x: &[f64]) -> f64 {
