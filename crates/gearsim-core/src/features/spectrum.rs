@@ -369,8 +369,46 @@ pub fn find_peaks(
     if a.len() < 4 {
         return;
     }
+    let sep_bins = (min_separation_hz / spec.df_hz).max(3.0);
+    let count = count.min(64);
+    // Highest first, ties by bin, so the order is total and the result deterministic.
+    let order = |x: &usize, y: &usize| a[*y].total_cmp(&a[*x]).then(x.cmp(y));
+    // The greedy pass only ever looks at the highest candidates: a pool of them is enough
+    // unless separation rejects too many of it (then the pool widens, below).
+    let pool = (8 * count).max(32);
+    // The pool in one pass over the bins: local maxima that beat the pool's worst so far
+    // are kept, and the buffer is cut back to the best `pool` whenever it doubles. After the
+    // first cuts almost no bin beats that threshold, so the test is predictable, unlike the
+    // local-maximum test alone (a coin toss in noise).
+    let mut worst: Option<usize> = None;
+    let mut cut = false;
+    for k in 2..a.len() - 1 {
+        // `!(a < b)` lets NaN and ties through to the exact test.
+        let beats = worst.is_none_or(|w| !(a[k] < a[w]) && order(&k, &w).is_lt());
+        if beats && a[k] > a[k - 1] && a[k] >= a[k + 1] {
+            candidates.push(k);
+            if candidates.len() == 2 * pool {
+                candidates.select_nth_unstable_by(pool - 1, order);
+                candidates.truncate(pool);
+                worst = Some(candidates[pool - 1]);
+                cut = true;
+            }
+        }
+    }
+    // Every local maximum is in the buffer unless it was ever cut back.
+    let all = !cut && candidates.len() <= pool;
+    if !all && candidates.len() > pool {
+        candidates.select_nth_unstable_by(pool - 1, order);
+        candidates.truncate(pool);
+    }
+    candidates.sort_unstable_by(order);
+    if greedy(spec, candidates, count, sep_bins, out) || all {
+        return;
+    }
+    // Separation rejected too many of the pool: all local maxima, and a wider pool.
     // Branch-free collection: every bin is written, the length advances only at a local
     // maximum (in noise that test is a coin toss, which a branch would mispredict).
+    candidates.clear();
     candidates.resize(a.len(), 0);
     let mut found = 0;
     for (k, w) in a.windows(3).enumerate().skip(1) {
@@ -378,14 +416,7 @@ pub fn find_peaks(
         found += usize::from((w[1] > w[0]) & (w[1] >= w[2]));
     }
     candidates.truncate(found);
-    let sep_bins = (min_separation_hz / spec.df_hz).max(3.0);
-    let count = count.min(64);
-    // Highest first, ties by bin, so the order is total and the result deterministic.
-    let order = |x: &usize, y: &usize| a[*y].total_cmp(&a[*x]).then(x.cmp(y));
-    // The greedy pass only ever looks at the highest candidates: select a pool of them in
-    // linear time (a noisy spectrum has a local maximum every third bin), and widen the pool
-    // only if separation rejected too many of it.
-    let mut pool = (8 * count).max(32);
+    let mut pool = 4 * pool;
     loop {
         let all = pool >= candidates.len();
         let top = if all {
@@ -395,22 +426,34 @@ pub fn find_peaks(
             &mut candidates[..pool]
         };
         top.sort_unstable_by(order);
-        out.clear();
-        for &k in top.iter() {
-            if out.len() == count {
-                break;
-            }
-            if out.iter().any(|p| (k as f64 - p.bin as f64).abs() < sep_bins) {
-                continue;
-            }
-            let (freq_hz, amplitude) = interpolate_peak(spec, k);
-            out.push(Peak { freq_hz, amplitude, bin: k });
-        }
-        if out.len() == count || all {
+        if greedy(spec, top, count, sep_bins, out) || all {
             return;
         }
         pool *= 4;
     }
+}
+
+/// The greedy pass of [`find_peaks`] over candidates sorted highest first: takes each that
+/// is at least `sep_bins` from those taken, until `count`. `true` when it found `count`.
+fn greedy(
+    spec: &Spectrum,
+    sorted: &[usize],
+    count: usize,
+    sep_bins: f64,
+    out: &mut Vec<Peak>,
+) -> bool {
+    out.clear();
+    for &k in sorted {
+        if out.len() == count {
+            break;
+        }
+        if out.iter().any(|p| (k as f64 - p.bin as f64).abs() < sep_bins) {
+            continue;
+        }
+        let (freq_hz, amplitude) = interpolate_peak(spec, k);
+        out.push(Peak { freq_hz, amplitude, bin: k });
+    }
+    out.len() == count
 }
 
 /// Spectral centroid `sum(f_k a_k) / sum(a_k)` over bins 1.. (DC excluded) \[Hz\]; NaN for a
@@ -595,6 +638,56 @@ mod tests {
         an.amplitude_spectrum(&s, fs, WindowKind::Hann, None, 0.5, &mut spec).unwrap();
         assert!((band_power(&spec, 1200.0, 1300.0) / 4.5 - 1.0).abs() < 1e-3);
         assert!((amplitude_near(&spec, 1234.0, 2.0) / 3.0 - 1.0).abs() < 0.005);
+    }
+
+    #[test]
+    fn features_spectrum_find_peaks_pool_matches_sorting_every_maximum() {
+        // The one-pass pool of find_peaks must pick what sorting every local maximum picks:
+        // on a rising spectrum (the pool is cut back again and again), with ties (quantised
+        // amplitudes: order by bin), and when the separation rejects most of the pool (the
+        // widening path).
+        let mut g = GaussianRng::new(3);
+        let (mut cand, mut peaks) = (Vec::new(), Vec::new());
+        for &(n, sep_hz, count, rising, step) in &[
+            (5000usize, 0.0, 5usize, 0.0, 0.0),
+            (5000, 0.0, 5, 1e-3, 0.0),
+            (5000, 200.0, 20, 1e-3, 0.0),
+            (20_000, 1000.0, 64, 0.0, 0.25),
+            (20_000, 3.0, 64, 1e-4, 0.5),
+            (300, 0.0, 64, 0.0, 0.0),
+        ] {
+            let amplitude: Vec<f64> = (0..n)
+                .map(|k| {
+                    let v = g.next_gaussian().abs() + rising * k as f64;
+                    if step > 0.0 { (v / step).round() * step } else { v }
+                })
+                .collect();
+            let spec = Spectrum {
+                amplitude,
+                df_hz: 1.0,
+                sample_rate_hz: 2.0 * (n - 1) as f64,
+                window: WindowKind::Hann,
+                enbw_bins: 1.5,
+                segments: 1,
+                segment_len: 2 * (n - 1),
+            };
+            find_peaks(&spec, count, sep_hz, &mut cand, &mut peaks);
+            let a = &spec.amplitude;
+            let mut all: Vec<usize> =
+                (2..n - 1).filter(|&k| a[k] > a[k - 1] && a[k] >= a[k + 1]).collect();
+            all.sort_by(|x, y| a[*y].total_cmp(&a[*x]).then(x.cmp(y)));
+            let sep_bins = sep_hz.max(3.0);
+            let mut want: Vec<usize> = Vec::new();
+            for k in all {
+                if want.len() < count
+                    && want.iter().all(|&b| (k as f64 - b as f64).abs() >= sep_bins)
+                {
+                    want.push(k);
+                }
+            }
+            let got: Vec<usize> = peaks.iter().map(|p| p.bin).collect();
+            assert_eq!(got, want, "n {n} sep {sep_hz} count {count}");
+        }
     }
 
     #[test]
