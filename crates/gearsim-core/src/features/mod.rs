@@ -36,6 +36,7 @@ pub use gear::{AngleGrid, ConditionIndicators, MeshLines, OrderAnalyzer, OrderSe
 pub use sensor::{Resampler, add_noise, angle_from_pulses, resample, tacho_pulses};
 pub use settings::{Band, DEFAULT_SIGNALS, FeatureSettings, TsaReference};
 pub use spectrum::{Peak, Spectrum, SpectrumAnalyzer, WindowKind, find_peaks};
+use time_domain::MomentSums;
 pub use time_domain::{TimeStats, time_stats};
 
 /// Why features could not be computed. Settings errors name the field (dotted path inside the
@@ -402,9 +403,20 @@ impl FeatureExtractor {
             }
             let x = &sig.samples[start..start + len];
             let rec = &mut records[slot];
-            let t = time_stats(x);
+            // The time-domain statistics ride on the spectrum's windowing pass, which reads
+            // the signal from memory once for both.
+            let mut sums = MomentSums::about_estimated_mean(x);
+            spectrum.amplitude_spectrum_visiting(
+                x,
+                fs,
+                s.window,
+                s.welch_segment,
+                s.welch_overlap,
+                spec,
+                &mut |block| sums.add(block),
+            )?;
+            let t = sums.finish();
             rec.time = Some(t);
-            spectrum.amplitude_spectrum(x, fs, s.window, s.welch_segment, s.welch_overlap, spec)?;
             find_peaks(spec, s.peaks, s.peak_min_separation_hz, peak_candidates, &mut rec.peaks);
             rec.centroid_hz = spectrum::spectral_centroid(spec);
             rec.bands.clear();

@@ -222,25 +222,56 @@ impl SpectrumAnalyzer {
         }
     }
 
-    /// Copies `seg` into the FFT input, windowed, and returns its mean. The mean is removed
-    /// after the FFT instead ([`Self::remove_mean`]), saving a pass over the samples.
-    fn window_segment(&mut self, seg: &[f64]) -> f64 {
-        let mut sum = [0.0f64; 4];
-        let (ic, sc, wc) =
-            (self.input.chunks_exact_mut(4), seg.chunks_exact(4), self.window.chunks_exact(4));
-        let tail = sc.remainder().len();
-        for ((i, s), w) in ic.zip(sc).zip(wc) {
-            for l in 0..4 {
-                sum[l] += s[l];
-                i[l] = s[l] * w[l];
+    /// Copies the segment of `x` that starts at `start` into the FFT input, windowed, and
+    /// returns its mean. The mean is removed after the FFT instead ([`Self::remove_mean`]),
+    /// saving a pass over the samples.
+    ///
+    /// `visit` is handed the samples of `x` from `*visited` to the segment's end, in order, a
+    /// block at a time right after the block is windowed; `*visited` advances. A caller's own
+    /// pass over the signal ([`Self::amplitude_spectrum_visiting`]) then reads it from cache:
+    /// this windowing loop does little work per sample, so it keeps many cache misses in
+    /// flight, which a loop with more arithmetic per sample does not.
+    fn window_segment(
+        &mut self,
+        x: &[f64],
+        start: usize,
+        visited: &mut usize,
+        visit: &mut dyn FnMut(&[f64]),
+    ) -> f64 {
+        // Blocks of 64 KiB per array: signal, window and input block stay in L2 cache.
+        const BLOCK: usize = 8192;
+        let mut visit_to = |end: usize| {
+            if *visited < end {
+                visit(&x[*visited..end]);
+                *visited = end;
             }
+        };
+        visit_to(start);
+        let n = self.window.len();
+        let seg = &x[start..start + n];
+        let body = n - n % 4;
+        let mut sum = [0.0f64; 4];
+        for b0 in (0..body).step_by(BLOCK) {
+            let b1 = (b0 + BLOCK).min(body);
+            let (ic, sc, wc) = (
+                self.input[b0..b1].chunks_exact_mut(4),
+                seg[b0..b1].chunks_exact(4),
+                self.window[b0..b1].chunks_exact(4),
+            );
+            for ((i, s), w) in ic.zip(sc).zip(wc) {
+                for l in 0..4 {
+                    sum[l] += s[l];
+                    i[l] = s[l] * w[l];
+                }
+            }
+            visit_to(start + b1);
         }
-        let n = seg.len();
         let mut total = (sum[0] + sum[1]) + (sum[2] + sum[3]);
-        for k in n - tail..n {
+        for k in body..n {
             total += seg[k];
             self.input[k] = seg[k] * self.window[k];
         }
+        visit_to(start + n);
         total / n as f64
     }
 
@@ -274,6 +305,22 @@ impl SpectrumAnalyzer {
         overlap: f64,
         out: &mut Spectrum,
     ) -> Result<(), FeatureError> {
+        self.amplitude_spectrum_visiting(x, fs_hz, window, segment, overlap, out, &mut |_| {})
+    }
+
+    /// [`Self::amplitude_spectrum`], handing every sample of `x` to `visit` once, in order, a
+    /// block at a time while the block is in cache from windowing it (nothing on an error):
+    /// the caller's statistics of the signal then cost no second read of it from memory.
+    pub(crate) fn amplitude_spectrum_visiting(
+        &mut self,
+        x: &[f64],
+        fs_hz: f64,
+        window: WindowKind,
+        segment: Option<usize>,
+        overlap: f64,
+        out: &mut Spectrum,
+        visit: &mut dyn FnMut(&[f64]),
+    ) -> Result<(), FeatureError> {
         let (len, hop, count) = match segment {
             None => (smooth_len_at_most(x.len()), 1, 1),
             Some(l) => {
@@ -299,9 +346,10 @@ impl SpectrumAnalyzer {
         let first = if segment.is_none() { x.len() - len } else { 0 };
         let plan = self.plan.clone().expect("plan prepared");
         out.amplitude.clear();
+        let mut visited = 0;
         if count == 1 {
             // One segment: amplitudes straight from the FFT output, no power buffer.
-            let mean = self.window_segment(&x[first..first + len]);
+            let mean = self.window_segment(x, first, &mut visited, visit);
             plan.process_with_scratch(&mut self.input, &mut self.output, &mut self.scratch)
                 .expect("buffer sizes come from the plan");
             self.remove_mean(mean);
@@ -310,7 +358,7 @@ impl SpectrumAnalyzer {
             self.power.clear();
             self.power.resize(bins, 0.0);
             for s in 0..count {
-                let mean = self.window_segment(&x[first + s * hop..first + s * hop + len]);
+                let mean = self.window_segment(x, first + s * hop, &mut visited, visit);
                 plan.process_with_scratch(&mut self.input, &mut self.output, &mut self.scratch)
                     .expect("buffer sizes come from the plan");
                 self.remove_mean(mean);
@@ -320,6 +368,9 @@ impl SpectrumAnalyzer {
             }
             let inv_count = 1.0 / count as f64;
             out.amplitude.extend(self.power.iter().map(|p| (p * inv_count).sqrt() * scale));
+        }
+        if visited < x.len() {
+            visit(&x[visited..]);
         }
         out.amplitude[0] *= 0.5;
         if len.is_multiple_of(2) {

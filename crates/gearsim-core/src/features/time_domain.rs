@@ -61,7 +61,7 @@ pub fn time_stats(x: &[f64]) -> TimeStats {
     if x.is_empty() {
         return TimeStats::NAN;
     }
-    let mut sums = MomentSums::new(shift_estimate(x));
+    let mut sums = MomentSums::about_estimated_mean(x);
     sums.add(x);
     sums.finish()
 }
@@ -85,11 +85,11 @@ pub(crate) struct MomentSums {
 }
 
 impl MomentSums {
-    /// Empty sums about `shift`, which must be within a few standard deviations of the mean
-    /// (see the module doc).
-    pub(crate) fn new(shift: f64) -> Self {
+    /// Empty sums for the signal `x`, about an estimate of its mean (see the module doc);
+    /// `x` is then added, in one or more blocks.
+    pub(crate) fn about_estimated_mean(x: &[f64]) -> Self {
         Self {
-            shift,
+            shift: shift_estimate(x),
             count: 0,
             sums: [[0.0; LANES]; 6],
             lo: [f64::INFINITY; LANES],
