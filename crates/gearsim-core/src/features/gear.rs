@@ -188,7 +188,13 @@ pub fn build_angle_grid(
     grid.revolutions = 0;
     let n = angle_rad.len();
     grid.signal_len = n;
-    if n < 4 || samples_per_rev < 2 || angle_rad.iter().any(|a| !a.is_finite()) {
+    let all_finite = |a: &[f64]| a.iter().fold(true, |all, v| all & v.is_finite());
+    // The samples that size the grid must be finite here; the rest is checked as the grid is
+    // built (below).
+    if n < 4
+        || samples_per_rev < 2
+        || !all_finite(&[angle_rad[0], angle_rad[1], angle_rad[n - 2], angle_rad[n - 1]])
+    {
         return false;
     }
     let sign = if angle_rad[n - 1] >= angle_rad[0] { 1.0 } else { -1.0 };
@@ -209,9 +215,20 @@ pub fn build_angle_grid(
     let total = revs * samples_per_rev;
     grid.positions.reserve(total);
     let step = two_pi / samples_per_rev as f64;
+    // The angle is checked to be finite a block ahead of the search, which then reads it
+    // from cache: that check streams through memory with many misses in flight, the search
+    // (a few dozen instructions per point) with few. A non-finite angle anywhere discards
+    // the grid at the end.
+    const BLOCK: usize = 4096;
+    let (mut checked, mut finite) = (0, true);
     let mut i = 1usize;
     for t in 0..total {
         let target = start + step * t as f64;
+        if i + 2 >= checked {
+            let end = (checked + BLOCK).min(n);
+            finite &= all_finite(&angle_rad[checked..end]);
+            checked = end;
+        }
         // Advance to the first crossing of the target; also correct for an angle that
         // briefly runs backwards (backlash rattle), where it takes the first crossing.
         while i + 2 < n && theta(i + 1) < target {
@@ -220,6 +237,10 @@ pub fn build_angle_grid(
         let (a0, a1) = (theta(i), theta(i + 1));
         let f = if a1 > a0 { ((target - a0) / (a1 - a0)).clamp(0.0, 1.0) } else { 0.0 };
         grid.positions.push(i as f64 + f);
+    }
+    if !(finite && all_finite(&angle_rad[checked..])) {
+        grid.positions.clear();
+        return false;
     }
     grid.revolutions = revs;
     true
@@ -613,6 +634,29 @@ mod tests {
             .map(|j| (out[j] - pattern(2.0 * PI * j as f64 / m as f64)).abs())
             .fold(0.0, f64::max);
         assert!(worst < 2e-3, "clean TSA error {worst}");
+    }
+
+    #[test]
+    fn features_gear_non_finite_angle_anywhere_gives_no_grid() {
+        // The finiteness check runs a block ahead of the grid search: a NaN or infinity in
+        // any block, the last included, must still leave no grid.
+        let angle = ripple_angle(50_000, 20_000.0, 25.0);
+        let mut grid = AngleGrid::default();
+        assert!(build_angle_grid(&angle, 1024, None, &mut grid));
+        let full = grid.positions.clone();
+        for (at, bad) in [
+            (2, f64::NAN),
+            (20_000, f64::INFINITY),
+            (49_998, f64::NAN),
+            (49_999, f64::NEG_INFINITY),
+        ] {
+            let mut a = angle.clone();
+            a[at] = bad;
+            assert!(!build_angle_grid(&a, 1024, None, &mut grid), "sample {at}");
+            assert!(grid.positions.is_empty() && grid.revolutions == 0);
+        }
+        assert!(build_angle_grid(&angle, 1024, None, &mut grid));
+        assert_eq!(grid.positions, full);
     }
 
     /// A gear signal in the TSA domain: mesh harmonics of a 30-tooth gear with a slight
