@@ -340,7 +340,7 @@ pub fn simulate_case(cfg: &ModelConfig, cancel: &dyn Fn() -> bool) -> Result<Sim
 
 /// [`simulate_case`] into `signals`, the buffer of an earlier case, whose allocations it
 /// reuses: a 5 s case at 100 kHz holds 84 MB of samples, and a fresh buffer has every page
-/// faulted in and zeroed by the kernel again (a tenth of the case's time).
+/// faulted in and zeroed by the kernel again (about 5 % of the case's time).
 pub fn simulate_case_into(
     cfg: &ModelConfig,
     cancel: &dyn Fn() -> bool,

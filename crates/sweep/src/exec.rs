@@ -114,7 +114,7 @@ pub enum Outcome {
 /// buffers), built on first use, the feature keys already checked against the dataset's
 /// columns (so a case costs a key comparison, not a rebuild of every column name), and the
 /// sample buffers of the last case (its signals and its sensor record: reused, their pages
-/// are not faulted in again, a tenth of a 5 s case at 100 kHz).
+/// are not faulted in again: about 5 % of a 5 s case at 100 kHz).
 #[derive(Debug, Default)]
 pub struct Scratch {
     post: Option<PostProcessor>,

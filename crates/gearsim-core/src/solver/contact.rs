@@ -146,8 +146,8 @@ impl MeshPosition {
     }
 
     /// [`Self::new`], with the teeth of the zone's first pair stepped from `previous`, this
-    /// mesh's position at an earlier evaluation, when the zone moved by at most a pair: the
-    /// two 64-bit divisions of [`tooth_of`] (tens of cycles each) took a tenth of a step.
+    /// mesh's position at an earlier evaluation, when the zone moved by at most a pair: no
+    /// 64-bit division of [`tooth_of`] (tens of cycles each) in every evaluation.
     #[inline]
     pub fn following(
         model: &Model,
