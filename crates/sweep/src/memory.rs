@@ -7,7 +7,9 @@
 //! column), the sensor record (the featurised signals, the tachometers and the waveform
 //! signals from t = 0 at the sensor rate), the feature extractor's scratch over the steady
 //! window of one signal at a time, and the waveform window. It is an estimate of the dominant terms (the solver's own state is
-//! small beside them), not a bound.
+//! small beside them), not a bound. A worker keeps its last case's two sample buffers for the
+//! next (`exec::Scratch`) and writes into them, so it never holds more than its largest case
+//! needs.
 
 use gearsim_core::acquisition::SensorChain;
 use gearsim_core::features::FeatureSettings;
