@@ -59,7 +59,8 @@ pub struct Simulated {
     pub model: Model,
     /// Validation warnings, then the run's own.
     pub warnings: Vec<Warning>,
-    /// Every signal, every sample from t = 0.
+    /// The recorded signals (every one unless the simulation was told to [`Keep`] fewer),
+    /// every sample from t = 0.
     pub signals: SignalBuffer,
     /// Solver counters.
     pub stats: RunStats,
@@ -102,7 +103,15 @@ impl PostProcessor {
         mut record: SignalBuffer,
     ) -> Result<(SignalBuffer, Vec<f64>), FeatureError> {
         let model = &sim.model;
-        let which = recorded_signals(model, self.extractor.settings(), extra);
+        // Indices into the simulation's record, which may hold fewer signals than the model.
+        let which = recorded_signals(model, self.extractor.settings(), extra)
+            .into_iter()
+            .map(|i| {
+                let name = &model.signals[i].name;
+                let raw = sim.signals.signals.iter().position(|s| s.name == *name);
+                raw.ok_or_else(|| FeatureError::NotRecorded { name: name.clone() })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         let fs = 1.0 / model.sample_interval_s();
         let steady = model.config.sim.steady_start_s;
         let timing = self.front_end.record(&sim.signals, fs, &which, steady, seed, &mut record)?;
@@ -263,19 +272,14 @@ fn reference_angles<'a>(
     from: usize,
     reference: TsaReference,
 ) -> Result<Vec<Option<Cow<'a, [f64]>>>, FeatureError> {
-    let use_tacho = match reference {
-        TsaReference::Angle => false,
-        TsaReference::Auto => !model.tachos.is_empty(),
-        TsaReference::Tacho if model.tachos.is_empty() => {
-            return Err(FeatureError::range(
-                "tsa_reference",
-                "tacho",
-                "`auto` or `angle` for a model without `[[tachos]]`",
-            ));
-        }
-        TsaReference::Tacho => true,
-    };
-    if !use_tacho {
+    if reference == TsaReference::Tacho && model.tachos.is_empty() {
+        return Err(FeatureError::range(
+            "tsa_reference",
+            "tacho",
+            "`auto` or `angle` for a model without `[[tachos]]`",
+        ));
+    }
+    if uses_hub_angles(model, reference) {
         let Some((raw, timing)) = raw else {
             return Err(FeatureError::range(
                 "tsa_reference",
@@ -315,6 +319,68 @@ fn reference_angles<'a>(
         .collect())
 }
 
+/// What a case's simulation records ([`solver::Recording`]).
+#[derive(Debug, Clone, Copy)]
+pub enum Keep<'a> {
+    /// Every signal and the power balance (`gearsim simulate`, the reports).
+    Everything,
+    /// Only what post-processing with each of `features` reads (see [`needed_signals`]) and
+    /// the signals named in `extra`; no power balance. A sweep's case: a 5 s case at 100 kHz
+    /// holds 4 MB per signal, and the ledger is about 8 % of a steady step.
+    ForFeatures {
+        /// The feature settings the simulation serves (a sweep's post-processing variants).
+        features: &'a [&'a FeatureSettings],
+        /// Signals kept besides (a sweep's waveforms).
+        extra: &'a [String],
+    },
+}
+
+impl Keep<'_> {
+    /// The recording of `model` this asks for.
+    pub fn recording(&self, model: &Model) -> solver::Recording {
+        match *self {
+            Keep::Everything => solver::Recording::everything(model),
+            Keep::ForFeatures { features, extra } => {
+                let mut keep = vec![false; model.signals.len()];
+                for settings in features {
+                    for i in needed_signals(model, settings, extra) {
+                        keep[i] = true;
+                    }
+                }
+                let signals = (0..keep.len()).filter(|&i| keep[i]).collect();
+                solver::Recording { signals, power_balance: false }
+            }
+        }
+    }
+}
+
+/// The solver signals post-processing with `features` reads, in model order: those the
+/// sensor records ([`recorded_signals`], with `extra`) and, when the TSA takes its angle
+/// reference from the simulation, every gear's hub angle.
+pub fn needed_signals(model: &Model, features: &FeatureSettings, extra: &[String]) -> Vec<usize> {
+    let mut which = recorded_signals(model, features, extra);
+    if uses_hub_angles(model, features.tsa_reference) {
+        for g in &model.gears {
+            if let Some(i) = model.signal_index(&format!("{}_phi", g.name)) {
+                which.push(i);
+            }
+        }
+        which.sort_unstable();
+        which.dedup();
+    }
+    which
+}
+
+/// Whether the TSA `reference` of `model` is the simulated hub angle read by an ideal
+/// encoder (else the recorded tachometer pulses).
+fn uses_hub_angles(model: &Model, reference: TsaReference) -> bool {
+    match reference {
+        TsaReference::Angle => true,
+        TsaReference::Auto => model.tachos.is_empty(),
+        TsaReference::Tacho => false,
+    }
+}
+
 /// An observer that keeps every sample and asks `cancel` whether to stop.
 struct Collect<'a> {
     buf: SignalBuffer,
@@ -334,21 +400,24 @@ impl Observer for Collect<'_> {
 }
 
 /// Simulates one case. `cancel` is polled at every output sample (time limits, Ctrl-C).
+/// Every signal is recorded.
 pub fn simulate_case(cfg: &ModelConfig, cancel: &dyn Fn() -> bool) -> Result<Simulated, CaseError> {
-    simulate_case_into(cfg, cancel, SignalBuffer::default())
+    simulate_case_into(cfg, cancel, SignalBuffer::default(), Keep::Everything)
 }
 
-/// [`simulate_case`] into `signals`, the buffer of an earlier case, whose allocations it
-/// reuses: a 5 s case at 100 kHz holds 84 MB of samples, and a fresh buffer has every page
-/// faulted in and zeroed by the kernel again (about 5 % of the case's time).
+/// [`simulate_case`] recording what `keep` asks for, into `signals`, the buffer of an
+/// earlier case, whose allocations it reuses: a 5 s case at 100 kHz holds 84 MB of samples
+/// (every signal), and a fresh buffer has every page faulted in and zeroed by the kernel again
+/// (about 5 % of the case's time).
 pub fn simulate_case_into(
     cfg: &ModelConfig,
     cancel: &dyn Fn() -> bool,
     signals: SignalBuffer,
+    keep: Keep<'_>,
 ) -> Result<Simulated, CaseError> {
     let (model, mut warnings) = crate::validate(cfg)?;
     let mut obs = Collect { buf: signals, cancel };
-    let stats = solver::simulate(&model, &mut obs)?;
+    let stats = solver::simulate_recording(&model, &mut obs, &keep.recording(&model))?;
     warnings.extend(stats.warnings.iter().cloned());
     Ok(Simulated { model, warnings, signals: obs.buf, stats })
 }
@@ -407,6 +476,60 @@ mod tests {
         assert_eq!(feature_key(&Model::new(&other).unwrap().0, &extractor), key);
         other.meshes.pop();
         assert_ne!(feature_key(&Model::new(&other).unwrap().0, &extractor), key);
+    }
+
+    /// Recording only what the features read changes none of what is recorded: the kept
+    /// columns and the features equal the full run's to the bit, with the hub angles kept for
+    /// the paper's angle reference and the housing driven for the rig's accelerometers.
+    #[test]
+    fn a_recording_for_the_features_gives_their_values_to_the_bit() {
+        let (paper, rig) = (presets::paper(), presets::rig());
+        let cases = [
+            (paper, vec!["gear*_alpha", "mesh1_force"], "motor_omega", true),
+            (rig, vec!["housing_accel_top"], "mesh2_te", false),
+        ];
+        for (mut cfg, signals, extra, angle_reference) in cases {
+            cfg.sim.t_end_s = 0.25;
+            cfg.sim.steady_start_s = 0.1;
+            cfg.sim.output_rate_hz = 20_000.0;
+            let settings = FeatureSettings {
+                signals: signals.iter().map(|s| s.to_string()).collect(),
+                ..Default::default()
+            };
+            let extra = [extra.to_string()];
+            let full = simulate_case(&cfg, &|| false).unwrap();
+            let keep = Keep::ForFeatures { features: &[&settings], extra: &extra };
+            let kept = simulate_case_into(&cfg, &|| false, SignalBuffer::default(), keep).unwrap();
+            let model = &full.model;
+            let expected: Vec<&str> = (model.signals.iter().map(|s| s.name.as_str()))
+                .filter(|n| {
+                    settings.selects(n)
+                        || n.starts_with("tacho_")
+                        || *n == extra[0]
+                        || (angle_reference && n.ends_with("_phi"))
+                })
+                .collect();
+            let names: Vec<&str> = kept.signals.signals.iter().map(|s| s.name.as_str()).collect();
+            assert_eq!(names, expected);
+            assert!(names.len() < model.signals.len(), "{names:?}");
+            assert!(full.stats.power.is_some() && kept.stats.power.is_none());
+            let bits = |c: &[f64]| c.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            for name in names {
+                let (a, b) = (full.signals.get(name).unwrap(), kept.signals.get(name).unwrap());
+                assert_eq!(bits(a), bits(b), "{name}");
+            }
+            assert_eq!(full.signals.t_s, kept.signals.t_s);
+            let mut post = PostProcessor::new(SensorChain::default(), settings.clone()).unwrap();
+            let (_, from_full) = post.process(&full, 3, &extra).unwrap();
+            let (record, from_kept) = post.process(&kept, 3, &extra).unwrap();
+            assert_eq!(bits(&from_full), bits(&from_kept));
+            assert!(record.get(&extra[0]).is_some());
+            // Settings that read a signal the simulation did not keep fail and name it.
+            let other = FeatureSettings { signals: vec!["motor_torque".into()], ..settings };
+            let mut post = PostProcessor::new(SensorChain::default(), other).unwrap();
+            let err = post.process(&kept, 3, &[]).unwrap_err();
+            assert_eq!(err, FeatureError::NotRecorded { name: "motor_torque".into() });
+        }
     }
 
     #[test]

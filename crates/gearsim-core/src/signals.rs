@@ -3,7 +3,8 @@
 
 use crate::model::SignalSpec;
 
-/// Receives output samples. `values` follows the order of [`crate::Model::signals`].
+/// Receives output samples. `values` follows the order of the signals given to
+/// [`Observer::start`]: [`crate::Model::signals`], or those a [`crate::solver::Recording`] keeps.
 pub trait Observer {
     /// Called once before the first sample with the signal list and the number of samples.
     fn start(&mut self, _signals: &[SignalSpec], _samples: usize) {}

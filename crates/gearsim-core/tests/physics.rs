@@ -91,7 +91,8 @@ fn contact_pushes_and_never_pulls_during_start_up() {
     cfg.sim.steady_start_s = 0.0;
     let (model, _) = Model::new(&cfg).unwrap();
     let mut integ = solver::integrator(&model);
-    let mut row = vec![0.0; model.signals.len()];
+    let every = solver::Recording::everything(&model).signals;
+    let mut row = vec![0.0; every.len()];
     let (f1, te1, w2) = (
         model.signal_index("mesh1_force").unwrap(),
         model.signal_index("mesh1_te").unwrap(),
@@ -101,7 +102,7 @@ fn contact_pushes_and_never_pulls_during_start_up() {
     let mut min_w2_gain = f64::INFINITY;
     for k in 0..model.steps {
         integ.step().unwrap();
-        integ.write_sample(&mut row).unwrap();
+        integ.write_sample(&every, &mut row).unwrap();
         impulse += row[f1] * model.dt_s();
         te_sum += row[te1];
         n += 1;

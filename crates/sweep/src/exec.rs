@@ -9,8 +9,8 @@
 
 use gearsim_core::acquisition::SensorChain;
 use gearsim_core::case::{
-    CaseError, FeatureKey, PostProcessor, Simulated, feature_columns as case_columns, feature_key,
-    simulate_case_into,
+    CaseError, FeatureKey, Keep, PostProcessor, Simulated, feature_columns as case_columns,
+    feature_key, simulate_case_into,
 };
 use gearsim_core::features::{FeatureError, FeatureExtractor, FeatureSettings};
 use gearsim_core::model::Model;
@@ -140,11 +140,12 @@ pub struct Post<'a> {
 /// stalled, failed, cancelled). Hand the signals back with [`Scratch::recycle`] when done.
 pub fn simulate(
     cfg: &ModelConfig,
+    keep: Keep<'_>,
     cancel: &dyn Fn() -> bool,
     scratch: &mut Scratch,
 ) -> Result<Simulated, Outcome> {
     let buffer = scratch.spare.pop().unwrap_or_default();
-    simulate_case_into(cfg, cancel, buffer).map_err(|e| match e {
+    simulate_case_into(cfg, cancel, buffer, keep).map_err(|e| match e {
         CaseError::Sim(SimError::Cancelled { .. }) => Outcome::Cancelled,
         CaseError::Sim(e @ SimError::Diverged { .. }) => {
             let (time_s, step, location) = e.place().expect("a divergence has a place");
@@ -260,7 +261,9 @@ pub fn execute(
     cancel: &dyn Fn() -> bool,
     scratch: &mut Scratch,
 ) -> Outcome {
-    match simulate(cfg, cancel, scratch) {
+    let extra = window.map_or(&[][..], |w| w.signals.as_slice());
+    let keep = Keep::ForFeatures { features: &[post.features], extra };
+    match simulate(cfg, keep, cancel, scratch) {
         Ok(sim) => {
             let outcome = process(&sim, post, expected, window, scratch);
             scratch.recycle(sim.signals);
@@ -353,5 +356,44 @@ mod tests {
             assert_eq!(bits(&fresh), bits(&reused), "case {i}");
         }
         assert_eq!(shared.spare.len(), SPARE_BUFFERS);
+    }
+
+    /// A case's simulation keeps only the signals its features and waveforms read, and its
+    /// outcome is, to the bit, the one a simulation of every signal gives.
+    #[test]
+    fn the_kept_signals_give_the_outcome_of_every_signal() {
+        let cfg = gearsim_core::presets::paper()
+            .with_overrides(&["sim.t_end_s=0.06", "sim.steady_start_s=0.02"])
+            .unwrap();
+        let f = FeatureConfig { signals: vec!["gear*_alpha".into()], ..Default::default() };
+        let (model, _) = Model::new(&cfg).unwrap();
+        let cols = feature_columns(&model, &f).unwrap();
+        let w = WaveformWindow {
+            signals: vec!["mesh1_force".into()],
+            start_s: 0.03,
+            count: 50,
+            rate_hz: 100_000.0,
+        };
+        let sensor = SensorChain::default();
+        let post = Post { sensor: &sensor, features: &f, seed: 7 };
+        let mut scratch = Scratch::default();
+        let keep = Keep::ForFeatures { features: &[&f], extra: &w.signals };
+        let kept = simulate(&cfg, keep, &|| false, &mut scratch).unwrap();
+        // The four hub accelerations, the four hub angles (the TSA's reference) and the
+        // waveform's mesh force.
+        assert_eq!(kept.signals.signals.len(), 9, "{:?}", kept.signals.signals);
+        let full = simulate(&cfg, Keep::Everything, &|| false, &mut Scratch::default()).unwrap();
+        assert_eq!(full.signals.signals.len(), model.signals.len());
+        let bits = |o: Outcome| match o {
+            Outcome::Ok { features, waveforms } => (
+                features.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                waveforms.iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            ),
+            other => panic!("{other:?}"),
+        };
+        let from_kept = bits(process(&kept, post, &cols, Some(&w), &mut scratch));
+        let from_full = bits(process(&full, post, &cols, Some(&w), &mut Scratch::default()));
+        assert_eq!(from_kept, from_full);
+        assert_eq!(from_kept.1.len(), 50);
     }
 }

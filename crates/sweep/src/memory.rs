@@ -2,9 +2,10 @@
 //! too large for the machine (or for `[run] memory_limit_gb`) is refused up front with the
 //! numbers, instead of aborting on an allocation after files were written.
 //!
-//! The estimate follows how a case holds its data (`gearsim_core::case::run_case_with`): every
-//! signal sampled from t = 0 at `output_rate_hz` into one `f64` column each (plus the time
-//! column), the sensor record (the featurised signals, the tachometers and the waveform
+//! The estimate follows how a case holds its data (`exec::simulate`): the signals its
+//! post-processing reads (`gearsim_core::case::needed_signals`; every signal when a
+//! `features.*` axis makes the cases of one simulation read different ones) sampled from t = 0
+//! at `output_rate_hz` into one `f64` column each (plus the time column), the sensor record (the featurised signals, the tachometers and the waveform
 //! signals from t = 0 at the sensor rate), the feature extractor's scratch over the steady
 //! window of one signal at a time, and the waveform window. It is an estimate of the dominant terms (the solver's own state is
 //! small beside them), not a bound. A worker keeps its last case's two sample buffers for the
@@ -43,6 +44,9 @@ pub struct Record<'a> {
     pub features: &'a FeatureSettings,
     /// The waveform signals.
     pub waveforms: &'a [String],
+    /// Whether the spec has a `features.*` axis: one simulation then serves settings that
+    /// may read different signals, and is counted as recording every signal.
+    pub features_vary: bool,
 }
 
 impl CaseMemory {
@@ -55,7 +59,12 @@ impl CaseMemory {
     ) -> CaseMemory {
         let sim = &cfg.sim;
         let samples = (sim.t_end_s * sim.output_rate_hz).floor().max(0.0) as u64 + 1;
-        let columns = model.signals.len() as u64 + 1;
+        let simulated = if record.features_vary {
+            model.signals.len()
+        } else {
+            gearsim_core::case::needed_signals(model, record.features, record.waveforms).len()
+        };
+        let columns = simulated as u64 + 1;
         let rate_hz = record.sensor.rate_hz.unwrap_or(sim.output_rate_hz);
         let window = ((sim.t_end_s - sim.steady_start_s) * rate_hz).max(0.0) as u64 + 1;
         let signals = samples.saturating_mul(columns).saturating_mul(8);

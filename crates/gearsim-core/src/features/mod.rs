@@ -70,6 +70,15 @@ pub enum FeatureError {
         /// The reference length.
         expected: usize,
     },
+    /// A signal the post-processing reads is not in the simulation's record (it recorded
+    /// only what other settings read, see `case::Keep`).
+    #[error(
+        "signal `{name}` was not recorded by the simulation: it kept only the signals of other post-processing settings"
+    )]
+    NotRecorded {
+        /// The signal.
+        name: String,
+    },
     /// Too few samples for the analysis.
     #[error("{what}: {len} samples, need at least {min}")]
     TooShort {

@@ -55,7 +55,7 @@ use crate::model::{Model, Source, Warning};
 struct ChainSys {
     dim: usize,
     /// `exp(A dt / 2^level)` for each sub-cycling level, column-major, its columns padded
-    /// with zero rows to a multiple of [`ROW_BLOCK`] (`x` and `tmp` have that padded length,
+    /// with zero rows to a multiple of [`ROW_TAIL`] (`x` and `tmp` have that padded length,
     /// the padding stays 0).
     phi: Vec<Vec<f64>>,
     /// Rows of `A` giving each DOF's angular acceleration, row-major `dofs x dim`.
@@ -100,8 +100,25 @@ impl SparseRows {
     }
 }
 
-/// Rows of a chain propagator handled together in registers by [`ChainSys::drift`].
+/// Rows of a chain propagator handled together in registers by [`ChainSys::drift`]; the
+/// rows left over (a chain's padded length is a multiple of [`ROW_TAIL`]) go [`ROW_TAIL`] at
+/// a time, so a chain of 24 states is not padded to 32.
 const ROW_BLOCK: usize = 16;
+const ROW_TAIL: usize = 8;
+
+/// `out[r0..r0 + B] = (phi x)[r0..r0 + B]` for a column-major `phi` of `rows` rows, each
+/// row's sum over the columns of `x` in order.
+#[inline(always)]
+fn rows_times<const B: usize>(phi: &[f64], rows: usize, r0: usize, x: &[f64], out: &mut [f64]) {
+    let mut acc = [0.0f64; B];
+    for (j, &xj) in x.iter().enumerate() {
+        let column = &phi[j * rows + r0..j * rows + r0 + B];
+        for (a, p) in acc.iter_mut().zip(column) {
+            *a += p * xj;
+        }
+    }
+    out[r0..r0 + B].copy_from_slice(&acc);
+}
 
 impl ChainSys {
     /// `x <- exp(A h) x` at sub-cycling `level`. Every row's sum runs over the columns in
@@ -112,15 +129,15 @@ impl ChainSys {
     fn drift(&mut self, level: usize) {
         let rows = self.x.len();
         let phi = &self.phi[level];
-        for r0 in (0..rows).step_by(ROW_BLOCK) {
-            let mut acc = [0.0f64; ROW_BLOCK];
-            for (j, &xj) in self.x[..self.dim].iter().enumerate() {
-                let column = &phi[j * rows + r0..j * rows + r0 + ROW_BLOCK];
-                for (a, p) in acc.iter_mut().zip(column) {
-                    *a += p * xj;
-                }
-            }
-            self.tmp[r0..r0 + ROW_BLOCK].copy_from_slice(&acc);
+        let x = &self.x[..self.dim];
+        let mut r0 = 0;
+        while r0 + ROW_BLOCK <= rows {
+            rows_times::<ROW_BLOCK>(phi, rows, r0, x, &mut self.tmp);
+            r0 += ROW_BLOCK;
+        }
+        while r0 < rows {
+            rows_times::<ROW_TAIL>(phi, rows, r0, x, &mut self.tmp);
+            r0 += ROW_TAIL;
         }
         std::mem::swap(&mut self.x, &mut self.tmp);
     }
@@ -519,7 +536,7 @@ fn chain_system(model: &Model, ci: usize, classes: &mut [Class]) -> (ChainSys, D
     let (acc, minv) = chain_accelerations(model, ci, &lay, classes);
     let a = chain_matrix(model, ci, &lay, classes, &acc);
     let dt = model.dt_s();
-    let rows = lay.dim.div_ceil(ROW_BLOCK) * ROW_BLOCK;
+    let rows = lay.dim.div_ceil(ROW_TAIL) * ROW_TAIL;
     let phi = (0..LEVELS)
         .map(|l| {
             let e = (&a * (dt / (1u64 << l) as f64)).exp();

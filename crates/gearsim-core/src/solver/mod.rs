@@ -17,7 +17,7 @@ mod teeth;
 
 use crate::config::IntegratorKind;
 use crate::error::SimError;
-use crate::model::{Model, Source, Warning};
+use crate::model::{Model, SignalSpec, Source, Warning};
 use crate::signals::Observer;
 
 pub use contact::ContactState;
@@ -67,12 +67,12 @@ pub trait Integrator: StateView {
     fn ledger(&self) -> Option<EnergyLedger> {
         None
     }
-    /// Writes the current sample row (the free function [`write_sample`]). Implementors keep
-    /// this default: it is compiled for each integrator, so the state reads inside are static
-    /// calls even when the run loop holds a `dyn Integrator` (one dynamic call per sample, not
-    /// one per signal).
-    fn write_sample(&self, out: &mut [f64]) -> Result<(), SimError> {
-        write_sample(self.model(), self, out)
+    /// Writes the current values of the signals `which` (the free function
+    /// [`write_sample`]). Implementors keep this default: it is compiled for each integrator,
+    /// so the state reads inside are static calls even when the run loop holds a
+    /// `dyn Integrator` (one dynamic call per sample, not one per signal).
+    fn write_sample(&self, which: &[usize], out: &mut [f64]) -> Result<(), SimError> {
+        write_sample(self.model(), self, which, out)
     }
     /// Warnings about the run so far (a damper capped by the time step, a relief too small
     /// for the load); the run loop adds them to the case's warnings.
@@ -337,24 +337,45 @@ fn signal_value<V: StateView + ?Sized>(model: &Model, view: &V, source: Source) 
 /// High level of a tachometer pulse \[V\] (TTL).
 pub const TACHO_HIGH_V: f64 = 5.0;
 
-/// Writes the current values of [`Model::signals`] into `out`, in order; fails (as a
-/// divergence naming the signal) when a value is not finite.
+/// Writes the current values of the signals `which` (indices into [`Model::signals`]) into
+/// `out`, in that order; fails (as a divergence naming the signal) when a value is not finite.
 pub fn write_sample<V: StateView + ?Sized>(
     model: &Model,
     view: &V,
+    which: &[usize],
     out: &mut [f64],
 ) -> Result<(), SimError> {
-    for (o, s) in out.iter_mut().zip(&model.signals) {
-        *o = signal_value(model, view, s.source);
+    for (o, &i) in out.iter_mut().zip(which) {
+        *o = signal_value(model, view, model.signals[i].source);
     }
     match out.iter().position(|v| !v.is_finite()) {
-        Some(i) => Err(SimError::Diverged {
+        Some(k) => Err(SimError::Diverged {
             time_s: view.time_s(),
             step: (view.time_s() / model.dt_s()).round() as u64,
-            location: model.signals[i].name.clone(),
-            detail: format!("value {}", out[i]),
+            location: model.signals[which[k]].name.clone(),
+            detail: format!("value {}", out[k]),
         }),
         None => Ok(()),
+    }
+}
+
+/// What a run records besides advancing the state: which signals it samples and whether it
+/// keeps the power ledger. Neither changes the trajectory (the ledger and the samples only
+/// read the state), so a run that records less gives the same values, to the bit, for what it
+/// does record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recording {
+    /// Indices into [`Model::signals`] of the signals sampled, in model order.
+    pub signals: Vec<usize>,
+    /// Whether the power ledger runs over the steady window ([`RunStats::power`]); it costs
+    /// about 8 % of a steady step.
+    pub power_balance: bool,
+}
+
+impl Recording {
+    /// Every signal and the power balance.
+    pub fn everything(model: &Model) -> Self {
+        Self { signals: (0..model.signals.len()).collect(), power_balance: true }
     }
 }
 
@@ -395,8 +416,17 @@ pub fn energy_j<V: StateView + ?Sized>(model: &Model, view: &V) -> f64 {
 
 /// Simulates `model` from t = 0 to `t_end_s`, delivering every output sample to `observer`.
 pub fn simulate(model: &Model, observer: &mut dyn Observer) -> Result<RunStats, SimError> {
+    simulate_recording(model, observer, &Recording::everything(model))
+}
+
+/// [`simulate`], recording only what `recording` asks for.
+pub fn simulate_recording(
+    model: &Model,
+    observer: &mut dyn Observer,
+    recording: &Recording,
+) -> Result<RunStats, SimError> {
     let mut integ = integrator(model);
-    run(integ.as_mut(), observer)
+    run_recording(integ.as_mut(), observer, recording)
 }
 
 /// The housing driven by an integrator's contacts at every step boundary (one-way coupling:
@@ -407,28 +437,30 @@ struct HousingProbe {
     meshes: Vec<(usize, usize)>,
     along: Vec<f64>,
     across: Vec<f64>,
-    /// `(column, sensor)` of every housing signal.
+    /// `(column in the sample row, sensor)` of every sampled housing signal.
     columns: Vec<(usize, usize)>,
 }
 
 impl HousingProbe {
-    fn new(model: &Model, housing: &crate::housing::Housing) -> Self {
-        Self {
+    /// The probe of the sampled signals `which`; `None` when none of them is the housing's.
+    fn new(model: &Model, housing: &crate::housing::Housing, which: &[usize]) -> Option<Self> {
+        let columns: Vec<(usize, usize)> = which
+            .iter()
+            .enumerate()
+            .filter_map(|(k, &i)| match model.signals[i].source {
+                Source::HousingAccel(sensor) => Some((k, sensor)),
+                _ => None,
+            })
+            .collect();
+        // One-way coupled: a run that samples no housing signal need not drive it.
+        (!columns.is_empty()).then(|| Self {
             housing: housing.clone(),
             run: crate::housing::HousingRun::new(housing, model.dt_s()),
             meshes: model.meshes.iter().map(|m| (m.driving, m.driven)).collect(),
             along: vec![0.0; model.gears.len()],
             across: vec![0.0; model.gears.len()],
-            columns: model
-                .signals
-                .iter()
-                .enumerate()
-                .filter_map(|(i, s)| match s.source {
-                    Source::HousingAccel(k) => Some((i, k)),
-                    _ => None,
-                })
-                .collect(),
-        }
+            columns,
+        })
     }
 
     fn push(&mut self, view: &dyn Integrator) {
@@ -449,16 +481,30 @@ impl HousingProbe {
     }
 }
 
-/// The run loop over a given integrator (which may have been given initial conditions).
+/// The run loop over a given integrator (which may have been given initial conditions),
+/// recording every signal and the power balance.
 pub fn run(integ: &mut dyn Integrator, observer: &mut dyn Observer) -> Result<RunStats, SimError> {
+    let recording = Recording::everything(integ.model());
+    run_recording(integ, observer, &recording)
+}
+
+/// [`run`], recording only what `recording` asks for: the observer gets the signals
+/// `recording.signals`, in that order.
+pub fn run_recording(
+    integ: &mut dyn Integrator,
+    observer: &mut dyn Observer,
+    recording: &Recording,
+) -> Result<RunStats, SimError> {
     let model = integ.model();
     let samples = model.samples();
     let decimation = model.decimation;
-    observer.start(&model.signals, samples);
-    let mut row = vec![0.0; model.signals.len()];
-    let mut housing = model.housing.as_ref().map(|h| HousingProbe::new(model, h));
+    let which = &recording.signals;
+    let specs: Vec<SignalSpec> = which.iter().map(|&i| model.signals[i].clone()).collect();
+    observer.start(&specs, samples);
+    let mut row = vec![0.0; which.len()];
+    let mut housing = model.housing.as_ref().and_then(|h| HousingProbe::new(model, h, which));
     let started = std::time::Instant::now();
-    integ.write_sample(&mut row)?;
+    integ.write_sample(which, &mut row)?;
     if let Some(h) = &mut housing {
         h.push(integ);
         h.write(&mut row);
@@ -471,7 +517,7 @@ pub fn run(integ: &mut dyn Integrator, observer: &mut dyn Observer) -> Result<Ru
     let mut energy_start = None;
     for _ in 1..samples {
         for _ in 0..decimation {
-            if steps == ledger_step && integ.start_ledger() {
+            if recording.power_balance && steps == ledger_step && integ.start_ledger() {
                 energy_start = Some(integ.energy_j());
             }
             integ.step()?;
@@ -484,7 +530,7 @@ pub fn run(integ: &mut dyn Integrator, observer: &mut dyn Observer) -> Result<Ru
             integ.check_state()?;
             next_check = steps + CHECK_EVERY_STEPS;
         }
-        integ.write_sample(&mut row)?;
+        integ.write_sample(which, &mut row)?;
         if let Some(h) = &housing {
             h.write(&mut row);
         }

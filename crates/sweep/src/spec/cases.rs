@@ -171,6 +171,11 @@ impl Sweep {
                     sensor: &sensor,
                     features: &features,
                     waveforms: waves,
+                    features_vary: self
+                        .spec
+                        .axes
+                        .iter()
+                        .any(|a| a.paths.iter().any(|p| path_covers("features", p))),
                 };
                 Ok((i, crate::memory::CaseMemory::of(&model, &cfg, &record, waveform_samples)))
             }
