@@ -2,6 +2,10 @@
 //! the internal signals, a grid over defect size and tooth) run into a fresh dataset at 1 and 2
 //! worker threads: cases/s = 16 / the reported time; the 2-thread speed-up is their ratio.
 //!
+//! `paper_case_5s`: one case of the main job (`sweeps/paper-defects.toml`, D = 0.8: 5 s at
+//! 100 kHz, features of 8 signals, its waveform window) as a sweep worker runs it, scratch
+//! reused from the previous case, on one thread: simulation, sensor record, features.
+//!
 //! `GEARSIM_BENCH_RSS_CASES=N cargo bench -p gearsim-benches --bench sweep` instead runs one
 //! sweep of N such cases on 2 threads and prints the process's peak RSS, so two runs (16 and
 //! 64 cases) show whether memory grows with the case count.
@@ -62,4 +66,30 @@ fn study_16_cases(bencher: divan::Bencher, threads: usize) {
     let dir = scratch(&format!("t{threads}"));
     bencher.bench_local(|| run(&sweep, &dir, threads));
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// One 5 s case of the main job as a worker runs it (see the module doc).
+#[divan::bench(sample_count = 5)]
+fn paper_case_5s(bencher: divan::Bencher) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../sweeps/paper-defects.toml");
+    let text = std::fs::read_to_string(&path).expect("the main job's spec");
+    let spec = Sweep::parse(&text, "paper-defects.toml", Path::new("."), "paper-defects")
+        .expect("the main job's spec is valid");
+    let case = spec.case(spec.plan.len() - 1).expect("the last case resolves");
+    let window = spec.spec.waveforms.as_ref().map(|w| w.window());
+    let post = sweep::exec::Post { sensor: &case.sensor, features: &case.features, seed: 1 };
+    let mut scratch = sweep::exec::Scratch::default();
+    let mut once = || {
+        let outcome = sweep::exec::execute(
+            &case.config,
+            post,
+            &spec.feature_columns,
+            window.as_ref(),
+            &|| false,
+            &mut scratch,
+        );
+        assert!(matches!(outcome, sweep::exec::Outcome::Ok { .. }), "{outcome:?}");
+    };
+    once();
+    bencher.bench_local(once);
 }

@@ -116,7 +116,11 @@ impl Relief {
     /// Separation \[m\] and its derivative by roll \[m per base pitch\] at `sigma` in a zone of
     /// `contact_ratio` pitches: the driven gear's tip relief near the entry, the driving
     /// gear's near the exit.
-    #[inline]
+    ///
+    /// Never inlined: inlined into the flank loop, its divisions were computed ahead of the
+    /// `Option` test even without a relief, and their latency held every pair's evaluation
+    /// up (a paper step 12 % slower).
+    #[inline(never)]
     pub fn at(&self, sigma: f64, contact_ratio: f64) -> (f64, f64) {
         let l = self.length_pitches;
         // Roll distance into the relieved zone, in units of its length, and d/dsigma of it.
