@@ -14,7 +14,7 @@ lint:
     cargo clippy --workspace --all-targets --release -- -D warnings
     RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
 
-# Benchmarks (solver, features).
+# Benchmarks (solver, sweep, features).
 bench:
     cargo bench -p gearsim-benches
 
