@@ -362,7 +362,9 @@ pub fn write_sample<V: StateView + ?Sized>(
 /// What a run records besides advancing the state: which signals it samples and whether it
 /// keeps the power ledger. Neither changes the trajectory (the ledger and the samples only
 /// read the state), so a run that records less gives the same values, to the bit, for what it
-/// does record.
+/// does record. A diverging run is stopped by the first non-finite value among the signals it
+/// samples (or by the state check every [`CHECK_EVERY_STEPS`] steps), so with fewer signals
+/// its divergence may be reported a few steps later, under another name.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Recording {
     /// Indices into [`Model::signals`] of the signals sampled, in model order.
