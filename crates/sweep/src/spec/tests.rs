@@ -400,3 +400,26 @@ fn trajectory_runs_each_unit_through_growing_severity() {
     let e = err(&format!("{head}[[design]]\nkind = \"trajectory\"\naxes.defect_size = [0.1]\n"));
     assert!(e.contains("needs `units"), "{e}");
 }
+
+/// The memory estimate counts the columns a case's simulation records: its featurised signals
+/// with the hub angles of the angle reference (plus time), or every signal when a `features.*`
+/// axis lets one simulation serve settings that read different signals.
+#[test]
+fn the_memory_estimate_counts_the_recorded_columns() {
+    let columns = |axes: &str| {
+        let text = format!(
+            "{HEAD}[features]\nsignals = [\"gear*_alpha\"]\n[[design]]\nkind = \"grid\"\n{axes}\n"
+        );
+        let s = parse(&text).unwrap();
+        let (_, (_, memory)) = s.checked.expect("the cases were checked");
+        (memory.columns, s)
+    };
+    let (fixed, s) = columns("axes.defect_size = [0.0, 0.5]");
+    // Four hub accelerations, four hub angles, time.
+    assert_eq!(fixed, 9);
+    let (_, (_, memory)) = s.checked.unwrap();
+    assert!(memory.bytes > 9 * memory.samples * 8, "{memory:?}");
+    let (varied, s) = columns("axes.\"features.duration_s\" = [0.005, 0.01]");
+    let (model, _) = gearsim_core::Model::new(&s.spec.base).unwrap();
+    assert_eq!(varied, model.signals.len() as u64 + 1);
+}
