@@ -5,9 +5,10 @@
 //! The estimate follows how a case holds its data (`exec::simulate`): the signals its
 //! post-processing reads (`gearsim_core::case::needed_signals`; every signal when a
 //! `features.*` axis makes the cases of one simulation read different ones) sampled from t = 0
-//! at `output_rate_hz` into one `f64` column each (plus the time column), the sensor record (the featurised signals, the tachometers and the waveform
-//! signals from t = 0 at the sensor rate), the feature extractor's scratch over the steady
-//! window of one signal at a time, and the waveform window. It is an estimate of the dominant terms (the solver's own state is
+//! at `output_rate_hz` into one `f64` column each (plus the time column), the sensor record
+//! (the featurised signals, the tachometers and the waveform signals from t = 0 at the sensor
+//! rate), the feature extractor's scratch over the steady window of one signal at a time, and
+//! the waveform window. It is an estimate of the dominant terms (the solver's own state is
 //! small beside them), not a bound. A worker keeps its last case's two sample buffers for the
 //! next (`exec::Scratch`) and writes into them, so it never holds more than its largest case
 //! needs.
