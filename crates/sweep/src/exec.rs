@@ -213,7 +213,7 @@ pub fn process(
         Ok(p) => p,
         Err(outcome) => return outcome,
     };
-    let extra = window.map_or(&[][..], |w| w.signals.as_slice());
+    let extra = window_signals(window);
     let (record, features) = match processor.process_into(sim, post.seed, extra, buffer) {
         Ok(r) => r,
         Err(e) => return Outcome::Failed(format!("features: {e}")),
@@ -252,6 +252,16 @@ fn cut_waveforms(
     Outcome::Ok { features, waveforms }
 }
 
+/// The signals of a waveform window (none without one), recorded besides the featurised ones.
+fn window_signals(window: Option<&WaveformWindow>) -> &[String] {
+    window.map_or(&[][..], |w| w.signals.as_slice())
+}
+
+/// What a simulation post-processed with each of `features` and cut into `window` records.
+pub fn keep<'a>(features: &'a [&'a FeatureConfig], window: Option<&'a WaveformWindow>) -> Keep<'a> {
+    Keep::ForFeatures { features, extra: window_signals(window) }
+}
+
 /// Runs one case: [`simulate`], then [`process`].
 pub fn execute(
     cfg: &ModelConfig,
@@ -261,9 +271,7 @@ pub fn execute(
     cancel: &dyn Fn() -> bool,
     scratch: &mut Scratch,
 ) -> Outcome {
-    let extra = window.map_or(&[][..], |w| w.signals.as_slice());
-    let keep = Keep::ForFeatures { features: &[post.features], extra };
-    match simulate(cfg, keep, cancel, scratch) {
+    match simulate(cfg, keep(&[post.features], window), cancel, scratch) {
         Ok(sim) => {
             let outcome = process(&sim, post, expected, window, scratch);
             scratch.recycle(sim.signals);

@@ -180,6 +180,7 @@ impl MomentSums {
         }
     }
 }
+
 /// A cheap estimate of the mean: the mean of at most ~4096 evenly strided samples. Any value
 /// within a few standard deviations of the mean serves as the shift of [`time_stats`].
 fn shift_estimate(x: &[f64]) -> f64 {

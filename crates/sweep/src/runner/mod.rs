@@ -21,9 +21,8 @@ pub use dry_run::{DryRun, dry_run, shard_len};
 use crate::dataset::manifest::{RunRecord, ShardManifest, now_unix};
 use crate::dataset::{self, CaseRow, DatasetDir, Divergence, Layout, Status, WaveRow};
 use crate::error::SweepError;
-use crate::exec::{FeatureConfig, Outcome, Post, Scratch, WaveformWindow, process, simulate};
+use crate::exec::{FeatureConfig, Outcome, Post, Scratch, WaveformWindow, keep, process, simulate};
 use crate::spec::Sweep;
-use gearsim_core::case::Keep;
 use gearsim_core::model::faults::FaultLabels;
 use writer::Writer;
 
@@ -423,10 +422,9 @@ fn run_group(
     };
     // The simulation records only what the group's post-processings read.
     let features: Vec<&FeatureConfig> = cases.iter().map(|c| &c.features).collect();
-    let extra = window.map_or(&[][..], |w| w.signals.as_slice());
-    let keep = Keep::ForFeatures { features: &features, extra };
+    let recorded = keep(&features, window);
     let simulated =
-        catch_unwind(AssertUnwindSafe(|| simulate(&cases[0].config, keep, &cancel, scratch)));
+        catch_unwind(AssertUnwindSafe(|| simulate(&cases[0].config, recorded, &cancel, scratch)));
     let sim_s = started.elapsed().as_secs_f64();
     for (k, case) in cases.into_iter().enumerate() {
         if stop.load(Ordering::Relaxed) {
