@@ -68,14 +68,20 @@ fn study_16_cases(bencher: divan::Bencher, threads: usize) {
     let _ = std::fs::remove_dir_all(dir);
 }
 
-/// One 5 s case of the main job as a worker runs it (see the module doc).
-#[divan::bench(sample_count = 5)]
-fn paper_case_5s(bencher: divan::Bencher) {
+/// The main job's spec (`sweeps/paper-defects.toml`) and its last case (D = 0.8).
+fn main_job_case() -> (Sweep, sweep::spec::cases::ResolvedCase) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../sweeps/paper-defects.toml");
     let text = std::fs::read_to_string(&path).expect("the main job's spec");
     let spec = Sweep::parse(&text, "paper-defects.toml", Path::new("."), "paper-defects")
         .expect("the main job's spec is valid");
     let case = spec.case(spec.plan.len() - 1).expect("the last case resolves");
+    (spec, case)
+}
+
+/// One 5 s case of the main job as a worker runs it (see the module doc).
+#[divan::bench(sample_count = 5)]
+fn paper_case_5s(bencher: divan::Bencher) {
+    let (spec, case) = main_job_case();
     let window = spec.spec.waveforms.as_ref().map(|w| w.window());
     let post = sweep::exec::Post { sensor: &case.sensor, features: &case.features, seed: 1 };
     let mut scratch = sweep::exec::Scratch::default();
@@ -88,6 +94,28 @@ fn paper_case_5s(bencher: divan::Bencher) {
             &|| false,
             &mut scratch,
         );
+        assert!(matches!(outcome, sweep::exec::Outcome::Ok { .. }), "{outcome:?}");
+    };
+    once();
+    bencher.bench_local(once);
+}
+
+/// The post-processing alone of [`paper_case_5s`]'s case (sensor record, features of 8
+/// signals, waveform window), its simulation run once outside the timing: the features'
+/// share of a case.
+#[divan::bench(sample_count = 5)]
+fn paper_case_5s_post(bencher: divan::Bencher) {
+    let (spec, case) = main_job_case();
+    let window = spec.spec.waveforms.as_ref().map(|w| w.window());
+    let post = sweep::exec::Post { sensor: &case.sensor, features: &case.features, seed: 1 };
+    let mut scratch = sweep::exec::Scratch::default();
+    let features = [&case.features];
+    let keep = sweep::exec::keep(&features, window.as_ref());
+    let sim = sweep::exec::simulate(&case.config, keep, &|| false, &mut scratch)
+        .expect("the case simulates");
+    let mut once = || {
+        let outcome =
+            sweep::exec::process(&sim, post, &spec.feature_columns, window.as_ref(), &mut scratch);
         assert!(matches!(outcome, sweep::exec::Outcome::Ok { .. }), "{outcome:?}");
     };
     once();

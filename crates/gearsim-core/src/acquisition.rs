@@ -284,6 +284,8 @@ impl FrontEnd {
         }
         match (self.chain.rate_hz, self.chain.anti_alias, &self.resampler) {
             (Some(_), true, Some(r)) => r.process(x, out),
+            // A copy at the solver's rate goes as one block (the strided iterator does not).
+            _ if timing.step == 1.0 => out.extend_from_slice(x),
             _ => out.extend(x.iter().step_by(timing.step as usize).copied()),
         }
         let ch = self.chain.channel(&spec.name);
@@ -311,11 +313,12 @@ impl FrontEnd {
     }
 
     /// An ideal encoder: the angle `angle_rad` of a solver record interpolated linearly at the
-    /// record's sample instants (its steps are smooth at the solver rate).
-    pub fn encoder(&self, angle_rad: &[f64], timing: &Timing, out: &mut Vec<f64>) {
+    /// record's sample instants (its steps are smooth at the solver rate), from the record's
+    /// sample `from` on.
+    pub fn encoder(&self, angle_rad: &[f64], timing: &Timing, from: usize, out: &mut Vec<f64>) {
         interpolate_linear(
             angle_rad,
-            (0..timing.len).map(|j| timing.offset + j as f64 * timing.step),
+            (from.min(timing.len)..timing.len).map(|j| timing.offset + j as f64 * timing.step),
             out,
         );
     }

@@ -291,8 +291,7 @@ fn reference_angles<'a>(
         let gear_angle = |g: usize| {
             raw.get(&format!("{}_phi", model.gears[g].name)).map(|a| {
                 let mut angle = Vec::new();
-                front_end.encoder(a, timing, &mut angle);
-                angle.drain(..from.min(angle.len()));
+                front_end.encoder(a, timing, from, &mut angle);
                 Cow::Owned(angle)
             })
         };

@@ -215,7 +215,8 @@ pub fn interpolate_linear(x: &[f64], positions: impl Iterator<Item = f64>, out: 
     let last = x.len() - 1;
     out.extend(positions.map(|u| {
         let u = u.clamp(0.0, last as f64);
-        let i = (u.floor() as usize).min(last.saturating_sub(1));
+        // `u` is not negative, so truncation is its floor (and no call to libm's `floor`).
+        let i = (u as usize).min(last.saturating_sub(1));
         let f = u - i as f64;
         if i == last { x[last] } else { x[i] + f * (x[i + 1] - x[i]) }
     }));
