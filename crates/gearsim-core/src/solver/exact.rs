@@ -54,14 +54,14 @@ use crate::model::{Model, Source, Warning};
 /// Chain state layout and exact propagator.
 struct ChainSys {
     dim: usize,
-    /// `exp(A dt / 2^level)` for each sub-cycling level, column-major, its columns padded
-    /// with zero rows to a multiple of [`ROW_TAIL`] (`x` and `tmp` have that padded length,
-    /// the padding stays 0).
-    phi: Vec<Vec<f64>>,
+    /// `exp(A dt / 2^level)` for each sub-cycling level, split by rows.
+    props: Vec<Propagator>,
     /// Rows of `A` giving each DOF's angular acceleration, row-major `dofs x dim`.
     acc: Vec<f64>,
     x: Vec<f64>,
-    tmp: Vec<f64>,
+    /// The next state (scratch of `drift`). `x` and `next` are padded with zeros to the
+    /// propagators' dense rows when those run past the state.
+    next: Vec<f64>,
     dofs: usize,
     motor: Option<usize>,
     /// The shaft damping matrix's nonzeros, for the ledger.
@@ -101,10 +101,51 @@ impl SparseRows {
 }
 
 /// Rows of a chain propagator handled together in registers by [`ChainSys::drift`]; the
-/// rows left over (a chain's padded length is a multiple of [`ROW_TAIL`]) go [`ROW_TAIL`] at
-/// a time, so a chain of 24 states is not padded to 32.
+/// rows left over (the dense rows are padded to a multiple of [`ROW_TAIL`]) go [`ROW_TAIL`]
+/// at a time, so 24 dense rows are not padded to 32.
 const ROW_BLOCK: usize = 16;
 const ROW_TAIL: usize = 8;
+
+/// A row of a propagator with at most `1 / SPARSE_FRACTION` of its entries nonzero is sparse:
+/// the autonomous parts of a chain's system (each class's `W, W'`, the constant 1, the load's
+/// sine) have rows of one or two entries.
+const SPARSE_FRACTION: usize = 4;
+
+/// One sub-cycling level's `exp(A h)`, split by rows: the rows up to the last dense one
+/// (rounded up to a multiple of [`ROW_TAIL`]) are stored column-major and computed
+/// [`ROW_BLOCK`] at a time; each row after them is sparse and summed over its nonzero entries
+/// alone, in column order. (The paper's middle chain: 24 rows of 27 instead of 32.) Skipping
+/// an entry that is exactly zero changes no bit of a finite state: a row's sum starts at +0,
+/// and adding `0 x_j` (a signed zero) to a nonzero sum, or to +0, gives the same number.
+struct Propagator {
+    /// Rows `0..dense_rows`, column-major; rows past the state's (padding) are zero.
+    dense: Vec<f64>,
+    dense_rows: usize,
+    /// The rows from `dense_rows` on: each one's end in `terms` `(column, value)`.
+    sparse_ends: Vec<usize>,
+    terms: Vec<(usize, f64)>,
+}
+
+impl Propagator {
+    fn of(e: &DMatrix<f64>) -> Self {
+        let dim = e.nrows();
+        let nonzero = |i: usize| (0..dim).map(move |j| (j, e[(i, j)])).filter(|&(_, c)| c != 0.0);
+        let last_dense = (0..dim).rev().find(|&i| nonzero(i).count() * SPARSE_FRACTION > dim);
+        let dense_rows = last_dense.map_or(0, |i| i + 1).div_ceil(ROW_TAIL) * ROW_TAIL;
+        let mut dense = vec![0.0; dense_rows * dim];
+        for j in 0..dim {
+            for i in 0..dense_rows.min(dim) {
+                dense[j * dense_rows + i] = e[(i, j)];
+            }
+        }
+        let (mut sparse_ends, mut terms) = (Vec::new(), Vec::new());
+        for i in dense_rows..dim {
+            terms.extend(nonzero(i));
+            sparse_ends.push(terms.len());
+        }
+        Self { dense, dense_rows, sparse_ends, terms }
+    }
+}
 
 /// `out[r0..r0 + B] = (phi x)[r0..r0 + B]` for a column-major `phi` of `rows` rows, each
 /// row's sum over the columns of `x` in order.
@@ -123,23 +164,32 @@ fn rows_times<const B: usize>(phi: &[f64], rows: usize, r0: usize, x: &[f64], ou
 impl ChainSys {
     /// `x <- exp(A h) x` at sub-cycling `level`. Every row's sum runs over the columns in
     /// order, as a row-by-row dot product would (so the result is the same to the bit), but
-    /// [`ROW_BLOCK`] rows at a time in registers: the loads are the propagator's, once each,
-    /// and the rows' sums are independent, so the loop vectorises.
+    /// the dense rows go [`ROW_BLOCK`] at a time in registers: the loads are the
+    /// propagator's, once each, and the rows' sums are independent, so the loop vectorises.
     #[inline]
     fn drift(&mut self, level: usize) {
-        let rows = self.x.len();
-        let phi = &self.phi[level];
+        let p = &self.props[level];
+        let rows = p.dense_rows;
         let x = &self.x[..self.dim];
         let mut r0 = 0;
         while r0 + ROW_BLOCK <= rows {
-            rows_times::<ROW_BLOCK>(phi, rows, r0, x, &mut self.tmp);
+            rows_times::<ROW_BLOCK>(&p.dense, rows, r0, x, &mut self.next);
             r0 += ROW_BLOCK;
         }
         while r0 < rows {
-            rows_times::<ROW_TAIL>(phi, rows, r0, x, &mut self.tmp);
+            rows_times::<ROW_TAIL>(&p.dense, rows, r0, x, &mut self.next);
             r0 += ROW_TAIL;
         }
-        std::mem::swap(&mut self.x, &mut self.tmp);
+        let mut start = 0;
+        for (i, &end) in (rows..).zip(&p.sparse_ends) {
+            let mut sum = 0.0;
+            for &(j, c) in &p.terms[start..end] {
+                sum += c * x[j];
+            }
+            self.next[i] = sum;
+            start = end;
+        }
+        std::mem::swap(&mut self.x, &mut self.next);
     }
 }
 
@@ -536,20 +586,12 @@ fn chain_system(model: &Model, ci: usize, classes: &mut [Class]) -> (ChainSys, D
     let (acc, minv) = chain_accelerations(model, ci, &lay, classes);
     let a = chain_matrix(model, ci, &lay, classes, &acc);
     let dt = model.dt_s();
-    let rows = lay.dim.div_ceil(ROW_TAIL) * ROW_TAIL;
-    let phi = (0..LEVELS)
-        .map(|l| {
-            let e = (&a * (dt / (1u64 << l) as f64)).exp();
-            let mut padded = vec![0.0; rows * lay.dim];
-            for (j, column) in e.column_iter().enumerate() {
-                padded[j * rows..j * rows + lay.dim].copy_from_slice(column.as_slice());
-            }
-            padded
-        })
-        .collect();
+    let props: Vec<Propagator> =
+        (0..LEVELS).map(|l| Propagator::of(&(&a * (dt / (1u64 << l) as f64)).exp())).collect();
+    let len = props.iter().map(|p| p.dense_rows).max().unwrap_or(0).max(lay.dim);
     let ch = &model.chains[ci];
     let n = ch.dofs();
-    let mut x = vec![0.0; rows];
+    let mut x = vec![0.0; len];
     for i in 0..n {
         x[n + i] = ch.initial_omega_rad_s;
     }
@@ -562,10 +604,10 @@ fn chain_system(model: &Model, ci: usize, classes: &mut [Class]) -> (ChainSys, D
     x[lay.one] = 1.0;
     let sys = ChainSys {
         dim: lay.dim,
-        phi,
+        props,
         acc: acc.transpose().as_slice().to_vec(),
         x,
-        tmp: vec![0.0; rows],
+        next: vec![0.0; len],
         dofs: n,
         motor: lay.motor,
         damping: SparseRows::of(&ch.damping),
@@ -1308,5 +1350,53 @@ mod tests {
             }
         }
         assert!(damped >= 4, "{damped} damped chains");
+    }
+
+    /// A chain's drift (dense rows in register blocks, the sparse rows after them over their
+    /// nonzeros) gives the row-by-row dense product `exp(A h) x` to the bit, at every
+    /// sub-cycling level, for states with zeros of both signs and of every magnitude; and the
+    /// paper's middle chain has sparse rows to skip.
+    #[test]
+    fn the_split_propagator_is_the_dense_product() {
+        let mut cfg = crate::presets::paper();
+        cfg.defects[0].size = Some(0.5);
+        cfg.load.torque_n_m = 20.0;
+        cfg.load.amplitude_n_m = 5.0;
+        cfg.load.frequency_hz = 30.0;
+        let mut skipped = 0;
+        for cfg in [cfg, crate::presets::rig()] {
+            let model = Model::new(&cfg).expect("valid").0;
+            let (mut classes, _, _) = tooth_classes(&model);
+            for ci in 0..model.chains.len() {
+                let (mut sys, _) = chain_system(&model, ci, &mut classes);
+                let lay = chain_layout(&model, ci, &mut classes);
+                let (acc, _) = chain_accelerations(&model, ci, &lay, &classes);
+                let a = chain_matrix(&model, ci, &lay, &classes, &acc);
+                for level in 0..LEVELS {
+                    let e = (&a * (model.dt_s() / (1u64 << level) as f64)).exp();
+                    let x: Vec<f64> = (0..sys.dim)
+                        .map(|i| match i % 5 {
+                            0 => 0.0,
+                            1 => -0.0,
+                            _ => (i as f64 * 1.3).sin() * 10f64.powi(i as i32 % 7 - 3),
+                        })
+                        .collect();
+                    sys.x[..sys.dim].copy_from_slice(&x);
+                    sys.drift(level);
+                    for i in 0..sys.dim {
+                        let dense = (0..sys.dim).fold(0.0, |sum, j| sum + e[(i, j)] * x[j]);
+                        assert_eq!(
+                            sys.x[i].to_bits(),
+                            dense.to_bits(),
+                            "chain {ci} level {level} row {i}: {} vs {dense}",
+                            sys.x[i]
+                        );
+                    }
+                    assert!(sys.x[sys.dim..].iter().all(|&v| v == 0.0), "padding stays zero");
+                    skipped += sys.dim.saturating_sub(sys.props[level].dense_rows);
+                }
+            }
+        }
+        assert!(skipped > 0, "no sparse row was skipped");
     }
 }
