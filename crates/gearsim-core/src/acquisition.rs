@@ -316,6 +316,15 @@ impl FrontEnd {
     /// record's sample instants (its steps are smooth at the solver rate), from the record's
     /// sample `from` on.
     pub fn encoder(&self, angle_rad: &[f64], timing: &Timing, from: usize, out: &mut Vec<f64>) {
+        if timing.offset == 0.0 && timing.step == 1.0 {
+            // At the solver's instants the interpolation is the angle itself: `x_j + 0 (x_j+1
+            // - x_j)` is `x_j` for every finite sample (-0 aside, which the TSA grid reads
+            // as 0 alike), and a non-finite sample, kept here, discards the grid either way.
+            let end = timing.len.min(angle_rad.len());
+            out.clear();
+            out.extend_from_slice(&angle_rad[from.min(end)..end]);
+            return;
+        }
         interpolate_linear(
             angle_rad,
             (from.min(timing.len)..timing.len).map(|j| timing.offset + j as f64 * timing.step),
@@ -374,6 +383,31 @@ mod tests {
         assert!(SensorChain::default().is_identity());
         assert_eq!(out.t_s, raw.t_s);
         assert_eq!(out.columns[0], raw.columns[0]);
+    }
+
+    /// An encoder at the solver's instants reads the angle itself, from sample `from` on:
+    /// what the linear interpolation gives there, to the bit; and the decimating chain's
+    /// encoder interpolates at its instants from `from` on.
+    #[test]
+    fn an_encoder_reads_the_angle_at_the_record_instants() {
+        let angle: Vec<f64> =
+            (0..400).map(|i| 0.3 * i as f64 + (i as f64 * 0.05).sin() * 1e-3).collect();
+        let mut fe = FrontEnd::new(SensorChain::default()).unwrap();
+        let timing = fe.timing(1000.0, angle.len()).unwrap();
+        let mut out = Vec::new();
+        fe.encoder(&angle, &timing, 100, &mut out);
+        let mut interpolated = Vec::new();
+        interpolate_linear(&angle, (100..400).map(|j| j as f64), &mut interpolated);
+        assert_eq!(out.len(), 300);
+        assert!(out.iter().zip(&interpolated).all(|(a, b)| a.to_bits() == b.to_bits()));
+        assert_eq!(out[..], angle[100..]);
+        let chain = SensorChain { rate_hz: Some(250.0), anti_alias: false, ..Default::default() };
+        let mut fe = FrontEnd::new(chain).unwrap();
+        let timing = fe.timing(1000.0, angle.len()).unwrap();
+        fe.encoder(&angle, &timing, 10, &mut out);
+        assert_eq!(out.len(), 90);
+        assert_eq!(out[0], angle[40]);
+        assert_eq!(out[89], angle[396]);
     }
 
     /// A tone above the new Nyquist frequency: plain decimation folds it into the band at

@@ -411,10 +411,20 @@ pub fn zone(s: f64, contact_ratio: f64) -> (i64, i64) {
     if !s.is_finite() {
         return (1, 0);
     }
-    let hi = s.floor() as i64;
+    let hi = floor_i64(s);
     // m > s - contact_ratio
-    let lo = (s - contact_ratio).floor() as i64 + 1;
-    (lo.max(hi.saturating_sub(contact_ratio.ceil() as i64 - 1)), hi)
+    let lo = floor_i64(s - contact_ratio) + 1;
+    (lo.max(hi.saturating_sub(-floor_i64(-contact_ratio) - 1)), hi)
+}
+
+/// `x.floor() as i64`, to the bit, without a call: x86_64's baseline has no rounding
+/// instruction, so `f64::floor` is a library call, three per mesh and evaluation here.
+/// Truncation (saturating, as `as` is) is the floor of a number at or above zero and of an
+/// integer; a negative number with a fraction is one more than its floor.
+#[inline]
+pub fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    if (t as f64) > x { t.saturating_sub(1) } else { t }
 }
 
 /// Tooth index (0-based) of pair `m` on a gear with `z` teeth.
@@ -549,6 +559,15 @@ mod tests {
                 prop_assert_eq!(inside, (lo..=hi).contains(&m), "m {} s {} eps {}", m, s, eps);
             }
             prop_assert!(hi - lo < eps.ceil() as i64);
+        }
+
+        /// `floor_i64` is `floor` then `as i64` for every double: non-finite, huge, tiny,
+        /// negative zero, integers and halves.
+        #[test]
+        fn floor_i64_is_the_floor(x in proptest::num::f64::ANY, k in -(1i64 << 54)..(1i64 << 54)) {
+            for v in [x, k as f64, k as f64 + 0.5, k as f64 - 0.5, x * 1e-300, -0.0] {
+                prop_assert_eq!(floor_i64(v), v.floor() as i64, "{}", v);
+            }
         }
 
         /// Any position, however wild, gives at most ceil(contact_ratio) pairs.
