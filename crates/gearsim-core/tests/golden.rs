@@ -10,7 +10,9 @@
 //! ```
 //!
 //! and commit `tests/golden/solver.txt`. The hashes assume IEEE-754 double arithmetic without
-//! fused multiply-adds (the default x86_64 and aarch64 targets; not `-C target-cpu=native`).
+//! fused multiply-adds. Rust fuses nothing it is not asked to (the code has no `mul_add`), so
+//! a build for the machine's CPU (`RUSTFLAGS="-C target-cpu=native"`, which vectorises with
+//! AVX) gives the same hashes: checked on an x86_64 with AVX-512 and FMA.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
