@@ -5,6 +5,8 @@
 //! `paper_case_5s`: one case of the main job (`sweeps/paper-defects.toml`, D = 0.8: 5 s at
 //! 100 kHz, features of 8 signals, its waveform window) as a sweep worker runs it, scratch
 //! reused from the previous case, on one thread: simulation, sensor record, features.
+//! `paper_case_5s_post`: its post-processing alone (sensor record, TSA angle references,
+//! features, waveform window), the simulation run once outside the timing.
 //!
 //! `GEARSIM_BENCH_RSS_CASES=N cargo bench -p gearsim-benches --bench sweep` instead runs one
 //! sweep of N such cases on 2 threads and prints the process's peak RSS, so two runs (16 and
