@@ -176,6 +176,12 @@ impl Timing {
     pub fn time_s(&self, t0_s: f64, fs_in_hz: f64, j: usize) -> f64 {
         t0_s + (self.offset + j as f64 * self.step) / fs_in_hz
     }
+
+    /// Whether record sample j is solver sample j (no decimation, no filter delay): then a
+    /// channel or an encoder is a copy.
+    pub fn at_solver_instants(&self) -> bool {
+        self.offset == 0.0 && self.step == 1.0
+    }
 }
 
 /// The chain at work: its settings and the filter designed for the case's rate (reused from
@@ -285,7 +291,7 @@ impl FrontEnd {
         match (self.chain.rate_hz, self.chain.anti_alias, &self.resampler) {
             (Some(_), true, Some(r)) => r.process(x, out),
             // A copy at the solver's rate goes as one block (the strided iterator does not).
-            _ if timing.step == 1.0 => out.extend_from_slice(x),
+            _ if timing.at_solver_instants() => out.extend_from_slice(x),
             _ => out.extend(x.iter().step_by(timing.step as usize).copied()),
         }
         let ch = self.chain.channel(&spec.name);
@@ -316,7 +322,7 @@ impl FrontEnd {
     /// record's sample instants (its steps are smooth at the solver rate), from the record's
     /// sample `from` on.
     pub fn encoder(&self, angle_rad: &[f64], timing: &Timing, from: usize, out: &mut Vec<f64>) {
-        if timing.offset == 0.0 && timing.step == 1.0 {
+        if timing.at_solver_instants() {
             // At the solver's instants the interpolation is the angle itself: `x_j + 0 (x_j+1
             // - x_j)` is `x_j` for every finite sample (-0 aside, which the TSA grid reads
             // as 0 alike), and a non-finite sample, kept here, discards the grid either way.

@@ -414,7 +414,8 @@ pub fn zone(s: f64, contact_ratio: f64) -> (i64, i64) {
     let hi = floor_i64(s);
     // m > s - contact_ratio
     let lo = floor_i64(s - contact_ratio) + 1;
-    (lo.max(hi.saturating_sub(-floor_i64(-contact_ratio) - 1)), hi)
+    let most_pairs = -floor_i64(-contact_ratio); // ceil(contact_ratio)
+    (lo.max(hi.saturating_sub(most_pairs - 1)), hi)
 }
 
 /// `x.floor() as i64`, to the bit, without a call: x86_64's baseline has no rounding
@@ -422,7 +423,7 @@ pub fn zone(s: f64, contact_ratio: f64) -> (i64, i64) {
 /// Truncation (saturating, as `as` is) is the floor of a number at or above zero and of an
 /// integer; a negative number with a fraction is one more than its floor.
 #[inline]
-pub fn floor_i64(x: f64) -> i64 {
+fn floor_i64(x: f64) -> i64 {
     let t = x as i64;
     if (t as f64) > x { t.saturating_sub(1) } else { t }
 }
