@@ -637,6 +637,42 @@ mod tests {
     }
 
     #[test]
+    fn features_gear_grid_points_sit_at_the_first_crossing_of_their_angle() {
+        // An angle that rattles (runs backwards for a few samples now and then) and is
+        // sampled both coarser and finer than the grid, rising and falling: every grid point
+        // must sit at the first crossing of its target at or after the previous point's
+        // sample, linearly interpolated, as the search is specified.
+        let fs = 20_000.0;
+        let mut angle = ripple_angle(30_000, fs, 25.0);
+        for (k, a) in angle.iter_mut().enumerate() {
+            *a += 1.2e-2 * (k as f64 * 0.7).sin();
+        }
+        assert!(angle.windows(2).any(|w| w[1] < w[0]), "the angle runs backwards somewhere");
+        for sign in [1.0, -1.0] {
+            let signed: Vec<f64> = angle.iter().map(|a| sign * a).collect();
+            for m in [256usize, 800, 1024, 4096] {
+                let mut grid = AngleGrid::default();
+                assert!(build_angle_grid(&signed, m, None, &mut grid));
+                let theta = |i: usize| angle[i];
+                let n = angle.len();
+                let two_pi = 2.0 * PI;
+                let start = (theta(1) / two_pi).ceil() * two_pi;
+                let mut i = 1;
+                for (t, &u) in grid.positions.iter().enumerate() {
+                    let target = start + two_pi / m as f64 * t as f64;
+                    while i + 2 < n && theta(i + 1) < target {
+                        i += 1;
+                    }
+                    let f = ((target - theta(i)) / (theta(i + 1) - theta(i))).clamp(0.0, 1.0);
+                    let f = if theta(i + 1) > theta(i) { f } else { 0.0 };
+                    assert_eq!(u, i as f64 + f, "sign {sign}, M {m}, point {t}");
+                }
+                assert_eq!(grid.positions.len(), grid.revolutions * m);
+            }
+        }
+    }
+
+    #[test]
     fn features_gear_non_finite_angle_anywhere_gives_no_grid() {
         // The finiteness check runs a block ahead of the grid search: a NaN or infinity in
         // any block, the last included, must still leave no grid.
