@@ -667,7 +667,9 @@ mod tests {
                     let f = if theta(i + 1) > theta(i) { f } else { 0.0 };
                     assert_eq!(u, i as f64 + f, "sign {sign}, M {m}, point {t}");
                 }
-                assert_eq!(grid.positions.len(), grid.revolutions * m);
+                // Every whole turn between samples 1 and n - 2.
+                let turns = ((theta(n - 2) - start) / two_pi).floor() as usize;
+                assert_eq!((grid.revolutions, grid.positions.len()), (turns, turns * m));
             }
         }
     }
