@@ -125,6 +125,29 @@ pub struct Scratch {
 /// Sample buffers a worker keeps between cases: a simulation's and its sensor record's.
 const SPARE_BUFFERS: usize = 2;
 
+/// One [`Scratch`] per worker of a rayon pool, kept for the whole run. (rayon's
+/// `for_each_init` and `map_init` build one per rayon job instead: one per run of consecutive
+/// items, or one per item once each item is its own job.)
+pub(crate) struct WorkerScratch(Vec<std::sync::Mutex<Scratch>>);
+
+impl WorkerScratch {
+    /// Scratch for the workers of `pool`.
+    pub(crate) fn for_pool(pool: &rayon::ThreadPool) -> Self {
+        Self((0..pool.current_num_threads()).map(|_| Default::default()).collect())
+    }
+
+    /// Runs `f` with the calling worker's scratch. A worker's own scratch is free unless this
+    /// worker took the item while waiting inside another one (nested rayon work): `f` then
+    /// gets a fresh one, as it does off the pool.
+    pub(crate) fn with<R>(&self, f: impl FnOnce(&mut Scratch) -> R) -> R {
+        let mine = rayon::current_thread_index().and_then(|i| self.0.get(i));
+        match mine.and_then(|m| m.try_lock().ok()) {
+            Some(mut own) => f(&mut own),
+            None => f(&mut Scratch::default()),
+        }
+    }
+}
+
 /// How one case is post-processed: its sensor chain, its feature settings, its noise seed.
 #[derive(Debug, Clone, Copy)]
 pub struct Post<'a> {
@@ -403,5 +426,24 @@ mod tests {
         let from_full = bits(process(&full, post, &cols, Some(&w), &mut Scratch::default()));
         assert_eq!(from_kept, from_full);
         assert_eq!(from_kept.1.len(), 50);
+    }
+
+    #[test]
+    fn each_worker_keeps_its_own_scratch_and_nested_work_gets_a_fresh_one() {
+        use rayon::prelude::*;
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let workers = WorkerScratch::for_pool(&pool);
+        let address = |s: &mut Scratch| std::ptr::from_mut(s) as usize;
+        let seen: Vec<usize> = pool.install(|| {
+            (0..64).into_par_iter().with_max_len(1).map(|_| workers.with(address)).collect()
+        });
+        // Every item ran on one of the two workers' own scratches.
+        let mine: Vec<usize> = workers.0.iter().map(|m| address(&mut m.lock().unwrap())).collect();
+        assert!(seen.iter().all(|a| mine.contains(a)), "{seen:?} not in {mine:?}");
+        // An item that runs while its worker's scratch is held (nested work) gets another, and
+        // so does a call off the pool.
+        let (outer, inner) = pool.install(|| workers.with(|s| (address(s), workers.with(address))));
+        assert!(mine.contains(&outer) && !mine.contains(&inner) && inner != outer);
+        assert!(!mine.contains(&workers.with(address)));
     }
 }

@@ -10,7 +10,6 @@ mod writer;
 use std::collections::BTreeMap;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::PathBuf;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{RecvTimeoutError, sync_channel};
 use std::time::{Duration, Instant};
@@ -22,7 +21,9 @@ pub use dry_run::{DryRun, dry_run, shard_len};
 use crate::dataset::manifest::{RunRecord, ShardManifest, now_unix};
 use crate::dataset::{self, CaseRow, DatasetDir, Divergence, Layout, Status, WaveRow};
 use crate::error::SweepError;
-use crate::exec::{FeatureConfig, Outcome, Post, Scratch, WaveformWindow, keep, process, simulate};
+use crate::exec::{
+    FeatureConfig, Outcome, Post, Scratch, WaveformWindow, WorkerScratch, keep, process, simulate,
+};
 use crate::spec::Sweep;
 use gearsim_core::model::faults::FaultLabels;
 use writer::Writer;
@@ -293,13 +294,11 @@ fn run_pool(
     let timeout = sweep.run.case_timeout_s.map(Duration::from_secs_f64);
     let writer_failed = AtomicBool::new(false);
     let mut out = Pooled { result: Ok(()), ran: 0, not_ok: 0, counts: BTreeMap::new() };
-    // One scratch per worker, kept for the whole run. Each group is its own rayon job
-    // (`with_max_len(1)`): by default rayon cuts a slice into a few runs of consecutive items
-    // that a worker then works through alone, so near the end one worker could be left with
-    // several cases the idle one cannot take; one item per job, an idle worker takes any case
-    // not started. (`for_each_init` would then build a fresh scratch per case.)
-    let scratches: Vec<Mutex<Scratch>> =
-        (0..pool.current_num_threads()).map(|_| Mutex::default()).collect();
+    // Each group is its own rayon job (`with_max_len(1)`): by default rayon cuts a slice into a
+    // few runs of consecutive items that a worker then works through alone, so near the end
+    // one worker could be left with several cases the idle one cannot take; one item per job,
+    // an idle worker takes any case not started.
+    let scratch = WorkerScratch::for_pool(pool);
     std::thread::scope(|scope| {
         let workers = scope.spawn(|| {
             let tx = tx;
@@ -312,13 +311,9 @@ fn run_pool(
                         // A closed channel means the writer failed: stop quietly.
                         let _ = tx.send(msg);
                     };
-                    // A worker's own scratch is free unless this worker took the group while
-                    // waiting inside another one (nested rayon work): then a fresh one.
-                    let mine = rayon::current_thread_index().and_then(|i| scratches.get(i));
-                    let mut own = mine.and_then(|m| m.try_lock().ok());
-                    let mut fresh = Scratch::default();
-                    let scratch = own.as_deref_mut().unwrap_or(&mut fresh);
-                    run_group(sweep, group, window.as_ref(), timeout, stop, scratch, &send);
+                    scratch.with(|scratch| {
+                        run_group(sweep, group, window.as_ref(), timeout, stop, scratch, &send);
+                    });
                 });
             });
         });

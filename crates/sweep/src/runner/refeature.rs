@@ -35,7 +35,7 @@ use crate::dataset::manifest::now_unix;
 use crate::dataset::parts::open_part;
 use crate::dataset::{CaseRow, DatasetDir, Layout, Status, Table};
 use crate::error::SweepError;
-use crate::exec::{FeatureConfig, Outcome, Post, Scratch};
+use crate::exec::{FeatureConfig, Outcome, Post, Scratch, WorkerScratch};
 use crate::spec::{Spec, Sweep, WaveformSpec};
 
 /// What `gearsim features` is asked to do.
@@ -256,6 +256,7 @@ pub fn refeature(
         .num_threads(opts.threads)
         .build()
         .map_err(|e| SweepError::ThreadPool { threads: opts.threads, message: e.to_string() })?;
+    let scratch = WorkerScratch::for_pool(&pool);
     let shard = Shard { index: 0, count: 1 };
     let run_opts = RunOptions {
         out: opts.out.clone(),
@@ -316,9 +317,10 @@ pub fn refeature(
             let rows = wave_rows(&batch, &wave, &part.path, &mut wanted)?;
             let results: Vec<CaseRow> = pool.install(|| {
                 rows.par_iter()
-                    .map_init(Scratch::default, |scratch, (i, waves)| {
+                    .with_max_len(1)
+                    .map(|(i, waves)| {
                         let t0 = Instant::now();
-                        let outcome = replay(&sweep, &wave, *i, waves, scratch);
+                        let outcome = scratch.with(|s| replay(&sweep, &wave, *i, waves, s));
                         row_of(&sweep, *i, outcome, t0.elapsed().as_secs_f64())
                     })
                     .collect()
