@@ -66,6 +66,9 @@ struct ChainSys {
     motor: Option<usize>,
     /// The shaft damping matrix's nonzeros, for the ledger.
     damping: SparseRows,
+    /// The running CPU has AVX: [`ChainSys::drift`] takes its 256-bit copy.
+    #[cfg(target_arch = "x86_64")]
+    avx: bool,
 }
 
 /// A matrix's nonzeros row by row (compressed rows): each nonempty row's index and the end of
@@ -105,6 +108,8 @@ impl SparseRows {
 /// at a time, so 24 dense rows are not padded to 32.
 const ROW_BLOCK: usize = 16;
 const ROW_TAIL: usize = 8;
+/// Rows of the AVX copy's widest block: eight 256-bit accumulators, half the registers.
+const AVX_ROW_BLOCK: usize = 32;
 
 /// A row of a propagator with at most `1 / SPARSE_FRACTION` of its entries nonzero is sparse:
 /// the autonomous parts of a chain's system (each class's `W, W'`, the constant 1, the load's
@@ -166,12 +171,55 @@ impl ChainSys {
     /// order, as a row-by-row dot product would (so the result is the same to the bit), but
     /// the dense rows go [`ROW_BLOCK`] at a time in registers: the loads are the
     /// propagator's, once each, and the rows' sums are independent, so the loop vectorises.
+    ///
+    /// On a CPU with AVX (detected once, in [`chain_system`]) the loop runs four rows per
+    /// register instead of SSE2's two, and up to [`AVX_ROW_BLOCK`] rows in one pass: each
+    /// row's sum is a chain of dependent additions, so the pass takes at least the columns'
+    /// count times the addition's latency, and it is the rows in flight together that fill
+    /// that time. The bits cannot differ: a lane is a row, each row's products and sums are
+    /// the same IEEE operations in the same order, and nothing asks for a fused
+    /// multiply-add.
     #[inline]
     fn drift(&mut self, level: usize) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx {
+            self.drift_avx(level);
+            return;
+        }
+        self.drift_rows::<false>(level);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[allow(unsafe_code)]
+    fn drift_avx(&mut self, level: usize) {
+        #[target_feature(enable = "avx")]
+        fn wide(sys: &mut ChainSys, level: usize) {
+            sys.drift_rows::<true>(level);
+        }
+        debug_assert!(std::arch::is_x86_feature_detected!("avx"));
+        // SAFETY: `self.avx` is set only where `is_x86_feature_detected!("avx")` found the
+        // running CPU to have AVX, which is all that `wide` is compiled to need.
+        unsafe { wide(self, level) }
+    }
+
+    /// The body of [`Self::drift`], inlined into each instruction set's copy; `WIDE`: the
+    /// blocks of [`AVX_ROW_BLOCK`] and 24 rows first.
+    #[inline(always)]
+    fn drift_rows<const WIDE: bool>(&mut self, level: usize) {
         let p = &self.props[level];
         let rows = p.dense_rows;
         let x = &self.x[..self.dim];
         let mut r0 = 0;
+        if WIDE {
+            while r0 + AVX_ROW_BLOCK <= rows {
+                rows_times::<AVX_ROW_BLOCK>(&p.dense, rows, r0, x, &mut self.next);
+                r0 += AVX_ROW_BLOCK;
+            }
+            if r0 + 24 <= rows {
+                rows_times::<24>(&p.dense, rows, r0, x, &mut self.next);
+                r0 += 24;
+            }
+        }
         while r0 + ROW_BLOCK <= rows {
             rows_times::<ROW_BLOCK>(&p.dense, rows, r0, x, &mut self.next);
             r0 += ROW_BLOCK;
@@ -611,6 +659,8 @@ fn chain_system(model: &Model, ci: usize, classes: &mut [Class]) -> (ChainSys, D
         dofs: n,
         motor: lay.motor,
         damping: SparseRows::of(&ch.damping),
+        #[cfg(target_arch = "x86_64")]
+        avx: std::arch::is_x86_feature_detected!("avx"),
     };
     (sys, minv)
 }
@@ -1354,8 +1404,9 @@ mod tests {
 
     /// A chain's drift (dense rows in register blocks, the sparse rows after them over their
     /// nonzeros) gives the row-by-row dense product `exp(A h) x` to the bit, at every
-    /// sub-cycling level, for states with zeros of both signs and of every magnitude; and the
-    /// paper's middle chain has sparse rows to skip.
+    /// sub-cycling level, for states with zeros of both signs and of every magnitude, in the
+    /// portable copy and (where the CPU has it) the AVX copy; and the paper's middle chain
+    /// has sparse rows to skip.
     #[test]
     fn the_split_propagator_is_the_dense_product() {
         let mut cfg = crate::presets::paper();
@@ -1363,7 +1414,7 @@ mod tests {
         cfg.load.torque_n_m = 20.0;
         cfg.load.amplitude_n_m = 5.0;
         cfg.load.frequency_hz = 30.0;
-        let mut skipped = 0;
+        let (mut skipped, mut wide) = (0, 0);
         for cfg in [cfg, crate::presets::rig()] {
             let model = Model::new(&cfg).expect("valid").0;
             let (mut classes, _, _) = tooth_classes(&model);
@@ -1372,7 +1423,15 @@ mod tests {
                 let lay = chain_layout(&model, ci, &mut classes);
                 let (acc, _) = chain_accelerations(&model, ci, &lay, &classes);
                 let a = chain_matrix(&model, ci, &lay, &classes, &acc);
-                for level in 0..LEVELS {
+                #[cfg(target_arch = "x86_64")]
+                let copies = [false, std::arch::is_x86_feature_detected!("avx")];
+                #[cfg(not(target_arch = "x86_64"))]
+                let copies = [false];
+                for (level, avx) in (0..LEVELS).flat_map(|l| copies.map(|c| (l, c))) {
+                    #[cfg(target_arch = "x86_64")]
+                    {
+                        sys.avx = avx;
+                    }
                     let e = (&a * (model.dt_s() / (1u64 << level) as f64)).exp();
                     let x: Vec<f64> = (0..sys.dim)
                         .map(|i| match i % 5 {
@@ -1388,15 +1447,17 @@ mod tests {
                         assert_eq!(
                             sys.x[i].to_bits(),
                             dense.to_bits(),
-                            "chain {ci} level {level} row {i}: {} vs {dense}",
+                            "chain {ci} level {level} avx {avx} row {i}: {} vs {dense}",
                             sys.x[i]
                         );
                     }
                     assert!(sys.x[sys.dim..].iter().all(|&v| v == 0.0), "padding stays zero");
                     skipped += sys.dim.saturating_sub(sys.props[level].dense_rows);
+                    wide += usize::from(sys.props[level].dense_rows >= 24);
                 }
             }
         }
         assert!(skipped > 0, "no sparse row was skipped");
+        assert!(wide > 0, "no chain has the AVX copy's blocks of 24 rows or more");
     }
 }
