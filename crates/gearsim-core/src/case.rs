@@ -479,7 +479,9 @@ mod tests {
 
     /// Recording only what the features read changes none of what is recorded: the kept
     /// columns and the features equal the full run's to the bit, with the hub angles kept for
-    /// the paper's angle reference and the housing driven for the rig's accelerometers.
+    /// the paper's angle reference and the housing driven for the rig's accelerometers. The
+    /// kept run has no ledger, so its lazy teeth keep no moments (the paper's teeth are lazy
+    /// out of the zones; the rig's scattered teeth are all held).
     #[test]
     fn a_recording_for_the_features_gives_their_values_to_the_bit() {
         let (paper, rig) = (presets::paper(), presets::rig());

@@ -1329,8 +1329,17 @@ impl Integrator for ExactSplit<'_> {
     }
 
     fn start_ledger(&mut self) -> bool {
+        if !self.own.keeps_moments() {
+            return false;
+        }
         self.ledger = Some(Ledger { totals: EnergyLedger::default(), rates: self.ledger_rates() });
         true
+    }
+
+    /// The lazy teeth's moments are the ledger's alone (its tooth dissipation): a run
+    /// without a ledger drops them (half the instructions of the teeth's drift in a sweep case).
+    fn forgo_ledger(&mut self) {
+        self.own.forgo_moments();
     }
 
     fn ledger(&self) -> Option<EnergyLedger> {

@@ -59,10 +59,14 @@ pub trait Integrator: StateView {
     fn set_tooth(&mut self, gear: usize, tooth: usize, deflection_m: f64, rate_m_s: f64);
     /// Counters of the work done so far (sub-steps, contact evaluations).
     fn stats(&self) -> SolverStats;
-    /// Starts the power ledger at the current state; `false` when this integrator keeps none.
+    /// Starts the power ledger at the current state; `false` when this integrator keeps none
+    /// (or was told to forgo it).
     fn start_ledger(&mut self) -> bool {
         false
     }
+    /// The run will not start the ledger: the integrator may stop keeping what only the
+    /// ledger reads. The trajectory is unchanged to the bit.
+    fn forgo_ledger(&mut self) {}
     /// The energy flows since [`Self::start_ledger`].
     fn ledger(&self) -> Option<EnergyLedger> {
         None
@@ -517,6 +521,9 @@ pub fn run_recording(
     // The ledger starts at the first step at or after the steady-state start.
     let ledger_step = (model.config.sim.steady_start_s / model.dt_s()).round() as u64;
     let mut energy_start = None;
+    if !recording.power_balance {
+        integ.forgo_ledger();
+    }
     for _ in 1..samples {
         for _ in 0..decimation {
             if recording.power_balance && steps == ledger_step && integ.start_ledger() {

@@ -11,7 +11,8 @@
 //!
 //! What the power ledger needs of every tooth each step, `sum_i (y' + w_i')^2`, comes for the
 //! lazy teeth from their first and second moments, kept per class and advanced by the class's
-//! propagator (`M1 <- P M1`, `M2 <- P M2 P^T`): O(1) per class instead of O(teeth).
+//! propagator (`M1 <- P M1`, `M2 <- P M2 P^T`): O(1) per class instead of O(teeth). A run
+//! that keeps no ledger (a sweep case) drops them ([`OwnStates::forgo_moments`]).
 //!
 //! Against advancing every tooth every sub-step (the eager path) this changes only rounding:
 //! the closed form and the product of per-step propagators agree within a relative 1e-12 of
@@ -51,12 +52,17 @@ impl ToothProp {
         propagator(self.k, self.c, self.m, self.free, h)
     }
 
-    /// A bound on `|w|` at any time after the free state `(w, w')`: the amplitude
-    /// `sqrt(w^2 + ((w' + sigma w) / w_d)^2)` of the damped oscillation
+    /// The square of a bound on `|w|` at any time after the free state `(w, w')`: of the
+    /// amplitude `sqrt(w^2 + ((w' + sigma w) / w_d)^2)` of the damped oscillation
     /// `e^(-sigma t) (w cos w_d t + (w' + sigma w) / w_d sin w_d t)`. `None` unless
-    /// underdamped.
-    fn amplitude_bound(&self, (w, wd): (f64, f64)) -> Option<f64> {
-        self.free.map(|(sigma, w_d)| w.hypot((wd + sigma * w) / w_d))
+    /// underdamped. Squared, as its one use compares it with a limit: no `hypot` call (1.5 %
+    /// of a sweep case), and a square too large for a double is infinite, which no limit
+    /// clears.
+    fn amplitude_bound_squared(&self, (w, wd): (f64, f64)) -> Option<f64> {
+        self.free.map(|(sigma, w_d)| {
+            let v = (wd + sigma * w) / w_d;
+            w * w + v * v
+        })
     }
 }
 
@@ -162,6 +168,8 @@ pub(super) struct OwnStates {
     /// Each class's propagator (its lazy teeth's), and the moments of its lazy teeth.
     class_prop: Vec<usize>,
     lazy: Vec<Moments>,
+    /// Whether the moments are kept (see [`Self::forgo_moments`]).
+    moments: bool,
 }
 
 impl OwnStates {
@@ -194,7 +202,20 @@ impl OwnStates {
             class_of,
             class_prop,
             lazy,
+            moments: true,
         }
+    }
+
+    /// Stops keeping the lazy teeth's moments, which only [`Self::rate_square_sums`] reads
+    /// (for the power ledger); it may not be called after. The teeth's states are unchanged
+    /// to the bit: the moments never feed back into them.
+    pub fn forgo_moments(&mut self) {
+        self.moments = false;
+    }
+
+    /// Whether the lazy teeth's moments are kept.
+    pub fn keeps_moments(&self) -> bool {
+        self.moments
     }
 
     /// Own deflection and rate of tooth `t` at the present.
@@ -212,8 +233,11 @@ impl OwnStates {
     /// tell, the present state decides.
     pub fn surely_below(&self, t: usize, limit: f64) -> bool {
         if self.hold[t] == 0 && self.tick[t] != self.now {
-            let bound = self.props[self.prop_of[t]].amplitude_bound((self.w[t], self.wd[t]));
-            if bound.is_some_and(|b| b < limit) {
+            let p = &self.props[self.prop_of[t]];
+            // The margin is far above the squares' rounding, so a tooth cleared here is
+            // surely below; one within it is left to the exact check below.
+            let bound = p.amplitude_bound_squared((self.w[t], self.wd[t]));
+            if bound.is_some_and(|b2| b2 < limit * limit * (1.0 - 1e-9)) {
                 return true;
             }
         }
@@ -239,7 +263,9 @@ impl OwnStates {
             self.catch_up(t);
             let s = (self.w[t], self.wd[t]);
             let m = &mut self.lazy[self.class_of[t]];
-            m.add(s, -1.0);
+            if self.moments {
+                m.add(s, -1.0);
+            }
             m.count -= 1;
             self.held_at[t] = self.held.len();
             self.held.push(t);
@@ -256,7 +282,9 @@ impl OwnStates {
             debug_assert_eq!(self.prop_of[t], self.class_prop[self.class_of[t]]);
             let s = (self.w[t], self.wd[t]);
             let m = &mut self.lazy[self.class_of[t]];
-            m.add(s, 1.0);
+            if self.moments {
+                m.add(s, 1.0);
+            }
             m.count += 1;
             self.tick[t] = self.now;
             let at = self.held_at[t];
@@ -286,14 +314,14 @@ impl OwnStates {
     /// Adds `(dw, dv)` to tooth `t`'s own state (tests, initial conditions).
     pub fn shift(&mut self, t: usize, dw: f64, dv: f64) {
         self.catch_up(t);
-        let lazy = self.hold[t] == 0;
+        let in_moments = self.hold[t] == 0 && self.moments;
         let m = &mut self.lazy[self.class_of[t]];
-        if lazy {
+        if in_moments {
             m.add((self.w[t], self.wd[t]), -1.0);
         }
         self.w[t] += dw;
         self.wd[t] += dv;
-        if lazy {
+        if in_moments {
             m.add((self.w[t], self.wd[t]), 1.0);
         }
     }
@@ -304,9 +332,11 @@ impl OwnStates {
             let p = &self.props[self.prop_of[t]].prop[level];
             (self.w[t], self.wd[t]) = apply(p, (self.w[t], self.wd[t]));
         }
-        for (m, &p) in self.lazy.iter_mut().zip(&self.class_prop) {
-            if m.count > 0 {
-                m.propagate(&self.props[p].prop[level]);
+        if self.moments {
+            for (m, &p) in self.lazy.iter_mut().zip(&self.class_prop) {
+                if m.count > 0 {
+                    m.propagate(&self.props[p].prop[level]);
+                }
             }
         }
         self.now += TICKS_PER_STEP >> level;
@@ -316,6 +346,7 @@ impl OwnStates {
     /// each class's rim-following rate `y_rate` \[m/s\]: the lazy teeth from their moments,
     /// the held ones in one pass.
     pub fn rate_square_sums(&self, y_rate: &[f64], out: &mut [f64]) {
+        debug_assert!(self.moments, "the lazy teeth's moments were forgone");
         for ((o, m), &y) in out.iter_mut().zip(&self.lazy).zip(y_rate) {
             *o = m.count as f64 * y * y + 2.0 * y * m.v + m.vv;
         }
@@ -368,7 +399,10 @@ mod tests {
         let p = paper_like();
         let omega = (5.0e8f64 / 0.013).sqrt();
         for (w, wd) in [(1e-6, 0.0), (0.0, 0.05), (-3e-6, 0.2), (2e-6, -0.1)] {
-            let bound = p.amplitude_bound((w, wd)).expect("underdamped");
+            let bound = p.amplitude_bound_squared((w, wd)).expect("underdamped").sqrt();
+            let (sigma, w_d) = p.free.expect("underdamped");
+            let amplitude = w.hypot((wd + sigma * w) / w_d);
+            assert!((bound - amplitude).abs() <= 4.0 * f64::EPSILON * amplitude);
             let mut peak = 0.0f64;
             for i in 0..20_000 {
                 let (x, _) = apply(&p.over(i as f64 * 1e-7), (w, wd));
@@ -379,7 +413,7 @@ mod tests {
             assert!(peak > bound * (1.0 - 2e-3 * std::f64::consts::PI), "{peak} vs {bound}");
             assert!(2e-3 > 2.0 * std::f64::consts::PI / omega);
         }
-        assert!(ToothProp::new(1.0, 10.0, 1.0, DT).amplitude_bound((1.0, 0.0)).is_none());
+        assert!(ToothProp::new(1.0, 10.0, 1.0, DT).amplitude_bound_squared((1.0, 0.0)).is_none());
         let mut own = OwnStates::new(vec![paper_like()], vec![0; 1], vec![0; 1], vec![0], DT);
         own.shift(0, 1e-6, 0.0);
         for _ in 0..7 {
