@@ -4,8 +4,9 @@
 //! record, the features over its steady window `t >= sim.steady_start_s`, and the optional
 //! waveform window cut from the same record), with a per-worker
 //! [`gearsim_core::case::PostProcessor`] that keeps its filters, FFT plans and buffers from
-//! case to case (a worker's [`Scratch`], held by `WorkerScratch` for the whole run). One simulation can serve several post-processings (cases that differ only in
-//! `[sensor]` or `[features]` values, or in their noise seed).
+//! case to case (a worker's [`Scratch`], held by `WorkerScratch` for the whole run). One
+//! simulation can serve several post-processings (cases that differ only in `[sensor]` or
+//! `[features]` values, or in their noise seed).
 
 use gearsim_core::acquisition::SensorChain;
 use gearsim_core::case::{

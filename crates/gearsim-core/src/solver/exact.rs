@@ -108,8 +108,10 @@ impl SparseRows {
 /// at a time, so 24 dense rows are not padded to 32.
 const ROW_BLOCK: usize = 16;
 const ROW_TAIL: usize = 8;
-/// Rows of the AVX copy's widest block: eight 256-bit accumulators, half the registers.
+/// Rows of the AVX copy's widest block: eight 256-bit accumulators, half the registers; then
+/// one block of [`AVX_ROW_MID`] (the paper's chains have 24 dense rows: one pass).
 const AVX_ROW_BLOCK: usize = 32;
+const AVX_ROW_MID: usize = 24;
 
 /// A row of a propagator with at most `1 / SPARSE_FRACTION` of its entries nonzero is sparse:
 /// the autonomous parts of a chain's system (each class's `W, W'`, the constant 1, the load's
@@ -203,7 +205,7 @@ impl ChainSys {
     }
 
     /// The body of [`Self::drift`], inlined into each instruction set's copy; `WIDE`: the
-    /// blocks of [`AVX_ROW_BLOCK`] and 24 rows first.
+    /// blocks of [`AVX_ROW_BLOCK`] and [`AVX_ROW_MID`] rows first.
     #[inline(always)]
     fn drift_rows<const WIDE: bool>(&mut self, level: usize) {
         let p = &self.props[level];
@@ -215,9 +217,9 @@ impl ChainSys {
                 rows_times::<AVX_ROW_BLOCK>(&p.dense, rows, r0, x, &mut self.next);
                 r0 += AVX_ROW_BLOCK;
             }
-            if r0 + 24 <= rows {
-                rows_times::<24>(&p.dense, rows, r0, x, &mut self.next);
-                r0 += 24;
+            if r0 + AVX_ROW_MID <= rows {
+                rows_times::<AVX_ROW_MID>(&p.dense, rows, r0, x, &mut self.next);
+                r0 += AVX_ROW_MID;
             }
         }
         while r0 + ROW_BLOCK <= rows {
@@ -1462,7 +1464,7 @@ mod tests {
                     }
                     assert!(sys.x[sys.dim..].iter().all(|&v| v == 0.0), "padding stays zero");
                     skipped += sys.dim.saturating_sub(sys.props[level].dense_rows);
-                    wide += usize::from(sys.props[level].dense_rows >= 24);
+                    wide += usize::from(sys.props[level].dense_rows >= AVX_ROW_MID);
                 }
             }
         }

@@ -207,8 +207,8 @@ impl OwnStates {
     }
 
     /// Stops keeping the lazy teeth's moments, which only [`Self::rate_square_sums`] reads
-    /// (for the power ledger); it may not be called after. The teeth's states are unchanged
-    /// to the bit: the moments never feed back into them.
+    /// (for the power ledger), so that may not be called after this. The teeth's states are
+    /// unchanged to the bit: the moments never feed back into them.
     pub fn forgo_moments(&mut self) {
         self.moments = false;
     }
