@@ -17,6 +17,8 @@
 //! sees a TTL pulse train. Angles that serve as an ideal encoder (the TSA's `angle`
 //! reference) are interpolated linearly at the sample instants by [`FrontEnd::encoder`].
 
+use std::borrow::Cow;
+
 use serde::{Deserialize, Serialize};
 
 use crate::features::sensor::{add_white_noise, interpolate_linear};
@@ -320,22 +322,28 @@ impl FrontEnd {
 
     /// An ideal encoder: the angle `angle_rad` of a solver record interpolated linearly at the
     /// record's sample instants (its steps are smooth at the solver rate), from the record's
-    /// sample `from` on.
-    pub fn encoder(&self, angle_rad: &[f64], timing: &Timing, from: usize, out: &mut Vec<f64>) {
+    /// sample `from` on. At the solver's instants that is the angle itself, borrowed.
+    pub fn encoder<'a>(
+        &self,
+        angle_rad: &'a [f64],
+        timing: &Timing,
+        from: usize,
+    ) -> Cow<'a, [f64]> {
         if timing.at_solver_instants() {
-            // At the solver's instants the interpolation is the angle itself: `x_j + 0 (x_j+1
-            // - x_j)` is `x_j` for every finite sample (-0 aside, which the TSA grid reads
-            // as 0 alike), and a non-finite sample, kept here, discards the grid either way.
+            // The interpolation is the angle itself: `x_j + 0 (x_j+1 - x_j)` is `x_j` for every
+            // finite sample (-0 aside, which the TSA grid reads as 0 alike), and a non-finite
+            // sample, kept here, discards the grid either way. Borrowed, not copied: a 5 s
+            // case's four hub angles at 100 kHz are 16 MB of fresh pages a case.
             let end = timing.len.min(angle_rad.len());
-            out.clear();
-            out.extend_from_slice(&angle_rad[from.min(end)..end]);
-            return;
+            return Cow::Borrowed(&angle_rad[from.min(end)..end]);
         }
+        let mut out = Vec::new();
         interpolate_linear(
             angle_rad,
             (from.min(timing.len)..timing.len).map(|j| timing.offset + j as f64 * timing.step),
-            out,
+            &mut out,
         );
+        Cow::Owned(out)
     }
 }
 
@@ -400,8 +408,8 @@ mod tests {
             (0..400).map(|i| 0.3 * i as f64 + (i as f64 * 0.05).sin() * 1e-3).collect();
         let mut fe = FrontEnd::new(SensorChain::default()).unwrap();
         let timing = fe.timing(1000.0, angle.len()).unwrap();
-        let mut out = Vec::new();
-        fe.encoder(&angle, &timing, 100, &mut out);
+        let out = fe.encoder(&angle, &timing, 100);
+        assert!(matches!(out, Cow::Borrowed(_)), "at the solver's instants the angle is borrowed");
         let mut interpolated = Vec::new();
         interpolate_linear(&angle, (100..400).map(|j| j as f64), &mut interpolated);
         assert_eq!(out.len(), 300);
@@ -410,7 +418,7 @@ mod tests {
         let chain = SensorChain { rate_hz: Some(250.0), anti_alias: false, ..Default::default() };
         let mut fe = FrontEnd::new(chain).unwrap();
         let timing = fe.timing(1000.0, angle.len()).unwrap();
-        fe.encoder(&angle, &timing, 10, &mut out);
+        let out = fe.encoder(&angle, &timing, 10);
         assert_eq!(out.len(), 90);
         assert_eq!(out[0], angle[40]);
         assert_eq!(out[89], angle[396]);

@@ -266,7 +266,7 @@ fn case_features(
 /// gear without its own tachometer taking the first one's times the nominal ratio.
 fn reference_angles<'a>(
     model: &Model,
-    raw: Option<(&SignalBuffer, &Timing)>,
+    raw: Option<(&'a SignalBuffer, &Timing)>,
     record: &'a SignalBuffer,
     front_end: &FrontEnd,
     from: usize,
@@ -289,11 +289,8 @@ fn reference_angles<'a>(
             ));
         };
         let gear_angle = |g: usize| {
-            raw.get(&format!("{}_phi", model.gears[g].name)).map(|a| {
-                let mut angle = Vec::new();
-                front_end.encoder(a, timing, from, &mut angle);
-                Cow::Owned(angle)
-            })
+            raw.get(&format!("{}_phi", model.gears[g].name))
+                .map(|a| front_end.encoder(a, timing, from))
         };
         return Ok((0..model.gears.len()).map(gear_angle).collect());
     }
@@ -307,15 +304,13 @@ fn reference_angles<'a>(
         .collect();
     let (t0, _) = model.tachos[0];
     let ratio = |g: usize| model.chain_speed_ratio[model.gears[g].chain];
-    Ok((0..model.gears.len())
+    let derived: Vec<Option<Vec<f64>>> = (0..model.gears.len())
         .map(|g| match (&own[g], &own[t0], ratio(g), ratio(t0)) {
-            (Some(a), ..) => Some(Cow::Owned(a.clone())),
-            (None, Some(a), Some(rg), Some(rt)) => {
-                Some(Cow::Owned(a.iter().map(|v| v * rg / rt).collect()))
-            }
+            (None, Some(a), Some(rg), Some(rt)) => Some(a.iter().map(|v| v * rg / rt).collect()),
             _ => None,
         })
-        .collect())
+        .collect();
+    Ok(own.into_iter().zip(derived).map(|(own, derived)| own.or(derived).map(Cow::Owned)).collect())
 }
 
 /// What a case's simulation records ([`solver::Recording`]).
