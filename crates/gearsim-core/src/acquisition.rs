@@ -332,8 +332,8 @@ impl FrontEnd {
         if timing.at_solver_instants() {
             // The interpolation is the angle itself: `x_j + 0 (x_j+1 - x_j)` is `x_j` for every
             // finite sample (-0 aside, which the TSA grid reads as 0 alike), and a non-finite
-            // sample, kept here, discards the grid either way. Borrowed, not copied: a 5 s
-            // case's four hub angles at 100 kHz are 16 MB of fresh pages a case.
+            // sample, kept here, discards the grid either way. Borrowed, not copied: the four
+            // hub angles of a 5 s case at 100 kHz (4 s analysed) are 13 MB of fresh pages.
             let end = timing.len.min(angle_rad.len());
             return Cow::Borrowed(&angle_rad[from.min(end)..end]);
         }
