@@ -11,8 +11,10 @@
 //! * `elements`: steady steps with 2, 8 and 16 elements per shaft (how the cost grows with
 //!   the model's size).
 //!
-//! Steps per second = 20,000 / the reported time (500,000 for `case_5s`).
+//! Each bench counts its steps, so divan prints steps per second (`item/s`) beside the times
+//! (fastest and slowest columns, median and mean).
 
+use divan::counter::ItemsCount;
 use gearsim_core::config::ModelConfig as Config;
 use gearsim_core::signals::SignalBuffer;
 use gearsim_core::solver::{self, Integrator};
@@ -60,9 +62,15 @@ fn run_on(integ: &mut dyn Integrator) -> solver::RunStats {
     solver::run(integ, &mut buf).expect("runs")
 }
 
+/// The steps a run of `model` takes, `t_end_s / dt` (the run loop takes that many from wherever
+/// the integrator stands): divan's item count.
+fn steps(model: &Model) -> ItemsCount {
+    ItemsCount::new((model.config.sim.t_end_s / model.dt_s()).round() as u64)
+}
+
 /// Whole runs of `model` from rest, as `gearsim simulate` runs them.
 fn from_rest(bencher: divan::Bencher, model: &Model) {
-    bencher.bench_local(|| {
+    bencher.counter(steps(model)).bench_local(|| {
         let mut buf = SignalBuffer::default();
         solver::simulate(model, &mut buf).expect("runs")
     });
@@ -77,6 +85,7 @@ fn startup(bencher: divan::Bencher, preset_name: &str) {
 fn steady(bencher: divan::Bencher, preset_name: &str) {
     let model = model(preset(preset_name), STEADY_S, 0.1);
     bencher
+        .counter(steps(&model))
         .with_inputs(|| at_one_second(&model))
         .bench_local_values(|mut integ| run_on(integ.as_mut()));
 }
@@ -92,7 +101,9 @@ fn case_5s(bencher: divan::Bencher) {
 fn case_5s_reused(bencher: divan::Bencher) {
     let model = model(presets::paper(), 5.0, 1.0);
     let mut buf = SignalBuffer::default();
-    bencher.bench_local(|| solver::simulate(&model, &mut buf).expect("runs"));
+    bencher
+        .counter(steps(&model))
+        .bench_local(|| solver::simulate(&model, &mut buf).expect("runs"));
 }
 
 /// Steady steps of the paper preset with every shaft cut into `elements` elements.
@@ -104,6 +115,7 @@ fn elements(bencher: divan::Bencher, elements: u32) {
     }
     let model = model(cfg, STEADY_S, 0.1);
     bencher
+        .counter(steps(&model))
         .with_inputs(|| at_one_second(&model))
         .bench_local_values(|mut integ| run_on(integ.as_mut()));
 }

@@ -1,6 +1,7 @@
 //! Sweep benchmark: a fixed 16-case study (the paper preset, 0.5 simulated s each, features of
 //! the internal signals, a grid over defect size and tooth) run into a fresh dataset at 1 and 2
-//! worker threads: cases/s = 16 / the reported time; the 2-thread speed-up is their ratio.
+//! worker threads: divan prints the cases per second (`item/s`); the 2-thread speed-up is the
+//! ratio of the two (`GEARSIM_BENCH_SPEEDUP_ROUNDS` below measures it in alternating rounds).
 //!
 //! `paper_case_5s`: one case of the main job (`sweeps/paper-defects.toml`, D = 0.8: 5 s at
 //! 100 kHz, features of 8 signals, its waveform window) as a sweep worker runs it, scratch
@@ -11,6 +12,11 @@
 //! `GEARSIM_BENCH_RSS_CASES=N cargo bench -p gearsim-benches --bench sweep` instead runs one
 //! sweep of N such cases on 2 threads and prints the process's peak RSS, so two runs (16 and
 //! 64 cases) show whether memory grows with the case count.
+//!
+//! `GEARSIM_BENCH_SPEEDUP_ROUNDS=N` instead runs the 16-case study N rounds, each round 6 runs
+//! on 1 thread then 6 on 2, and prints each round's fastest and median times and their ratios:
+//! the 2-thread speed-up measured as a shared host allows (alternating, so a slow spell of the
+//! host catches both thread counts alike), with the median of the rounds.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -26,7 +32,70 @@ fn main() {
         let _ = std::fs::remove_dir_all(dir);
         return;
     }
+    if let Some(n) = std::env::var("GEARSIM_BENCH_SPEEDUP_ROUNDS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|&n| n > 0)
+    {
+        speedup_rounds(n);
+        return;
+    }
     divan::main();
+}
+
+/// Runs of the 16-case study per thread count and round in [`speedup_rounds`].
+const SPEEDUP_RUNS: usize = 6;
+
+/// The 2-thread speed-up of the 16-case study over `rounds` alternating rounds (module doc).
+fn speedup_rounds(rounds: usize) {
+    let sweep = study(16);
+    let dir = scratch("speedup");
+    let (mut by_fastest, mut by_median) = (Vec::new(), Vec::new());
+    for round in 1..=rounds {
+        let [one, two] = [1, 2].map(|threads| {
+            let mut t: Vec<f64> = (0..SPEEDUP_RUNS)
+                .map(|_| {
+                    let t0 = std::time::Instant::now();
+                    run(&sweep, &dir, threads);
+                    t0.elapsed().as_secs_f64() * 1e3
+                })
+                .collect();
+            t.sort_by(f64::total_cmp);
+            (t[0], median(&t))
+        });
+        by_fastest.push(one.0 / two.0);
+        by_median.push(one.1 / two.1);
+        println!(
+            "round {round}: 1 thread {:.1} ms fastest, {:.1} ms median; 2 threads {:.1} / {:.1} ms; \
+             speed-up {:.2}x by the fastest, {:.2}x by the medians",
+            one.0,
+            one.1,
+            two.0,
+            two.1,
+            one.0 / two.0,
+            one.1 / two.1
+        );
+    }
+    let _ = std::fs::remove_dir_all(dir);
+    for v in [&mut by_fastest, &mut by_median] {
+        v.sort_by(f64::total_cmp);
+    }
+    println!(
+        "{rounds} rounds: speed-up {:.2}x-{:.2}x by the fastest (median of the rounds {:.2}x), \
+         {:.2}x-{:.2}x by the medians (median {:.2}x)",
+        by_fastest[0],
+        by_fastest[rounds - 1],
+        median(&by_fastest),
+        by_median[0],
+        by_median[rounds - 1],
+        median(&by_median)
+    );
+}
+
+/// Median of sorted, non-empty `v`.
+fn median(v: &[f64]) -> f64 {
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
 }
 
 /// `cases` cases (a multiple of 4): defect sizes 0, 0.3, 0.6, 0.9 on `cases / 4` teeth.
@@ -61,12 +130,14 @@ fn run(sweep: &Sweep, dir: &Path, threads: usize) {
     assert_eq!(s.counts.get("ok"), Some(&sweep.plan.len()), "{:?}", s.counts);
 }
 
-/// 16 cases into a fresh dataset; cases/s = 16 / time.
+/// 16 cases into a fresh dataset; divan prints the cases per second (`item/s`).
 #[divan::bench(args = [1, 2], sample_count = 5)]
 fn study_16_cases(bencher: divan::Bencher, threads: usize) {
     let sweep = study(16);
     let dir = scratch(&format!("t{threads}"));
-    bencher.bench_local(|| run(&sweep, &dir, threads));
+    bencher
+        .counter(divan::counter::ItemsCount::new(sweep.plan.len()))
+        .bench_local(|| run(&sweep, &dir, threads));
     let _ = std::fs::remove_dir_all(dir);
 }
 
