@@ -370,6 +370,54 @@ struct StiffnessFix {
     force_class_n: f64,
 }
 
+/// A running sum into memory slots, kept in a register while consecutive terms go to the same
+/// slot. It makes the same additions in the same order as `*slot += term` at every term, so the
+/// same bits; but a sum through memory waits at every term for its own store to be forwarded,
+/// and the scatter's hundred teeth summed that way into a few slots were a fifth of a `rig` step
+/// (unit test `running_sums_are_the_sums_through_memory`).
+struct RunningSum<K> {
+    open: Option<(K, f64)>,
+}
+
+impl<K: Copy + PartialEq> RunningSum<K> {
+    fn new() -> Self {
+        Self { open: None }
+    }
+
+    /// Adds `term` to the slot `key` of `slots` (`slot` finds it).
+    #[inline]
+    fn add<C: ?Sized>(
+        &mut self,
+        slots: &mut C,
+        slot: fn(&mut C, K) -> &mut f64,
+        key: K,
+        term: f64,
+    ) {
+        match &mut self.open {
+            Some((k, sum)) if *k == key => *sum += term,
+            open => {
+                if let Some((k, sum)) = *open {
+                    *slot(slots, k) = sum;
+                }
+                *open = Some((key, *slot(slots, key) + term));
+            }
+        }
+    }
+
+    /// Stores the open sum.
+    #[inline]
+    fn finish<C: ?Sized>(self, slots: &mut C, slot: fn(&mut C, K) -> &mut f64) {
+        if let Some((k, sum)) = self.open {
+            *slot(slots, k) = sum;
+        }
+    }
+}
+
+/// `W'` of the class at `base` of chain `chain` (the slot of [`RunningSum`] in the half kick).
+fn class_rate(chains: &mut [ChainSys], (chain, base): (usize, usize)) -> &mut f64 {
+    &mut chains[chain].x[base + 3]
+}
+
 /// The ledger: energy flows since it started, with the step-boundary rates of the trapezoid.
 #[derive(Clone, Copy, Default)]
 struct Ledger {
@@ -898,14 +946,17 @@ impl<'m> ExactSplit<'m> {
     /// The scatter's stiffness corrections at the current deflections, and their hub
     /// reactions into the hub torques.
     fn evaluate_fixes(&mut self) {
+        let mut hub = RunningSum::new();
+        let torque: fn(&mut [f64], usize) -> &mut f64 = |t, g| &mut t[g];
         for f in &mut self.fixes {
             // The tooth is held: its own state is current.
             let y = self.chains[f.chain].x[f.base];
             let u = y + self.own.held_w(f.tooth);
             f.force_own_n = -f.dk * y;
             f.force_class_n = -f.dk * u;
-            self.hub_torque[f.gear] += self.gears[f.gear].r * f.dk * u;
+            hub.add(&mut self.hub_torque[..], torque, f.gear, self.gears[f.gear].r * f.dk * u);
         }
+        hub.finish(&mut self.hub_torque[..], torque);
     }
 
     /// Holds the teeth of the pairs in mesh `mi`'s zone `lo..=hi` (their states are read and
@@ -1082,13 +1133,20 @@ impl<'m> ExactSplit<'m> {
         }
         // `h / m` once per gear, not per tooth (the same value).
         let mut inv_m = (usize::MAX, 0.0);
+        let mut class = RunningSum::new();
         for f in &self.fixes {
             if inv_m.0 != f.gear {
                 inv_m = (f.gear, h / self.gears[f.gear].m);
             }
             self.own.kick(f.tooth, f.force_own_n * inv_m.1, self.level);
-            self.chains[f.chain].x[f.base + 3] += f.force_class_n * inv_m.1;
+            class.add(
+                &mut self.chains[..],
+                class_rate,
+                (f.chain, f.base),
+                f.force_class_n * inv_m.1,
+            );
         }
+        class.finish(&mut self.chains[..], class_rate);
         for g in 0..self.gears.len() {
             let torque = self.hub_torque[g];
             if torque != 0.0 {
@@ -1389,6 +1447,27 @@ impl Integrator for ExactSplit<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    proptest::proptest! {
+        /// A running sum stores in every slot the bits of adding its terms through memory, one
+        /// by one in the same order, whatever the runs of slots.
+        #[test]
+        fn running_sums_are_the_sums_through_memory(
+            terms in proptest::collection::vec((0usize..4, -1e3f64..1e3), 0..200),
+            start in proptest::collection::vec(-1e3f64..1e3, 4),
+        ) {
+            let slot: fn(&mut [f64], usize) -> &mut f64 = |s, k| &mut s[k];
+            let (mut memory, mut running) = (start.clone(), start);
+            let mut sum = RunningSum::new();
+            for &(k, term) in &terms {
+                memory[k] += term;
+                sum.add(&mut running[..], slot, k, term);
+            }
+            sum.finish(&mut running[..], slot);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            proptest::prop_assert_eq!(bits(&memory), bits(&running));
+        }
+    }
 
     /// The ledger's sparse `v^T C v` is the dense row-by-row sum to the bit (the zeros it
     /// skips add nothing), for every chain's damping matrix of both presets.
