@@ -145,6 +145,14 @@ impl Moments {
     }
 }
 
+/// A tooth's propagator and impulse filter over one sub-step of a level: what the held teeth
+/// read every sub-step, laid out by level (see [`OwnStates`]).
+#[derive(Clone, Copy)]
+struct SubStep {
+    prop: [f64; 4],
+    filter: f64,
+}
+
 /// Sub-step clock ticks per full step: the finest sub-step is one tick.
 const TICKS_PER_STEP: u64 = 1 << (LEVELS - 1);
 
@@ -163,6 +171,10 @@ pub(super) struct OwnStates {
     now: u64,
     tick_s: f64,
     props: Vec<ToothProp>,
+    /// `props`' propagators and filters by level, then tooth propagator: a sub-step reads one
+    /// contiguous row (40 bytes a tooth) instead of one line of every tooth's 288-byte
+    /// `ToothProp`; with the scatter's 100 held teeth those did not stay in the L1 cache.
+    sub_steps: Vec<Vec<SubStep>>,
     prop_of: Vec<usize>,
     class_of: Vec<usize>,
     /// Each class's propagator (its lazy teeth's), and the moments of its lazy teeth.
@@ -188,6 +200,11 @@ impl OwnStates {
         for &c in &class_of {
             lazy[c].count += 1;
         }
+        let sub_steps = (0..LEVELS)
+            .map(|l| {
+                props.iter().map(|p| SubStep { prop: p.prop[l], filter: p.filter[l] }).collect()
+            })
+            .collect();
         Self {
             w: vec![0.0; teeth],
             wd: vec![0.0; teeth],
@@ -198,6 +215,7 @@ impl OwnStates {
             now: 0,
             tick_s: dt / TICKS_PER_STEP as f64,
             props,
+            sub_steps,
             prop_of,
             class_of,
             class_prop,
@@ -308,7 +326,7 @@ impl OwnStates {
     #[inline]
     pub fn kick(&mut self, t: usize, dv: f64, level: usize) {
         debug_assert!(self.hold[t] > 0, "tooth {t} kicked while lazy");
-        self.wd[t] += dv * self.props[self.prop_of[t]].filter[level];
+        self.wd[t] += dv * self.sub_steps[level][self.prop_of[t]].filter;
     }
 
     /// Adds `(dw, dv)` to tooth `t`'s own state (tests, initial conditions).
@@ -328,14 +346,15 @@ impl OwnStates {
 
     /// Advances the held teeth and the lazy teeth's moments over one sub-step of `level`.
     pub fn drift(&mut self, level: usize) {
+        let sub_step = &self.sub_steps[level];
         for &t in &self.held {
-            let p = &self.props[self.prop_of[t]].prop[level];
+            let p = &sub_step[self.prop_of[t]].prop;
             (self.w[t], self.wd[t]) = apply(p, (self.w[t], self.wd[t]));
         }
         if self.moments {
             for (m, &p) in self.lazy.iter_mut().zip(&self.class_prop) {
                 if m.count > 0 {
-                    m.propagate(&self.props[p].prop[level]);
+                    m.propagate(&sub_step[p].prop);
                 }
             }
         }
