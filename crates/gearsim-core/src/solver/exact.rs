@@ -370,52 +370,32 @@ struct StiffnessFix {
     force_class_n: f64,
 }
 
-/// A running sum into memory slots, kept in a register while consecutive terms go to the same
-/// slot. It makes the same additions in the same order as `*slot += term` at every term, so the
-/// same bits; but a sum through memory waits at every term for its own store to be forwarded,
-/// and the scatter's hundred teeth summed that way into a few slots were a fifth of a `rig` step
-/// (unit test `running_sums_are_the_sums_through_memory`).
-struct RunningSum<K> {
-    open: Option<(K, f64)>,
+/// Consecutive fixes of one gear and tooth class: they read one `y`, kick one `W'` and load
+/// one hub. A run's sums (its class's `W'` kick, its hub's reaction) are taken in a register,
+/// term by term in the fixes' order: the same additions in the same order as adding each fix
+/// into memory, so the same bits; but a sum through memory waits at every term for its own
+/// store to be forwarded, and the scatter's hundred teeth summed that way were a fifth of a
+/// `rig` step.
+struct FixRun {
+    gear: usize,
+    /// The class's chain and place in it (`y` at `base`, `W'` at `base + 3`).
+    chain: usize,
+    base: usize,
+    fixes: std::ops::Range<usize>,
 }
 
-impl<K: Copy + PartialEq> RunningSum<K> {
-    fn new() -> Self {
-        Self { open: None }
-    }
-
-    /// Adds `term` to the slot `key` of `slots` (`slot` finds it).
-    #[inline]
-    fn add<C: ?Sized>(
-        &mut self,
-        slots: &mut C,
-        slot: fn(&mut C, K) -> &mut f64,
-        key: K,
-        term: f64,
-    ) {
-        match &mut self.open {
-            Some((k, sum)) if *k == key => *sum += term,
-            open => {
-                if let Some((k, sum)) = *open {
-                    *slot(slots, k) = sum;
-                }
-                *open = Some((key, *slot(slots, key) + term));
+/// `fixes` cut into [`FixRun`]s.
+fn fix_runs(fixes: &[StiffnessFix]) -> Vec<FixRun> {
+    let mut runs: Vec<FixRun> = Vec::new();
+    for (i, f) in fixes.iter().enumerate() {
+        match runs.last_mut() {
+            Some(r) if (r.gear, r.chain, r.base) == (f.gear, f.chain, f.base) => {
+                r.fixes.end = i + 1
             }
+            _ => runs.push(FixRun { gear: f.gear, chain: f.chain, base: f.base, fixes: i..i + 1 }),
         }
     }
-
-    /// Stores the open sum.
-    #[inline]
-    fn finish<C: ?Sized>(self, slots: &mut C, slot: fn(&mut C, K) -> &mut f64) {
-        if let Some((k, sum)) = self.open {
-            *slot(slots, k) = sum;
-        }
-    }
-}
-
-/// `W'` of the class at `base` of chain `chain` (the slot of [`RunningSum`] in the half kick).
-fn class_rate(chains: &mut [ChainSys], (chain, base): (usize, usize)) -> &mut f64 {
-    &mut chains[chain].x[base + 3]
+    runs
 }
 
 /// The ledger: energy flows since it started, with the step-boundary rates of the trapezoid.
@@ -458,8 +438,9 @@ pub struct ExactSplit<'m> {
     omega_prev_valid: bool,
     /// The teeth sampled by the model's signals, with their step-mean bookkeeping.
     probes: Vec<Probe>,
-    /// Teeth whose stiffness the scatter moved off their class's.
+    /// Teeth whose stiffness the scatter moved off their class's, and their runs.
     fixes: Vec<StiffnessFix>,
+    fix_runs: Vec<FixRun>,
     /// Probe index of each global tooth.
     probe_of: Vec<Option<usize>>,
     /// Each global tooth's bending compliance `1 / k` \[m/N\].
@@ -814,6 +795,7 @@ impl<'m> ExactSplit<'m> {
             omega_prev: vec![0.0; model.gears.len()],
             omega_prev_valid: false,
             probes: Vec::new(),
+            fix_runs: fix_runs(&fixes),
             fixes,
             probe_of: vec![None; teeth],
             compliance: model
@@ -946,17 +928,19 @@ impl<'m> ExactSplit<'m> {
     /// The scatter's stiffness corrections at the current deflections, and their hub
     /// reactions into the hub torques.
     fn evaluate_fixes(&mut self) {
-        let mut hub = RunningSum::new();
-        let torque: fn(&mut [f64], usize) -> &mut f64 = |t, g| &mut t[g];
-        for f in &mut self.fixes {
-            // The tooth is held: its own state is current.
-            let y = self.chains[f.chain].x[f.base];
-            let u = y + self.own.held_w(f.tooth);
-            f.force_own_n = -f.dk * y;
-            f.force_class_n = -f.dk * u;
-            hub.add(&mut self.hub_torque[..], torque, f.gear, self.gears[f.gear].r * f.dk * u);
+        for run in &self.fix_runs {
+            // The teeth are held: their own states are current.
+            let y = self.chains[run.chain].x[run.base];
+            let r = self.gears[run.gear].r;
+            let mut torque = self.hub_torque[run.gear];
+            for f in &mut self.fixes[run.fixes.clone()] {
+                let u = y + self.own.held_w(f.tooth);
+                f.force_own_n = -f.dk * y;
+                f.force_class_n = -f.dk * u;
+                torque += r * f.dk * u;
+            }
+            self.hub_torque[run.gear] = torque;
         }
-        hub.finish(&mut self.hub_torque[..], torque);
     }
 
     /// Holds the teeth of the pairs in mesh `mi`'s zone `lo..=hi` (their states are read and
@@ -1131,22 +1115,18 @@ impl<'m> ExactSplit<'m> {
                 self.apply_impulse(gb, c.b, j);
             }
         }
-        // `h / m` once per gear, not per tooth (the same value).
-        let mut inv_m = (usize::MAX, 0.0);
-        let mut class = RunningSum::new();
-        for f in &self.fixes {
-            if inv_m.0 != f.gear {
-                inv_m = (f.gear, h / self.gears[f.gear].m);
+        for run in &self.fix_runs {
+            // `h / m` once per run, not per tooth (the same value).
+            let inv_m = h / self.gears[run.gear].m;
+            let fixes = &self.fixes[run.fixes.clone()];
+            self.own.kick_each(fixes.iter().map(|f| (f.tooth, f.force_own_n * inv_m)), self.level);
+            let class_rate = &mut self.chains[run.chain].x[run.base + 3];
+            let mut sum = *class_rate;
+            for f in fixes {
+                sum += f.force_class_n * inv_m;
             }
-            self.own.kick(f.tooth, f.force_own_n * inv_m.1, self.level);
-            class.add(
-                &mut self.chains[..],
-                class_rate,
-                (f.chain, f.base),
-                f.force_class_n * inv_m.1,
-            );
+            *class_rate = sum;
         }
-        class.finish(&mut self.chains[..], class_rate);
         for g in 0..self.gears.len() {
             let torque = self.hub_torque[g];
             if torque != 0.0 {
@@ -1447,27 +1427,6 @@ impl Integrator for ExactSplit<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    proptest::proptest! {
-        /// A running sum stores in every slot the bits of adding its terms through memory, one
-        /// by one in the same order, whatever the runs of slots.
-        #[test]
-        fn running_sums_are_the_sums_through_memory(
-            terms in proptest::collection::vec((0usize..4, -1e3f64..1e3), 0..200),
-            start in proptest::collection::vec(-1e3f64..1e3, 4),
-        ) {
-            let slot: fn(&mut [f64], usize) -> &mut f64 = |s, k| &mut s[k];
-            let (mut memory, mut running) = (start.clone(), start);
-            let mut sum = RunningSum::new();
-            for &(k, term) in &terms {
-                memory[k] += term;
-                sum.add(&mut running[..], slot, k, term);
-            }
-            sum.finish(&mut running[..], slot);
-            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            proptest::prop_assert_eq!(bits(&memory), bits(&running));
-        }
-    }
 
     /// The ledger's sparse `v^T C v` is the dense row-by-row sum to the bit (the zeros it
     /// skips add nothing), for every chain's damping matrix of both presets.

@@ -329,6 +329,16 @@ impl OwnStates {
         self.wd[t] += dv * self.sub_steps[level][self.prop_of[t]].filter;
     }
 
+    /// [`Self::kick`] on each `(t, dv)` in turn, the propagators' row read once.
+    #[inline]
+    pub fn kick_each(&mut self, kicks: impl Iterator<Item = (usize, f64)>, level: usize) {
+        let sub_step = &self.sub_steps[level];
+        for (t, dv) in kicks {
+            debug_assert!(self.hold[t] > 0, "tooth {t} kicked while lazy");
+            self.wd[t] += dv * sub_step[self.prop_of[t]].filter;
+        }
+    }
+
     /// Adds `(dw, dv)` to tooth `t`'s own state (tests, initial conditions).
     pub fn shift(&mut self, t: usize, dw: f64, dv: f64) {
         self.catch_up(t);
