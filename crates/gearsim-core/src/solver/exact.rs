@@ -1118,13 +1118,14 @@ impl<'m> ExactSplit<'m> {
         for run in &self.fix_runs {
             // `h / m` once per run, not per tooth (the same value).
             let inv_m = h / self.gears[run.gear].m;
-            let fixes = &self.fixes[run.fixes.clone()];
-            self.own.kick_each(fixes.iter().map(|f| (f.tooth, f.force_own_n * inv_m)), self.level);
             let class_rate = &mut self.chains[run.chain].x[run.base + 3];
             let mut sum = *class_rate;
-            for f in fixes {
+            // One pass: the sum's chain of additions runs beside the teeth's kicks.
+            let kicks = self.fixes[run.fixes.clone()].iter().map(|f| {
                 sum += f.force_class_n * inv_m;
-            }
+                (f.tooth, f.force_own_n * inv_m)
+            });
+            self.own.kick_each(kicks, self.level);
             *class_rate = sum;
         }
         for g in 0..self.gears.len() {
