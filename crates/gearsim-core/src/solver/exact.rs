@@ -354,17 +354,14 @@ struct Probe {
 /// applied as impulses at each kick, like a contact: `-dk y` on `w_i` (`y`, the class's
 /// answer to the rim's acceleration, is a fraction of a micrometre), `-dk u_i` on the class's
 /// `W'`, and its reaction `R dk u_i` on the hub. The scatter is a few percent of k, so these
-/// explicit parts are second order in the step and small.
+/// explicit parts are second order in the step and small. Its gear and class are its
+/// [`FixRun`]'s: 32 bytes a fix, two to a cache line.
 #[derive(Clone, Copy)]
 struct StiffnessFix {
-    gear: usize,
     /// Global tooth index.
     tooth: usize,
     /// Scattered minus class stiffness \[N/m\].
     dk: f64,
-    /// The tooth's class's chain and place in it (`y` at `base`, `W'` at `base + 3`).
-    chain: usize,
-    base: usize,
     /// `-dk y` and `-dk u_i` at the latest evaluation \[N\].
     force_own_n: f64,
     force_class_n: f64,
@@ -382,20 +379,6 @@ struct FixRun {
     chain: usize,
     base: usize,
     fixes: std::ops::Range<usize>,
-}
-
-/// `fixes` cut into [`FixRun`]s.
-fn fix_runs(fixes: &[StiffnessFix]) -> Vec<FixRun> {
-    let mut runs: Vec<FixRun> = Vec::new();
-    for (i, f) in fixes.iter().enumerate() {
-        match runs.last_mut() {
-            Some(r) if (r.gear, r.chain, r.base) == (f.gear, f.chain, f.base) => {
-                r.fixes.end = i + 1
-            }
-            _ => runs.push(FixRun { gear: f.gear, chain: f.chain, base: f.base, fixes: i..i + 1 }),
-        }
-    }
-    runs
 }
 
 /// The ledger: energy flows since it started, with the step-boundary rates of the trapezoid.
@@ -731,26 +714,34 @@ fn dof_kick(
 }
 
 /// Every tooth whose scattered stiffness differs from its class's (`classes` placed in their
-/// chains already).
-fn stiffness_fixes(model: &Model, classes: &[Class], tooth_class: &[usize]) -> Vec<StiffnessFix> {
-    let mut out = Vec::new();
+/// chains already), in gear and tooth order, and their runs.
+fn stiffness_fixes(
+    model: &Model,
+    classes: &[Class],
+    tooth_class: &[usize],
+) -> (Vec<StiffnessFix>, Vec<FixRun>) {
+    let (mut fixes, mut runs) = (Vec::new(), Vec::<FixRun>::new());
     for (gi, g) in model.gears.iter().enumerate() {
         let first = super::first_tooth(model, gi);
         let pairs = g.tooth_stiffness_n_m.iter().zip(g.unscattered_stiffness_n_m());
         for (t, (&k, &k_class)) in pairs.enumerate().filter(|(_, (k, c))| k != c) {
             let c = &classes[tooth_class[first + t]];
-            out.push(StiffnessFix {
-                gear: gi,
+            let i = fixes.len();
+            fixes.push(StiffnessFix {
                 tooth: first + t,
                 dk: k - k_class,
-                chain: c.chain,
-                base: c.base,
                 force_own_n: 0.0,
                 force_class_n: 0.0,
             });
+            match runs.last_mut() {
+                Some(r) if (r.gear, r.chain, r.base) == (gi, c.chain, c.base) => {
+                    r.fixes.end = i + 1
+                }
+                _ => runs.push(FixRun { gear: gi, chain: c.chain, base: c.base, fixes: i..i + 1 }),
+            }
         }
     }
-    out
+    (fixes, runs)
 }
 
 impl<'m> ExactSplit<'m> {
@@ -761,7 +752,7 @@ impl<'m> ExactSplit<'m> {
         let (mut classes, tooth_class, own) = tooth_classes(model);
         let (chains, minvs): (Vec<ChainSys>, Vec<DMatrix<f64>>) =
             (0..model.chains.len()).map(|ci| chain_system(model, ci, &mut classes)).unzip();
-        let fixes = stiffness_fixes(model, &classes, &tooth_class);
+        let (fixes, fix_runs) = stiffness_fixes(model, &classes, &tooth_class);
         let gears: Vec<GearIx> = model
             .gears
             .iter()
@@ -795,8 +786,8 @@ impl<'m> ExactSplit<'m> {
             omega_prev: vec![0.0; model.gears.len()],
             omega_prev_valid: false,
             probes: Vec::new(),
-            fix_runs: fix_runs(&fixes),
             fixes,
+            fix_runs,
             probe_of: vec![None; teeth],
             compliance: model
                 .gears
