@@ -171,9 +171,10 @@ pub(super) struct OwnStates {
     now: u64,
     tick_s: f64,
     props: Vec<ToothProp>,
-    /// `props`' propagators and filters by level, then tooth propagator: a sub-step reads one
-    /// contiguous row (40 bytes a tooth) instead of one line of every tooth's 288-byte
-    /// `ToothProp`; with the scatter's 100 held teeth those did not stay in the L1 cache.
+    /// `props`' sub-step propagators and filters, indexed by level, then by propagator: a
+    /// sub-step reads one contiguous row (40 bytes a tooth) instead of one line of every
+    /// tooth's 288-byte `ToothProp`; with the scatter's 100 held teeth those did not stay in
+    /// the L1 cache.
     sub_steps: Vec<Vec<SubStep>>,
     prop_of: Vec<usize>,
     class_of: Vec<usize>,
