@@ -1420,6 +1420,34 @@ impl Integrator for ExactSplit<'_> {
 mod tests {
     use super::*;
 
+    /// The scatter's fixes are cut into runs that cover them in order, each of one gear and
+    /// one tooth class: the condition for a run's register-held sums to make the additions of
+    /// the fixes one by one. A defect in the middle of a gear (its own class) splits that
+    /// gear's fixes into three runs.
+    #[test]
+    fn fix_runs_cover_the_fixes_by_gear_and_class() {
+        let mut cfg = crate::presets::rig();
+        cfg.defects[0].gear = "gear1".into();
+        cfg.defects[0].tooth = 12;
+        cfg.defects[0].size = Some(0.5);
+        let model = Model::new(&cfg).expect("valid").0;
+        let s = ExactSplit::new(&model);
+        assert_eq!(s.fixes.len(), 100, "the preset's scatter gives every tooth its own k");
+        let mut next = 0;
+        for run in &s.fix_runs {
+            assert_eq!(run.fixes.start, next);
+            assert!(!run.fixes.is_empty());
+            next = run.fixes.end;
+            for f in &s.fixes[run.fixes.clone()] {
+                let c = &s.classes[s.tooth_class[f.tooth]];
+                assert_eq!((c.gear, c.chain, c.base), (run.gear, run.chain, run.base));
+            }
+        }
+        assert_eq!(next, s.fixes.len());
+        let runs_of = |g: usize| s.fix_runs.iter().filter(|r| r.gear == g).count();
+        assert_eq!([runs_of(0), runs_of(1), runs_of(2), runs_of(3)], [3, 1, 1, 1]);
+    }
+
     /// The ledger's sparse `v^T C v` is the dense row-by-row sum to the bit (the zeros it
     /// skips add nothing), for every chain's damping matrix of both presets.
     #[test]
