@@ -26,10 +26,8 @@ use super::exact::LEVELS;
 /// How a tooth's own state is advanced over the sub-steps of each level, and over any duration
 /// when it is lazy.
 pub(super) struct ToothProp {
-    /// Exact propagator of `m w'' + c w' + k w = 0` over `dt / 2^level`, row-major 2x2.
-    prop: [[f64; 4]; LEVELS],
-    /// Impulse filter on `w_i` per level (see `exact`'s module doc): 1 + O((w h)^2).
-    filter: [f64; LEVELS],
+    /// The full step \[s\]; level `l` sub-steps it into `2^l`.
+    dt: f64,
     /// Bending stiffness \[N/m\], damping \[N s/m\] and mass \[kg\].
     k: f64,
     c: f64,
@@ -41,10 +39,15 @@ pub(super) struct ToothProp {
 
 impl ToothProp {
     pub fn new(k: f64, c: f64, m: f64, dt: f64) -> Self {
-        let h = |l: usize| dt / (1u64 << l) as f64;
-        let prop: [[f64; 4]; LEVELS] = std::array::from_fn(|l| exp_2x2(k, c, m, h(l)));
-        let filter = std::array::from_fn(|l| impulse_filter(k, m, &prop[l], h(l)));
-        Self { prop, filter, k, c, m, free: underdamped(k, c, m) }
+        Self { dt, k, c, m, free: underdamped(k, c, m) }
+    }
+
+    /// Its propagator and impulse filter over a sub-step of `level` (tabulated once by
+    /// [`OwnStates::new`]).
+    fn sub_step(&self, level: usize) -> SubStep {
+        let h = self.dt / (1u64 << level) as f64;
+        let prop = exp_2x2(self.k, self.c, self.m, h);
+        SubStep { prop, filter: impulse_filter(self.k, self.m, &prop, h) }
     }
 
     /// The propagator over `h` \[s\], in closed form for an underdamped tooth.
@@ -149,7 +152,9 @@ impl Moments {
 /// read every sub-step, laid out by level (see [`OwnStates`]).
 #[derive(Clone, Copy)]
 struct SubStep {
+    /// Exact propagator of `m w'' + c w' + k w = 0` over `dt / 2^level`, row-major 2x2.
     prop: [f64; 4],
+    /// Impulse filter on `w_i` (see `exact`'s module doc): 1 + O((w h)^2).
     filter: f64,
 }
 
@@ -171,7 +176,7 @@ pub(super) struct OwnStates {
     now: u64,
     tick_s: f64,
     props: Vec<ToothProp>,
-    /// `props`' sub-step propagators and filters, indexed by level, then by propagator: a
+    /// `props`' sub-steps ([`ToothProp::sub_step`]), indexed by level, then by propagator: a
     /// sub-step reads one contiguous row (40 bytes a tooth) instead of one line of every
     /// tooth's 288-byte `ToothProp`; with the scatter's 100 held teeth those did not stay in
     /// the L1 cache.
@@ -201,11 +206,8 @@ impl OwnStates {
         for &c in &class_of {
             lazy[c].count += 1;
         }
-        let sub_steps = (0..LEVELS)
-            .map(|l| {
-                props.iter().map(|p| SubStep { prop: p.prop[l], filter: p.filter[l] }).collect()
-            })
-            .collect();
+        let sub_steps =
+            (0..LEVELS).map(|l| props.iter().map(|p| p.sub_step(l)).collect()).collect();
         Self {
             w: vec![0.0; teeth],
             wd: vec![0.0; teeth],
@@ -326,8 +328,7 @@ impl OwnStates {
     /// sub-cycling `level`.
     #[inline]
     pub fn kick(&mut self, t: usize, dv: f64, level: usize) {
-        debug_assert!(self.hold[t] > 0, "tooth {t} kicked while lazy");
-        self.wd[t] += dv * self.sub_steps[level][self.prop_of[t]].filter;
+        self.kick_each(std::iter::once((t, dv)), level);
     }
 
     /// [`Self::kick`] on each `(t, dv)` in turn, the propagators' row read once.
@@ -411,7 +412,7 @@ mod tests {
         for l in 0..LEVELS {
             let h = DT / (1u64 << l) as f64;
             let c = p.over(h);
-            for (a, b) in c.iter().zip(&p.prop[l]) {
+            for (a, b) in c.iter().zip(&p.sub_step(l).prop) {
                 assert!((a - b).abs() <= 1e-12 * (1.0 + b.abs()), "level {l}: {a} vs {b}");
             }
         }
