@@ -374,10 +374,8 @@ struct StiffnessFix {
 /// store to be forwarded, and the scatter's hundred teeth summed that way were a fifth of a
 /// `rig` step.
 struct FixRun {
-    gear: usize,
-    /// The class's chain and place in it (`y` at `base`, `W'` at `base + 3`).
-    chain: usize,
-    base: usize,
+    /// Index into the tooth classes (its gear, its chain and `y`'s place in it).
+    class: usize,
     fixes: std::ops::Range<usize>,
 }
 
@@ -713,19 +711,15 @@ fn dof_kick(
     kick
 }
 
-/// Every tooth whose scattered stiffness differs from its class's (`classes` placed in their
-/// chains already), in gear and tooth order, and their runs.
-fn stiffness_fixes(
-    model: &Model,
-    classes: &[Class],
-    tooth_class: &[usize],
-) -> (Vec<StiffnessFix>, Vec<FixRun>) {
+/// Every tooth whose scattered stiffness differs from its class's, in gear and tooth order,
+/// and their runs.
+fn stiffness_fixes(model: &Model, tooth_class: &[usize]) -> (Vec<StiffnessFix>, Vec<FixRun>) {
     let (mut fixes, mut runs) = (Vec::new(), Vec::<FixRun>::new());
     for (gi, g) in model.gears.iter().enumerate() {
         let first = super::first_tooth(model, gi);
         let pairs = g.tooth_stiffness_n_m.iter().zip(g.unscattered_stiffness_n_m());
         for (t, (&k, &k_class)) in pairs.enumerate().filter(|(_, (k, c))| k != c) {
-            let c = &classes[tooth_class[first + t]];
+            let class = tooth_class[first + t];
             let i = fixes.len();
             fixes.push(StiffnessFix {
                 tooth: first + t,
@@ -734,10 +728,8 @@ fn stiffness_fixes(
                 force_class_n: 0.0,
             });
             match runs.last_mut() {
-                Some(r) if (r.gear, r.chain, r.base) == (gi, c.chain, c.base) => {
-                    r.fixes.end = i + 1
-                }
-                _ => runs.push(FixRun { gear: gi, chain: c.chain, base: c.base, fixes: i..i + 1 }),
+                Some(r) if r.class == class => r.fixes.end = i + 1,
+                _ => runs.push(FixRun { class, fixes: i..i + 1 }),
             }
         }
     }
@@ -752,7 +744,7 @@ impl<'m> ExactSplit<'m> {
         let (mut classes, tooth_class, own) = tooth_classes(model);
         let (chains, minvs): (Vec<ChainSys>, Vec<DMatrix<f64>>) =
             (0..model.chains.len()).map(|ci| chain_system(model, ci, &mut classes)).unzip();
-        let (fixes, fix_runs) = stiffness_fixes(model, &classes, &tooth_class);
+        let (fixes, fix_runs) = stiffness_fixes(model, &tooth_class);
         let gears: Vec<GearIx> = model
             .gears
             .iter()
@@ -920,17 +912,18 @@ impl<'m> ExactSplit<'m> {
     /// reactions into the hub torques.
     fn evaluate_fixes(&mut self) {
         for run in &self.fix_runs {
+            let c = &self.classes[run.class];
             // The teeth are held: their own states are current.
-            let y = self.chains[run.chain].x[run.base];
-            let r = self.gears[run.gear].r;
-            let mut torque = self.hub_torque[run.gear];
+            let y = self.chains[c.chain].x[c.base];
+            let r = self.gears[c.gear].r;
+            let mut torque = self.hub_torque[c.gear];
             for f in &mut self.fixes[run.fixes.clone()] {
                 let u = y + self.own.held_w(f.tooth);
                 f.force_own_n = -f.dk * y;
                 f.force_class_n = -f.dk * u;
                 torque += r * f.dk * u;
             }
-            self.hub_torque[run.gear] = torque;
+            self.hub_torque[c.gear] = torque;
         }
     }
 
@@ -1108,8 +1101,9 @@ impl<'m> ExactSplit<'m> {
         }
         for run in &self.fix_runs {
             // `h / m` once per run, not per tooth (the same value).
-            let inv_m = h / self.gears[run.gear].m;
-            let class_rate = &mut self.chains[run.chain].x[run.base + 3];
+            let c = &self.classes[run.class];
+            let inv_m = h / self.gears[c.gear].m;
+            let class_rate = &mut self.chains[c.chain].x[c.base + 3];
             let mut sum = *class_rate;
             // One pass: the sum's chain of additions runs beside the teeth's kicks.
             let kicks = self.fixes[run.fixes.clone()].iter().map(|f| {
@@ -1439,12 +1433,11 @@ mod tests {
             assert!(!run.fixes.is_empty());
             next = run.fixes.end;
             for f in &s.fixes[run.fixes.clone()] {
-                let c = &s.classes[s.tooth_class[f.tooth]];
-                assert_eq!((c.gear, c.chain, c.base), (run.gear, run.chain, run.base));
+                assert_eq!(s.tooth_class[f.tooth], run.class);
             }
         }
         assert_eq!(next, s.fixes.len());
-        let runs_of = |g: usize| s.fix_runs.iter().filter(|r| r.gear == g).count();
+        let runs_of = |g: usize| s.fix_runs.iter().filter(|r| s.classes[r.class].gear == g).count();
         assert_eq!([runs_of(0), runs_of(1), runs_of(2), runs_of(3)], [3, 1, 1, 1]);
     }
 
