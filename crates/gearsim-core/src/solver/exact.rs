@@ -355,11 +355,9 @@ struct Probe {
 /// answer to the rim's acceleration, is a fraction of a micrometre), `-dk u_i` on the class's
 /// `W'`, and its reaction `R dk u_i` on the hub. The scatter is a few percent of k, so these
 /// explicit parts are second order in the step and small. Its gear and class are its
-/// [`FixRun`]'s: 32 bytes a fix, two to a cache line.
+/// [`FixRun`]'s, and so is its tooth: 24 bytes a fix.
 #[derive(Clone, Copy)]
 struct StiffnessFix {
-    /// Global tooth index.
-    tooth: usize,
     /// Scattered minus class stiffness \[N/m\].
     dk: f64,
     /// `-dk y` and `-dk u_i` at the latest evaluation \[N\].
@@ -367,16 +365,20 @@ struct StiffnessFix {
     force_class_n: f64,
 }
 
-/// Consecutive fixes of one gear and tooth class: they read one `y`, kick one `W'` and load
-/// one hub. A run's sums (its class's `W'` kick, its hub's reaction) are taken in a register,
-/// term by term in the fixes' order: the same additions in the same order as adding each fix
-/// into memory, so the same bits; but a sum through memory waits at every term for its own
-/// store to be forwarded, and the scatter's hundred teeth summed that way were a fifth of a
-/// `rig` step.
+/// Consecutive fixes of one gear and tooth class on consecutive teeth: they read one `y`,
+/// kick one `W'` and load one hub. A run's sums (its class's `W'` kick, its hub's reaction)
+/// are taken in a register, term by term in the fixes' order: the same additions in the same
+/// order as adding each fix into memory, so the same bits; but a sum through memory waits at
+/// every term for its own store to be forwarded, and the scatter's hundred teeth summed that
+/// way were a fifth of a `rig` step. Its teeth (and their propagators, see
+/// [`OwnStates::props_follow`]) being consecutive, a run reads and kicks their own states as
+/// slices, with no index to look up or bounds check per fix.
 struct FixRun {
     /// Index into the tooth classes (its gear, its chain and `y`'s place in it).
     class: usize,
     fixes: std::ops::Range<usize>,
+    /// The global teeth of its fixes, in the same order.
+    teeth: std::ops::Range<usize>,
 }
 
 /// The ledger: energy flows since it started, with the step-boundary rates of the trapezoid.
@@ -713,23 +715,27 @@ fn dof_kick(
 
 /// Every tooth whose scattered stiffness differs from its class's, in gear and tooth order,
 /// and their runs.
-fn stiffness_fixes(model: &Model, tooth_class: &[usize]) -> (Vec<StiffnessFix>, Vec<FixRun>) {
+fn stiffness_fixes(
+    model: &Model,
+    tooth_class: &[usize],
+    own: &OwnStates,
+) -> (Vec<StiffnessFix>, Vec<FixRun>) {
     let (mut fixes, mut runs) = (Vec::new(), Vec::<FixRun>::new());
     for (gi, g) in model.gears.iter().enumerate() {
         let first = super::first_tooth(model, gi);
         let pairs = g.tooth_stiffness_n_m.iter().zip(g.unscattered_stiffness_n_m());
         for (t, (&k, &k_class)) in pairs.enumerate().filter(|(_, (k, c))| k != c) {
-            let class = tooth_class[first + t];
+            let (tooth, class) = (first + t, tooth_class[first + t]);
             let i = fixes.len();
-            fixes.push(StiffnessFix {
-                tooth: first + t,
-                dk: k - k_class,
-                force_own_n: 0.0,
-                force_class_n: 0.0,
-            });
+            fixes.push(StiffnessFix { dk: k - k_class, force_own_n: 0.0, force_class_n: 0.0 });
             match runs.last_mut() {
-                Some(r) if r.class == class => r.fixes.end = i + 1,
-                _ => runs.push(FixRun { class, fixes: i..i + 1 }),
+                Some(r)
+                    if r.class == class && r.teeth.end == tooth && own.props_follow(tooth - 1) =>
+                {
+                    r.fixes.end = i + 1;
+                    r.teeth.end = tooth + 1;
+                }
+                _ => runs.push(FixRun { class, fixes: i..i + 1, teeth: tooth..tooth + 1 }),
             }
         }
     }
@@ -744,7 +750,7 @@ impl<'m> ExactSplit<'m> {
         let (mut classes, tooth_class, own) = tooth_classes(model);
         let (chains, minvs): (Vec<ChainSys>, Vec<DMatrix<f64>>) =
             (0..model.chains.len()).map(|ci| chain_system(model, ci, &mut classes)).unzip();
-        let (fixes, fix_runs) = stiffness_fixes(model, &tooth_class);
+        let (fixes, fix_runs) = stiffness_fixes(model, &tooth_class, &own);
         let gears: Vec<GearIx> = model
             .gears
             .iter()
@@ -839,8 +845,10 @@ impl<'m> ExactSplit<'m> {
             }
         }
         // A stiffness fix reads and kicks its tooth at every evaluation.
-        for f in &s.fixes {
-            s.own.hold(f.tooth);
+        for run in &s.fix_runs {
+            for t in run.teeth.clone() {
+                s.own.hold(t);
+            }
         }
         // Validation rejects negative gaps, so nothing overlaps at t = 0 unless the caller
         // sets teeth; a deeper overlap then surfaces at the first step.
@@ -917,8 +925,9 @@ impl<'m> ExactSplit<'m> {
             let y = self.chains[c.chain].x[c.base];
             let r = self.gears[c.gear].r;
             let mut torque = self.hub_torque[c.gear];
-            for f in &mut self.fixes[run.fixes.clone()] {
-                let u = y + self.own.held_w(f.tooth);
+            let own_w = self.own.held_w_run(run.teeth.clone());
+            for (f, &w) in self.fixes[run.fixes.clone()].iter_mut().zip(own_w) {
+                let u = y + w;
                 f.force_own_n = -f.dk * y;
                 f.force_class_n = -f.dk * u;
                 torque += r * f.dk * u;
@@ -1108,9 +1117,9 @@ impl<'m> ExactSplit<'m> {
             // One pass: the sum's chain of additions runs beside the teeth's kicks.
             let kicks = self.fixes[run.fixes.clone()].iter().map(|f| {
                 sum += f.force_class_n * inv_m;
-                (f.tooth, f.force_own_n * inv_m)
+                f.force_own_n * inv_m
             });
-            self.own.kick_each(kicks, self.level);
+            self.own.kick_run(run.teeth.clone(), kicks, self.level);
             *class_rate = sum;
         }
         for g in 0..self.gears.len() {
@@ -1431,9 +1440,13 @@ mod tests {
         for run in &s.fix_runs {
             assert_eq!(run.fixes.start, next);
             assert!(!run.fixes.is_empty());
+            assert_eq!(run.teeth.len(), run.fixes.len());
             next = run.fixes.end;
-            for f in &s.fixes[run.fixes.clone()] {
-                assert_eq!(s.tooth_class[f.tooth], run.class);
+            for t in run.teeth.clone() {
+                assert_eq!(s.tooth_class[t], run.class);
+            }
+            for t in run.teeth.start..run.teeth.end - 1 {
+                assert!(s.own.props_follow(t), "tooth {t}");
             }
         }
         assert_eq!(next, s.fixes.len());

@@ -19,6 +19,8 @@
 //! the tooth's free ringing after 20,000 steps (unit test). The impulses, which are where the
 //! dynamics couple, are applied to held teeth only, exactly as before.
 
+use std::ops::Range;
+
 use nalgebra::DMatrix;
 
 use super::exact::LEVELS;
@@ -317,27 +319,38 @@ impl OwnStates {
         }
     }
 
-    /// Own deflection of a held tooth (current by construction).
+    /// Own deflections of the held teeth `teeth` (current by construction).
     #[inline]
-    pub fn held_w(&self, t: usize) -> f64 {
-        debug_assert!(self.hold[t] > 0, "tooth {t} read as held while lazy");
-        self.w[t]
+    pub fn held_w_run(&self, teeth: Range<usize>) -> &[f64] {
+        debug_assert!(teeth.clone().all(|t| self.hold[t] > 0), "{teeth:?} read as held");
+        &self.w[teeth]
     }
 
     /// A velocity kick `dv` \[m/s\] on a held tooth's own state, through its impulse filter at
     /// sub-cycling `level`.
     #[inline]
     pub fn kick(&mut self, t: usize, dv: f64, level: usize) {
-        self.kick_each(std::iter::once((t, dv)), level);
+        debug_assert!(self.hold[t] > 0, "tooth {t} kicked while lazy");
+        self.wd[t] += dv * self.sub_steps[level][self.prop_of[t]].filter;
     }
 
-    /// [`Self::kick`] on each `(t, dv)` in turn, the propagators' row read once.
+    /// Whether tooth `t + 1`'s propagator is the next after tooth `t`'s, so that a run of such
+    /// teeth may be kicked by [`Self::kick_run`].
+    pub fn props_follow(&self, t: usize) -> bool {
+        self.prop_of[t + 1] == self.prop_of[t] + 1
+    }
+
+    /// [`Self::kick`] on each of the held teeth `teeth` in turn, by the velocity kicks `dvs`,
+    /// where each tooth's propagator follows the one before's ([`Self::props_follow`]): the
+    /// states and the filters are read as slices.
     #[inline]
-    pub fn kick_each(&mut self, kicks: impl Iterator<Item = (usize, f64)>, level: usize) {
-        let sub_step = &self.sub_steps[level];
-        for (t, dv) in kicks {
-            debug_assert!(self.hold[t] > 0, "tooth {t} kicked while lazy");
-            self.wd[t] += dv * sub_step[self.prop_of[t]].filter;
+    pub fn kick_run(&mut self, teeth: Range<usize>, dvs: impl Iterator<Item = f64>, level: usize) {
+        let p = self.prop_of[teeth.start];
+        debug_assert!((teeth.start..teeth.end - 1).all(|t| self.props_follow(t)), "{teeth:?}");
+        debug_assert!(teeth.clone().all(|t| self.hold[t] > 0), "{teeth:?} kicked while lazy");
+        let sub_steps = &self.sub_steps[level][p..p + teeth.len()];
+        for ((wd, s), dv) in self.wd[teeth].iter_mut().zip(sub_steps).zip(dvs) {
+            *wd += dv * s.filter;
         }
     }
 
