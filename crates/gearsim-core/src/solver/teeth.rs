@@ -340,11 +340,18 @@ impl OwnStates {
         self.prop_of[t + 1] == self.prop_of[t] + 1
     }
 
-    /// [`Self::kick`] on each of the held teeth `teeth` in turn, by the velocity kicks `dvs`,
-    /// where each tooth's propagator follows the one before's ([`Self::props_follow`]): the
-    /// states and the filters are read as slices.
+    /// [`Self::kick`] on each of the held teeth `teeth` (not empty) in turn, by the velocity
+    /// kicks `dvs`, one a tooth, where each tooth's propagator follows the one before's
+    /// ([`Self::props_follow`]): the states and the filters are read as slices.
     #[inline]
-    pub fn kick_run(&mut self, teeth: Range<usize>, dvs: impl Iterator<Item = f64>, level: usize) {
+    pub fn kick_run(
+        &mut self,
+        teeth: Range<usize>,
+        dvs: impl ExactSizeIterator<Item = f64>,
+        level: usize,
+    ) {
+        // Every kick is taken: the caller's iterator may carry a sum of its own.
+        assert_eq!(dvs.len(), teeth.len(), "one kick a tooth");
         let p = self.prop_of[teeth.start];
         debug_assert!((teeth.start..teeth.end - 1).all(|t| self.props_follow(t)), "{teeth:?}");
         debug_assert!(teeth.clone().all(|t| self.hold[t] > 0), "{teeth:?} kicked while lazy");
