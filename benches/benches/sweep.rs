@@ -9,6 +9,12 @@
 //! `paper_case_5s_post`: its post-processing alone (sensor record, TSA angle references,
 //! features, waveform window), the simulation run once outside the timing.
 //!
+//! `rig_case_3s`: the first case of `sweeps/rig-scatter-faults.toml` (the `rig` preset with its
+//! grade-6 scatter, unit 1, healthy, 50 N m: 3 s at 100 kHz through the 20 kHz DAQ, features of
+//! the housing accelerometers and the tachos, its waveform window) as a worker runs it, on one
+//! thread: what a case of the diagnostic datasets costs. `rig_case_3s_post`: its
+//! post-processing alone.
+//!
 //! `GEARSIM_BENCH_RSS_CASES=N cargo bench -p gearsim-benches --bench sweep` instead runs one
 //! sweep of N such cases on 2 threads and prints the process's peak RSS, so two runs (16 and
 //! 64 cases) show whether memory grows with the case count.
@@ -141,20 +147,38 @@ fn study_16_cases(bencher: divan::Bencher, threads: usize) {
     let _ = std::fs::remove_dir_all(dir);
 }
 
+/// The spec `sweeps/{name}.toml` and its case `index` (the last when `None`).
+fn spec_case(name: &str, index: Option<u64>) -> (Sweep, sweep::spec::cases::ResolvedCase) {
+    let file = format!("{name}.toml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../sweeps").join(&file);
+    let text = std::fs::read_to_string(&path).expect("the shipped spec");
+    let spec = Sweep::parse(&text, &file, Path::new("."), name).expect("the spec is valid");
+    let case = spec.case(index.unwrap_or(spec.plan.len() - 1)).expect("the case resolves");
+    (spec, case)
+}
+
 /// The main job's spec (`sweeps/paper-defects.toml`) and its last case (D = 0.8).
 fn main_job_case() -> (Sweep, sweep::spec::cases::ResolvedCase) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../sweeps/paper-defects.toml");
-    let text = std::fs::read_to_string(&path).expect("the main job's spec");
-    let spec = Sweep::parse(&text, "paper-defects.toml", Path::new("."), "paper-defects")
-        .expect("the main job's spec is valid");
-    let case = spec.case(spec.plan.len() - 1).expect("the last case resolves");
-    (spec, case)
+    spec_case("paper-defects", None)
 }
 
 /// One 5 s case of the main job as a worker runs it (see the module doc).
 #[divan::bench(sample_count = 5)]
 fn paper_case_5s(bencher: divan::Bencher) {
     let (spec, case) = main_job_case();
+    whole_case(bencher, &spec, &case);
+}
+
+/// One 3 s case of the rig's scatter-and-faults dataset as a worker runs it (module doc).
+#[divan::bench(sample_count = 5)]
+fn rig_case_3s(bencher: divan::Bencher) {
+    let (spec, case) = spec_case("rig-scatter-faults", Some(0));
+    whole_case(bencher, &spec, &case);
+}
+
+/// Times `case` of `spec` as a sweep worker runs it: simulation, sensor record, features and
+/// waveform window, the scratch reused from the previous run.
+fn whole_case(bencher: divan::Bencher, spec: &Sweep, case: &sweep::spec::cases::ResolvedCase) {
     let window = spec.spec.waveforms.as_ref().map(|w| w.window());
     let post = sweep::exec::Post { sensor: &case.sensor, features: &case.features, seed: 1 };
     let mut scratch = sweep::exec::Scratch::default();
@@ -179,6 +203,19 @@ fn paper_case_5s(bencher: divan::Bencher) {
 #[divan::bench(sample_count = 5)]
 fn paper_case_5s_post(bencher: divan::Bencher) {
     let (spec, case) = main_job_case();
+    post_only(bencher, &spec, &case);
+}
+
+/// The post-processing alone of [`rig_case_3s`]'s case (the DAQ's record, features, waveform
+/// window).
+#[divan::bench(sample_count = 5)]
+fn rig_case_3s_post(bencher: divan::Bencher) {
+    let (spec, case) = spec_case("rig-scatter-faults", Some(0));
+    post_only(bencher, &spec, &case);
+}
+
+/// Times the post-processing of `case` of `spec`, its simulation run once outside the timing.
+fn post_only(bencher: divan::Bencher, spec: &Sweep, case: &sweep::spec::cases::ResolvedCase) {
     let window = spec.spec.waveforms.as_ref().map(|w| w.window());
     let post = sweep::exec::Post { sensor: &case.sensor, features: &case.features, seed: 1 };
     let mut scratch = sweep::exec::Scratch::default();
