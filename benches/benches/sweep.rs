@@ -11,9 +11,9 @@
 //!
 //! `rig_case_3s`: the first case of `sweeps/rig-scatter-faults.toml` (the `rig` preset with its
 //! grade-6 scatter, unit 1, healthy, 50 N m: 3 s at 100 kHz through the 20 kHz DAQ, features of
-//! the housing accelerometers and the tachos, its waveform window) as a worker runs it, on one
-//! thread: what a case of the diagnostic datasets costs. `rig_case_3s_post`: its
-//! post-processing alone.
+//! the two housing accelerometers and the motor's torque and speed, its waveform window) as a
+//! worker runs it, on one thread: what a case of the diagnostic datasets costs.
+//! `rig_case_3s_post`: its post-processing alone.
 //!
 //! `GEARSIM_BENCH_RSS_CASES=N cargo bench -p gearsim-benches --bench sweep` instead runs one
 //! sweep of N such cases on 2 threads and prints the process's peak RSS, so two runs (16 and
