@@ -236,7 +236,7 @@ impl FrontEnd {
         Ok(Timing {
             rate_hz: fs_out,
             offset: r.position(0),
-            step: fs_in_hz / fs_out,
+            step: r.step(),
             len: r.output_len(n_in),
         })
     }
@@ -544,6 +544,31 @@ mod tests {
         fe.record(&raw, rate(&raw), &[0], 0.0, 1, &mut out).unwrap();
         assert!(out.columns[0].iter().all(|&v| v == 0.0 || v == 5.0));
         assert!(out.columns[0].contains(&5.0) && out.columns[0].contains(&0.0));
+    }
+
+    #[test]
+    fn a_decimal_time_step_records_at_the_solver_instants() {
+        // dt = 1e-5 s gives a solver rate of 1 / 1e-5 = 99,999.99999999999 Hz in binary: the
+        // 20 kHz record must still sit on every fifth solver sample, to the end of a 3 s case
+        // (a tacho read one sample early would show an odd sample below).
+        let (dt, n) = (1e-5, 300_001);
+        let fs = 1.0 / dt;
+        assert_ne!(fs, 100_000.0);
+        let mut raw =
+            buffer(fs, 0, &[("tacho_gear1", Source::Tacho { gear: 0, pulses: 1 }, |_| 0.0)]);
+        raw.t_s = (0..n).map(|i| i as f64 * dt).collect();
+        raw.columns[0] = (0..n).map(|i| if i % 2 == 1 { 5.0 } else { 0.0 }).collect();
+        let chain = SensorChain { rate_hz: Some(20_000.0), ..Default::default() };
+        let mut fe = FrontEnd::new(chain).unwrap();
+        let mut out = SignalBuffer::default();
+        let timing = fe.record(&raw, fs, &[0], 0.0, 1, &mut out).unwrap();
+        assert!(timing.len > 59_900, "{}", timing.len);
+        for (j, (&level, &t)) in out.columns[0].iter().zip(&out.t_s).enumerate() {
+            let i = timing.offset as usize + 5 * j;
+            assert_eq!(level, raw.columns[0][i], "record sample {j}");
+            assert!((t - raw.t_s[i]).abs() <= 1e-12 * raw.t_s[i], "record sample {j}: {t} s");
+        }
+        assert_eq!((timing.step, timing.offset.fract()), (5.0, 0.0));
     }
 
     #[test]

@@ -27,6 +27,26 @@ pub const RESAMPLE_PASSBAND_FRACTION: f64 = 0.8;
 /// neighbouring phases the tap error is about (pi f_c / P)^2 / 8, below -120 dB here.
 const PHASES: usize = 512;
 
+/// Relative distance from a whole number within which a ratio of rates is taken as that number.
+/// A solver rate comes from a decimal time step: 1 / 1e-5 s is 99,999.99999999999 Hz in binary,
+/// and 100 kHz to 20 kHz then reads 4.9999999999999995 input samples an output. Taken as is,
+/// the output instants fall a hair before the input samples (every output then interpolated
+/// between the last two tabulated phases, and a tachometer read one sample early once the
+/// shortfall outgrows half an ulp); taken as 5, output j moves by j (5 - 4.9999999999999995)
+/// samples, 5e-11 of a sample at the end of a 3 s record (at most 1e-12 of the ratio an output).
+pub const WHOLE_RATIO_TOLERANCE: f64 = 1e-12;
+
+/// `fs_in_hz / fs_out_hz`, a whole number when within [`WHOLE_RATIO_TOLERANCE`] of one.
+fn input_per_output(fs_in_hz: f64, fs_out_hz: f64) -> f64 {
+    let ratio = fs_in_hz / fs_out_hz;
+    let whole = ratio.round();
+    if whole >= 1.0 && (ratio - whole).abs() <= WHOLE_RATIO_TOLERANCE * ratio {
+        whole
+    } else {
+        ratio
+    }
+}
+
 /// Modified Bessel function of the first kind, order 0, by its power series (converges for all
 /// arguments; the Kaiser betas used here are below 10).
 fn bessel_i0(x: f64) -> f64 {
@@ -95,7 +115,13 @@ impl Resampler {
             let sum: f64 = row.iter().sum();
             row.iter_mut().for_each(|h| *h /= sum);
         }
-        Ok(Self { fs_in: fs_in_hz, fs_out: fs_out_hz, step: fs_in_hz / fs_out_hz, half, table })
+        Ok(Self {
+            fs_in: fs_in_hz,
+            fs_out: fs_out_hz,
+            step: input_per_output(fs_in_hz, fs_out_hz),
+            half,
+            table,
+        })
     }
 
     /// Input rate \[Hz\].
@@ -106,6 +132,12 @@ impl Resampler {
     /// Output rate \[Hz\].
     pub fn fs_out(&self) -> f64 {
         self.fs_out
+    }
+
+    /// Input samples per output sample (a whole number when the rates' ratio is one to
+    /// within [`WHOLE_RATIO_TOLERANCE`]).
+    pub fn step(&self) -> f64 {
+        self.step
     }
 
     /// Number of filter taps.
@@ -135,6 +167,30 @@ impl Resampler {
         let n_out = self.output_len(x.len());
         out.reserve(n_out);
         let width = 2 * self.half;
+        if self.step.fract() == 0.0 {
+            // A whole number of input samples per output (100 kHz to 20 kHz): every output
+            // lands on phase 0 (its position is a whole number, as the general path below
+            // finds it), one stride after the one before. Four outputs' dot products run side
+            // by side, each summed in `dot1`'s order (the same bits), so that their chains of
+            // additions overlap instead of waiting one for another.
+            let stride = self.step as usize;
+            let r0 = &self.table[..width];
+            let window = |j: usize| &x[j * stride + 1..j * stride + 1 + width];
+            let mut j = 0;
+            while j + 4 <= n_out {
+                out.extend(dot1x4([window(j), window(j + 1), window(j + 2), window(j + 3)], r0));
+                j += 4;
+            }
+            out.extend((j..n_out).map(|j| dot1(window(j), r0)));
+        } else {
+            self.process_at_phases(x, n_out, out);
+        }
+    }
+
+    /// [`Self::process`]'s `n_out` outputs at any ratio: each output's filter interpolated
+    /// between its two neighbouring tabulated phases.
+    fn process_at_phases(&self, x: &[f64], n_out: usize, out: &mut Vec<f64>) {
+        let width = 2 * self.half;
         for j in 0..n_out {
             let u0 = self.position(j);
             let i0 = u0.floor() as usize;
@@ -144,8 +200,7 @@ impl Resampler {
             let r0 = &self.table[p * width..(p + 1) * width];
             let r1 = &self.table[(p + 1) * width..(p + 2) * width];
             let xs = &x[i0 + 1 - self.half..i0 + 1 + self.half];
-            // Integer ratios (100 kHz to 20 kHz) always land on a tabulated phase: one dot
-            // product instead of two.
+            // An output on a tabulated phase needs one dot product, not two.
             if b == 0.0 {
                 out.push(dot1(xs, r0));
             } else {
@@ -170,6 +225,32 @@ fn dot1(x: &[f64], a: &[f64]) -> f64 {
     let mut t = (sa[0] + sa[1]) + (sa[2] + sa[3]);
     for (xv, av) in xt.iter().zip(at) {
         t += xv * av;
+    }
+    t
+}
+
+/// [`dot1`] of four windows `x` with one filter `a`, each summed in `dot1`'s order.
+fn dot1x4(x: [&[f64]; 4], a: &[f64]) -> [f64; 4] {
+    let [x0, x1, x2, x3] = x;
+    let mut s = [[0.0f64; 4]; 4];
+    fn chunks(v: &[f64]) -> std::slice::ChunksExact<'_, f64> {
+        v.chunks_exact(4)
+    }
+    let lanes = chunks(a).zip(chunks(x0)).zip(chunks(x1)).zip(chunks(x2)).zip(chunks(x3));
+    for ((((av, v0), v1), v2), v3) in lanes {
+        // Output by output, lanes innermost: each output's four lanes are a vector.
+        for (sk, vk) in s.iter_mut().zip([v0, v1, v2, v3]) {
+            for l in 0..4 {
+                sk[l] += vk[l] * av[l];
+            }
+        }
+    }
+    let mut t = s.map(|sk| (sk[0] + sk[1]) + (sk[2] + sk[3]));
+    let tail = a.len() / 4 * 4;
+    for (i, av) in a.iter().enumerate().skip(tail) {
+        for (tk, xk) in t.iter_mut().zip(x) {
+            *tk += xk[i] * av;
+        }
     }
     t
 }
@@ -349,6 +430,27 @@ mod tests {
         let a = (xs * cc - xc * sc) / det;
         let b = (xc * ss - xs * sc) / det;
         a.hypot(b)
+    }
+
+    #[test]
+    fn a_whole_stride_gives_the_bits_of_the_tabulated_phases() {
+        // 5x (the DAQ's 100 kHz to 20 kHz, 252 taps), 4x and 3x; lengths that leave outputs
+        // after the last group of four, and filters whose length is not a multiple of four.
+        for (fs_in, fs_out) in [(100_000.0, 20_000.0), (100_000.0, 25_000.0), (30_000.0, 10_000.0)]
+        {
+            let r = Resampler::new(fs_in, fs_out).unwrap();
+            assert_eq!(r.step.fract(), 0.0);
+            for n in [2 * r.half + 1, 2 * r.half + 7, 10_007] {
+                let x: Vec<f64> =
+                    (0..n).map(|i| (i as f64 * 0.37).sin() + 1e-3 * i as f64).collect();
+                let (mut fast, mut each) = (Vec::new(), Vec::new());
+                r.process(&x, &mut fast);
+                r.process_at_phases(&x, r.output_len(n), &mut each);
+                assert_eq!(fast.len(), r.output_len(n));
+                let bits = |v: &[f64]| v.iter().map(|y| y.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&fast), bits(&each), "{fs_in} -> {fs_out} Hz, {n} samples");
+            }
+        }
     }
 
     #[test]
