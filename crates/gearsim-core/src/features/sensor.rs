@@ -166,14 +166,13 @@ impl Resampler {
         out.clear();
         let n_out = self.output_len(x.len());
         out.reserve(n_out);
-        let width = 2 * self.half;
         if self.step.fract() == 0.0 {
             // A whole number of input samples per output (100 kHz to 20 kHz): every output
             // lands on phase 0 (its position is a whole number, as the general path below
             // finds it), one stride after the one before. Four outputs' dot products run side
             // by side, each summed in `dot1`'s order (the same bits), so that their chains of
             // additions overlap instead of waiting one for another.
-            let stride = self.step as usize;
+            let (stride, width) = (self.step as usize, 2 * self.half);
             let r0 = &self.table[..width];
             let window = |j: usize| &x[j * stride + 1..j * stride + 1 + width];
             let mut j = 0;

@@ -376,9 +376,17 @@ struct StiffnessFix {
 struct FixRun {
     /// Index into the tooth classes (its gear, its chain and `y`'s place in it).
     class: usize,
-    fixes: std::ops::Range<usize>,
+    /// Index of its first fix; its fixes follow, one a tooth.
+    first_fix: usize,
     /// The global teeth of its fixes, in the same order.
     teeth: std::ops::Range<usize>,
+}
+
+impl FixRun {
+    /// Its fixes' indices (as many as its teeth).
+    fn fixes(&self) -> std::ops::Range<usize> {
+        self.first_fix..self.first_fix + self.teeth.len()
+    }
 }
 
 /// The ledger: energy flows since it started, with the step-boundary rates of the trapezoid.
@@ -732,10 +740,9 @@ fn stiffness_fixes(
                 Some(r)
                     if r.class == class && r.teeth.end == tooth && own.props_follow(tooth - 1) =>
                 {
-                    r.fixes.end = i + 1;
                     r.teeth.end = tooth + 1;
                 }
-                _ => runs.push(FixRun { class, fixes: i..i + 1, teeth: tooth..tooth + 1 }),
+                _ => runs.push(FixRun { class, first_fix: i, teeth: tooth..tooth + 1 }),
             }
         }
     }
@@ -926,7 +933,7 @@ impl<'m> ExactSplit<'m> {
             let r = self.gears[c.gear].r;
             let mut torque = self.hub_torque[c.gear];
             let own_w = self.own.held_w_run(run.teeth.clone());
-            for (f, &w) in self.fixes[run.fixes.clone()].iter_mut().zip(own_w) {
+            for (f, &w) in self.fixes[run.fixes()].iter_mut().zip(own_w) {
                 let u = y + w;
                 f.force_own_n = -f.dk * y;
                 f.force_class_n = -f.dk * u;
@@ -1115,7 +1122,7 @@ impl<'m> ExactSplit<'m> {
             let class_rate = &mut self.chains[c.chain].x[c.base + 3];
             let mut sum = *class_rate;
             // One pass: the sum's chain of additions runs beside the teeth's kicks.
-            let kicks = self.fixes[run.fixes.clone()].iter().map(|f| {
+            let kicks = self.fixes[run.fixes()].iter().map(|f| {
                 sum += f.force_class_n * inv_m;
                 f.force_own_n * inv_m
             });
@@ -1438,10 +1445,10 @@ mod tests {
         assert_eq!(s.fixes.len(), 100, "the preset's scatter gives every tooth its own k");
         let mut next = 0;
         for run in &s.fix_runs {
-            assert_eq!(run.fixes.start, next);
-            assert!(!run.fixes.is_empty());
-            assert_eq!(run.teeth.len(), run.fixes.len());
-            next = run.fixes.end;
+            assert_eq!(run.fixes().start, next);
+            assert!(!run.fixes().is_empty());
+            assert_eq!(run.teeth.len(), run.fixes().len());
+            next = run.fixes().end;
             for t in run.teeth.clone() {
                 assert_eq!(s.tooth_class[t], run.class);
             }
