@@ -255,20 +255,32 @@ impl FrontEnd {
         seed: u64,
         out: &mut SignalBuffer,
     ) -> Result<Timing, FeatureError> {
-        let n_in = raw.t_s.len();
-        let fs_in = fs_in_hz;
-        let timing = self.timing(fs_in, n_in)?;
-        let t0 = raw.t_s.first().copied().unwrap_or(0.0);
-        out.signals = which.iter().map(|&i| raw.signals[i].clone()).collect();
-        // Into `out`'s allocations: a buffer reused from case to case keeps its pages.
-        out.t_s.clear();
-        out.t_s.extend((0..timing.len).map(|j| timing.time_s(t0, fs_in, j)));
+        let timing = self.record_layout(raw, fs_in_hz, which, out)?;
         out.columns.resize_with(which.len(), Vec::new);
         let steady = out.index_at(steady_start_s).min(timing.len);
         for (col, &i) in out.columns.iter_mut().zip(which) {
             let spec = &raw.signals[i];
             self.channel(spec, &raw.columns[i], &timing, steady, seed, col);
         }
+        Ok(timing)
+    }
+
+    /// The signal specs and sample times of [`Self::record`] into `out`, not its columns (which
+    /// `out` keeps as they were): all a chain that [records the solver output
+    /// unchanged](SensorChain::is_identity) adds to the solver's own columns.
+    pub fn record_layout(
+        &mut self,
+        raw: &SignalBuffer,
+        fs_in_hz: f64,
+        which: &[usize],
+        out: &mut SignalBuffer,
+    ) -> Result<Timing, FeatureError> {
+        let timing = self.timing(fs_in_hz, raw.t_s.len())?;
+        let t0 = raw.t_s.first().copied().unwrap_or(0.0);
+        out.signals = which.iter().map(|&i| raw.signals[i].clone()).collect();
+        // Into `out`'s allocations: a buffer reused from case to case keeps its pages.
+        out.t_s.clear();
+        out.t_s.extend((0..timing.len).map(|j| timing.time_s(t0, fs_in_hz, j)));
         Ok(timing)
     }
 

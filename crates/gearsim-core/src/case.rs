@@ -16,7 +16,7 @@ use crate::features::{
     TachoRef, TsaReference,
 };
 use crate::model::{Model, SignalSpec, Warning, mesh_name};
-use crate::signals::{Observer, SignalBuffer};
+use crate::signals::{Observer, SignalBuffer, SignalView};
 use crate::solver::{self, RunStats};
 use std::borrow::Cow;
 
@@ -90,18 +90,20 @@ impl PostProcessor {
         seed: u64,
         extra: &[String],
     ) -> Result<(SignalBuffer, Vec<f64>), FeatureError> {
-        self.process_into(sim, seed, extra, SignalBuffer::default())
+        let (record, features) = self.process_into(sim, seed, extra, SignalBuffer::default())?;
+        Ok((record.into_buffer(), features))
     }
 
     /// [`Self::process`] into `record`, a buffer of an earlier case whose allocations it
-    /// reuses.
-    pub fn process_into(
+    /// reuses; the record's columns are borrowed from `sim` where the chain records them
+    /// unchanged (see [`SensorRecord`]).
+    pub fn process_into<'s>(
         &mut self,
-        sim: &Simulated,
+        sim: &'s Simulated,
         seed: u64,
         extra: &[String],
         mut record: SignalBuffer,
-    ) -> Result<(SignalBuffer, Vec<f64>), FeatureError> {
+    ) -> Result<(SensorRecord<'s>, Vec<f64>), FeatureError> {
         let model = &sim.model;
         // Indices into the simulation's record, which may hold fewer signals than the model.
         let which = recorded_signals(model, self.extractor.settings(), extra)
@@ -114,9 +116,17 @@ impl PostProcessor {
             .collect::<Result<Vec<_>, _>>()?;
         let fs = 1.0 / model.sample_interval_s();
         let steady = model.config.sim.steady_start_s;
-        let timing = self.front_end.record(&sim.signals, fs, &which, steady, seed, &mut record)?;
-        let features =
-            case_features(model, Some((&sim.signals, &timing)), &record, timing.rate_hz, self)?;
+        let unchanged = self.front_end.chain().is_identity();
+        let timing = if unchanged {
+            self.front_end.record_layout(&sim.signals, fs, &which, &mut record)?
+        } else {
+            self.front_end.record(&sim.signals, fs, &which, steady, seed, &mut record)?
+        };
+        let borrowed =
+            unchanged.then(|| which.iter().map(|&i| sim.signals.columns[i].as_slice()).collect());
+        let record = SensorRecord { buffer: record, borrowed };
+        let raw = Some((&sim.signals, &timing));
+        let features = case_features(model, raw, &record.view(), timing.rate_hz, self)?;
         Ok((record, features))
     }
 
@@ -130,7 +140,52 @@ impl PostProcessor {
         record: &SignalBuffer,
         rate_hz: f64,
     ) -> Result<Vec<f64>, FeatureError> {
-        case_features(model, None, record, rate_hz, self)
+        case_features(model, None, &record.view(), rate_hz, self)
+    }
+}
+
+/// A case's sensor record as [`PostProcessor::process_into`] leaves it. Where the chain
+/// records the solver output unchanged ([`SensorChain::is_identity`]: the main job's, every
+/// sample at the solver rate) its columns are the simulation's own, borrowed: a copy was
+/// about a tenth of such a case's post-processing, and as much memory again as the
+/// simulation's featurised columns (4 MB a column for 5 s at 100 kHz).
+#[derive(Debug)]
+pub struct SensorRecord<'a> {
+    /// The record's signals and sample times; its columns too unless `borrowed`.
+    buffer: SignalBuffer,
+    /// The simulation's columns, one per signal of `buffer`, when the record is made of them.
+    borrowed: Option<Vec<&'a [f64]>>,
+}
+
+impl SensorRecord<'_> {
+    /// The record, read in place.
+    pub fn view(&self) -> SignalView<'_> {
+        match &self.borrowed {
+            Some(columns) => SignalView {
+                signals: &self.buffer.signals,
+                t_s: &self.buffer.t_s,
+                columns: columns.clone(),
+            },
+            None => self.buffer.view(),
+        }
+    }
+
+    /// The record as a buffer of its own, borrowed columns copied in.
+    pub fn into_buffer(self) -> SignalBuffer {
+        let Self { mut buffer, borrowed } = self;
+        if let Some(columns) = borrowed {
+            buffer.columns.resize_with(columns.len(), Vec::new);
+            for (own, column) in buffer.columns.iter_mut().zip(columns) {
+                own.clear();
+                own.extend_from_slice(column);
+            }
+        }
+        buffer
+    }
+
+    /// The record's allocations, for the next case's [`PostProcessor::process_into`].
+    pub fn into_spare(self) -> SignalBuffer {
+        self.buffer
     }
 }
 
@@ -223,7 +278,7 @@ pub fn feature_key(model: &Model, extractor: &FeatureExtractor) -> FeatureKey {
 fn case_features(
     model: &Model,
     raw: Option<(&SignalBuffer, &Timing)>,
-    record: &SignalBuffer,
+    record: &SignalView<'_>,
     rate_hz: f64,
     post: &mut PostProcessor,
 ) -> Result<Vec<f64>, FeatureError> {
@@ -267,7 +322,7 @@ fn case_features(
 fn reference_angles<'a>(
     model: &Model,
     raw: Option<(&'a SignalBuffer, &Timing)>,
-    record: &'a SignalBuffer,
+    record: &SignalView<'a>,
     front_end: &FrontEnd,
     from: usize,
     reference: TsaReference,
@@ -526,6 +581,50 @@ mod tests {
             let err = post.process(&kept, 3, &[]).unwrap_err();
             assert_eq!(err, FeatureError::NotRecorded { name: "motor_torque".into() });
         }
+    }
+
+    /// A chain that records the solver output unchanged lends the simulation's columns: the
+    /// record and the features equal those of the copying path to the bit. (The copying chain
+    /// is not the identity only by a zero noise, which adds nothing.)
+    #[test]
+    fn an_unchanged_record_lends_the_columns_and_gives_the_bits_of_a_copy() {
+        let mut cfg = presets::paper();
+        cfg.sim.t_end_s = 0.25;
+        cfg.sim.steady_start_s = 0.1;
+        cfg.sim.output_rate_hz = 20_000.0;
+        let settings = FeatureSettings {
+            signals: vec!["gear*_alpha".into(), "mesh1_force".into()],
+            ..Default::default()
+        };
+        let sim = simulate_case(&cfg, &|| false).unwrap();
+        let extra = ["motor_omega".to_string()];
+        let copying = SensorChain {
+            channels: vec![crate::acquisition::ChannelSettings {
+                signals: "*".into(),
+                noise_rms: Some(0.0),
+                range: None,
+            }],
+            ..Default::default()
+        };
+        assert!(SensorChain::default().is_identity() && !copying.is_identity());
+        let mut lend = PostProcessor::new(SensorChain::default(), settings.clone()).unwrap();
+        let mut copy = PostProcessor::new(copying, settings).unwrap();
+        let (lent, lent_features) =
+            lend.process_into(&sim, 3, &extra, SignalBuffer::default()).unwrap();
+        let (copied, copied_features) =
+            copy.process_into(&sim, 3, &extra, SignalBuffer::default()).unwrap();
+        assert!(lent.borrowed.is_some() && copied.borrowed.is_none());
+        let bits = |c: &[f64]| c.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&lent_features), bits(&copied_features));
+        let (a, b) = (lent.view(), copied.view());
+        assert_eq!((a.signals, a.t_s), (b.signals, b.t_s));
+        assert_eq!(a.columns.len(), b.columns.len());
+        for (x, y) in a.columns.iter().zip(&b.columns) {
+            assert_eq!(bits(x), bits(y));
+        }
+        let own = lent.into_buffer();
+        assert_eq!(own.columns, copied.into_buffer().columns);
+        assert!(own.get("motor_omega").is_some() && own.get("tacho_gear1").is_none());
     }
 
     #[test]

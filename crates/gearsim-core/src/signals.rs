@@ -35,7 +35,46 @@ impl SignalBuffer {
 
     /// Index of the first sample at or after `t_s`.
     pub fn index_at(&self, t_s: f64) -> usize {
-        self.t_s.partition_point(|&t| t < t_s - 1e-12)
+        first_at(&self.t_s, t_s)
+    }
+
+    /// The buffer as a [`SignalView`].
+    pub fn view(&self) -> SignalView<'_> {
+        SignalView {
+            signals: &self.signals,
+            t_s: &self.t_s,
+            columns: self.columns.iter().map(Vec::as_slice).collect(),
+        }
+    }
+}
+
+/// Index of the first of the sample times `times_s` at or after `t_s`.
+fn first_at(times_s: &[f64], t_s: f64) -> usize {
+    times_s.partition_point(|&t| t < t_s - 1e-12)
+}
+
+/// A [`SignalBuffer`] read in place: its signals, times and columns borrowed, the columns
+/// possibly from another buffer (a sensor record whose columns are the simulation's own,
+/// [`crate::case::SensorRecord`]).
+#[derive(Debug, Clone)]
+pub struct SignalView<'a> {
+    /// Signal names and units.
+    pub signals: &'a [SignalSpec],
+    /// Sample times \[s\].
+    pub t_s: &'a [f64],
+    /// One column per signal.
+    pub columns: Vec<&'a [f64]>,
+}
+
+impl<'a> SignalView<'a> {
+    /// The column of a named signal.
+    pub fn get(&self, name: &str) -> Option<&'a [f64]> {
+        self.signals.iter().position(|s| s.name == name).map(|i| self.columns[i])
+    }
+
+    /// Index of the first sample at or after `t_s`.
+    pub fn index_at(&self, t_s: f64) -> usize {
+        first_at(self.t_s, t_s)
     }
 }
 

@@ -15,7 +15,7 @@ use gearsim_core::case::{
 };
 use gearsim_core::features::{FeatureError, FeatureExtractor, FeatureSettings};
 use gearsim_core::model::Model;
-use gearsim_core::signals::{SignalBuffer, glob_match};
+use gearsim_core::signals::{SignalBuffer, SignalView, glob_match};
 use gearsim_core::{ModelConfig, SimError};
 
 /// The spec's `[features]` table: `gearsim_core`'s feature settings (see `docs/features.md`).
@@ -242,14 +242,14 @@ pub fn process(
         Ok(r) => r,
         Err(e) => return Outcome::Failed(format!("features: {e}")),
     };
-    let outcome = cut_waveforms(&record, window, features);
-    scratch.recycle(record);
+    let outcome = cut_waveforms(&record.view(), window, features);
+    scratch.recycle(record.into_spare());
     outcome
 }
 
 /// The case's outcome: its `features` and the waveform `window` cut from its `record`.
 fn cut_waveforms(
-    record: &SignalBuffer,
+    record: &SignalView<'_>,
     window: Option<&WaveformWindow>,
     features: Vec<f64>,
 ) -> Outcome {

@@ -7,7 +7,7 @@
 //! `features.*` axis makes the cases of one simulation read different ones) sampled from t = 0
 //! at `output_rate_hz` into one `f64` column each (plus the time column), the sensor record
 //! (the featurised signals, the tachometers and the waveform signals from t = 0 at the sensor
-//! rate), the feature extractor's scratch over the steady window of one signal at a time, and
+//! rate; only its time column where the chain records the solver output unchanged), the feature extractor's scratch over the steady window of one signal at a time, and
 //! the waveform window. It is an estimate of the dominant terms (the solver's own state is
 //! small beside them), not a bound. A worker keeps its last case's two sample buffers for the
 //! next (`exec::Scratch`) and writes into them, so it never holds more than its largest case
@@ -70,10 +70,15 @@ impl CaseMemory {
         let window = ((sim.t_end_s - sim.steady_start_s) * rate_hz).max(0.0) as u64 + 1;
         let signals = samples.saturating_mul(columns).saturating_mul(8);
         let record_samples = (sim.t_end_s * rate_hz).floor().max(0.0) as u64 + 1;
-        let record_columns =
+        // A chain that records the solver output unchanged adds only its times: its columns
+        // are the simulation's own (`gearsim_core::case::SensorRecord`).
+        let record_columns = if record.sensor.is_identity() {
+            1
+        } else {
             gearsim_core::case::recorded_signals(model, record.features, record.waveforms).len()
                 as u64
-                + 1;
+                + 1
+        };
         let recorded = record_samples.saturating_mul(record_columns).saturating_mul(8);
         let features = window.saturating_mul(FEATURE_BYTES_PER_SAMPLE);
         let waves = waveform_samples.saturating_mul(columns).saturating_mul(4);
