@@ -1,7 +1,12 @@
 # gearsim tasks. `just` is optional: each recipe is a plain cargo command.
 
-# The main job on the built-in default: the paper's gearbox.
+# The main job on the built-in default, the paper's gearbox (the README's first command;
+# `--resume` makes a second run finish what the first left, or report it done).
 run:
+    cargo run --release -p gearsim -- sweep sweeps/paper-defects.toml --out results/paper-defects --resume
+
+# One case of the paper's gearbox, its summary printed.
+simulate:
     cargo run --release -p gearsim -- simulate
 
 # The test suite (what CI runs, without its fmt/clippy/pip steps).
