@@ -7,8 +7,9 @@
 //! `features.*` axis makes the cases of one simulation read different ones) sampled from t = 0
 //! at `output_rate_hz` into one `f64` column each (plus the time column), the sensor record
 //! (the featurised signals, the tachometers and the waveform signals from t = 0 at the sensor
-//! rate; only its time column where the chain records the solver output unchanged), the feature extractor's scratch over the steady window of one signal at a time, and
-//! the waveform window. It is an estimate of the dominant terms (the solver's own state is
+//! rate; only its time column where the chain records the solver output unchanged), the
+//! feature extractor's scratch over the steady window of one signal at a time, and the
+//! waveform window. It is an estimate of the dominant terms (the solver's own state is
 //! small beside them), not a bound. A worker keeps its last case's two sample buffers for the
 //! next (`exec::Scratch`) and writes into them, so it never holds more than its largest case
 //! needs.
