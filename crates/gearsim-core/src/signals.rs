@@ -30,7 +30,7 @@ pub struct SignalBuffer {
 impl SignalBuffer {
     /// The column of a named signal.
     pub fn get(&self, name: &str) -> Option<&[f64]> {
-        self.signals.iter().position(|s| s.name == name).map(|i| self.columns[i].as_slice())
+        index_of(&self.signals, name).map(|i| self.columns[i].as_slice())
     }
 
     /// Index of the first sample at or after `t_s`.
@@ -46,6 +46,11 @@ impl SignalBuffer {
             columns: self.columns.iter().map(Vec::as_slice).collect(),
         }
     }
+}
+
+/// Index of the signal named `name` in `signals`.
+fn index_of(signals: &[SignalSpec], name: &str) -> Option<usize> {
+    signals.iter().position(|s| s.name == name)
 }
 
 /// Index of the first of the sample times `times_s` at or after `t_s`.
@@ -69,7 +74,7 @@ pub struct SignalView<'a> {
 impl<'a> SignalView<'a> {
     /// The column of a named signal.
     pub fn get(&self, name: &str) -> Option<&'a [f64]> {
-        self.signals.iter().position(|s| s.name == name).map(|i| self.columns[i])
+        index_of(self.signals, name).map(|i| self.columns[i])
     }
 
     /// Index of the first sample at or after `t_s`.
