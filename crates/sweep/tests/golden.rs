@@ -81,8 +81,13 @@ fn id_lines(files: &[PathBuf]) -> String {
                 (col("case_id").as_string::<i32>(), col("sim_id").as_string::<i32>(), col("split"));
             let split = split.as_string::<i32>();
             for r in 0..b.num_rows() {
-                let line =
-                    format!("{} {} {} {}\n", index.value(r), id.value(r), sim.value(r), split.value(r));
+                let line = format!(
+                    "{} {} {} {}\n",
+                    index.value(r),
+                    id.value(r),
+                    sim.value(r),
+                    split.value(r)
+                );
                 rows.push((index.value(r), line));
             }
         }
