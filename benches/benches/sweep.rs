@@ -148,17 +148,17 @@ fn study_16_cases(bencher: divan::Bencher, threads: usize) {
 }
 
 /// The spec `sweeps/{name}.toml` and its case `index` (the last when `None`).
-fn spec_case(name: &str, index: Option<u64>) -> (Sweep, sweep::spec::cases::ResolvedCase) {
+fn spec_case(name: &str, index: Option<u64>) -> (Sweep, sweep::plan::CasePlan) {
     let file = format!("{name}.toml");
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../sweeps").join(&file);
     let text = std::fs::read_to_string(&path).expect("the shipped spec");
     let spec = Sweep::parse(&text, &file, Path::new("."), name).expect("the spec is valid");
-    let case = spec.case(index.unwrap_or(spec.plan.len() - 1)).expect("the case resolves");
+    let case = spec.case_plan(index.unwrap_or(spec.plan.len() - 1)).expect("the case resolves");
     (spec, case)
 }
 
 /// The main job's spec (`sweeps/paper-defects.toml`) and its last case (D = 0.8).
-fn main_job_case() -> (Sweep, sweep::spec::cases::ResolvedCase) {
+fn main_job_case() -> (Sweep, sweep::plan::CasePlan) {
     spec_case("paper-defects", None)
 }
 
@@ -178,19 +178,13 @@ fn rig_case_3s(bencher: divan::Bencher) {
 
 /// Times `case` of `spec` as a sweep worker runs it: simulation, sensor record, features and
 /// waveform window, the scratch reused from the previous run.
-fn whole_case(bencher: divan::Bencher, spec: &Sweep, case: &sweep::spec::cases::ResolvedCase) {
+fn whole_case(bencher: divan::Bencher, spec: &Sweep, case: &sweep::plan::CasePlan) {
     let window = spec.spec.waveforms.as_ref().map(|w| w.window());
     let post = sweep::exec::Post { sensor: &case.sensor, features: &case.features, seed: 1 };
     let mut scratch = sweep::exec::Scratch::default();
     let mut once = || {
-        let outcome = sweep::exec::execute(
-            &case.config,
-            post,
-            &spec.feature_columns,
-            window.as_ref(),
-            &|| false,
-            &mut scratch,
-        );
+        let outcome =
+            sweep::exec::execute(&case.config, post, window.as_ref(), &|| false, &mut scratch);
         assert!(matches!(outcome, sweep::exec::Outcome::Ok { .. }), "{outcome:?}");
     };
     once();
@@ -215,7 +209,7 @@ fn rig_case_3s_post(bencher: divan::Bencher) {
 }
 
 /// Times the post-processing of `case` of `spec`, its simulation run once outside the timing.
-fn post_only(bencher: divan::Bencher, spec: &Sweep, case: &sweep::spec::cases::ResolvedCase) {
+fn post_only(bencher: divan::Bencher, spec: &Sweep, case: &sweep::plan::CasePlan) {
     let window = spec.spec.waveforms.as_ref().map(|w| w.window());
     let post = sweep::exec::Post { sensor: &case.sensor, features: &case.features, seed: 1 };
     let mut scratch = sweep::exec::Scratch::default();
@@ -224,8 +218,7 @@ fn post_only(bencher: divan::Bencher, spec: &Sweep, case: &sweep::spec::cases::R
     let sim = sweep::exec::simulate(&case.config, keep, &|| false, &mut scratch)
         .expect("the case simulates");
     let mut once = || {
-        let outcome =
-            sweep::exec::process(&sim, post, &spec.feature_columns, window.as_ref(), &mut scratch);
+        let outcome = sweep::exec::process(&sim, post, window.as_ref(), &mut scratch);
         assert!(matches!(outcome, sweep::exec::Outcome::Ok { .. }), "{outcome:?}");
     };
     once();

@@ -464,7 +464,20 @@ pub fn simulate_case_into(
     signals: SignalBuffer,
     keep: Keep<'_>,
 ) -> Result<Simulated, CaseError> {
-    let (model, mut warnings) = crate::validate(cfg)?;
+    let (model, warnings) = crate::validate(cfg)?;
+    simulate_model_into(model, warnings, cancel, signals, keep)
+}
+
+/// [`simulate_case_into`] for a model already validated (by [`crate::validate`], whose
+/// `warnings` it carries on): a caller that checked the model before running (a sweep's case
+/// plan) does not build it twice.
+pub fn simulate_model_into(
+    model: Model,
+    mut warnings: Vec<Warning>,
+    cancel: &dyn Fn() -> bool,
+    signals: SignalBuffer,
+    keep: Keep<'_>,
+) -> Result<Simulated, CaseError> {
     let mut obs = Collect { buf: signals, cancel };
     let stats = solver::simulate_recording(&model, &mut obs, &keep.recording(&model))?;
     warnings.extend(stats.warnings.iter().cloned());

@@ -78,8 +78,10 @@ pub fn study_configs(t_end_s: Option<f64>) -> Result<Vec<ModelConfig>> {
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let mut configs = Vec::new();
     for i in 0..sweep.plan.len() {
-        let mut c =
-            sweep.case(i).map_err(|e| anyhow::anyhow!("{PAPER_SPEC_PATH}: case {i}: {e}"))?.config;
+        let mut c = sweep
+            .case_plan(i)
+            .map_err(|e| anyhow::anyhow!("{PAPER_SPEC_PATH}: case {i}: {e}"))?
+            .config;
         if let Some(t) = t_end_s {
             anyhow::ensure!(
                 t > 0.0 && t.is_finite(),

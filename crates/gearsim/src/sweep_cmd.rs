@@ -336,7 +336,7 @@ fn dry_run(sweep: &Sweep, shard: Shard, source: &str, threads: usize) -> Result<
     outln!("shard {shard} ({source}): {} cases", d.selected)?;
     let names: Vec<&str> = sweep.spec.axes.iter().map(|a| a.name.as_str()).collect();
     outln!("axes: {}", if names.is_empty() { "(none)".into() } else { names.join(", ") })?;
-    outln!("feature columns: {}", sweep.feature_columns.len())?;
+    outln!("feature columns: {}", sweep.schema.feature_columns.len())?;
     if let Some(w) = &sweep.spec.waveforms {
         outln!(
             "waveforms: {} from {} s for {} s at {} Hz",

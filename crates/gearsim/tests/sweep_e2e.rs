@@ -302,6 +302,31 @@ fn each_bad_input_class_gives_its_error_and_writes_nothing() {
             format!("{h}[features]\npeaks = 0\n"),
             vec!["spec.toml:", "features", "peaks"],
         ),
+        // Issue 32's probes, on the paper preset at its own 100 kHz: an axis that would change
+        // the waveform rate, or the feature columns, of the dataset.
+        (
+            "sensor rate axis with waveforms",
+            "[base]\npreset = \"paper\"\n[sim]\nt_end_s = 0.3\nsteady_start_s = 0.15\n\
+                 [waveforms]\nsignals = [\"mesh1_force\"]\n\
+                 [[design]]\nkind = \"grid\"\naxes.sensor_rate_hz = [20000.0, 50000.0]\n"
+                .to_string(),
+            vec![
+                "spec.toml:10:",
+                "design.0.axes.sensor_rate_hz",
+                "`sensor_rate_hz` = 20000.0 changes the waveform rate of the dataset (100000 Hz) to 20000 Hz",
+            ],
+        ),
+        (
+            "feature column axis",
+            "[base]\npreset = \"paper\"\n[sim]\nt_end_s = 0.3\nsteady_start_s = 0.15\n\
+                 [[design]]\nkind = \"grid\"\naxes.\"features.peaks\" = [3, 5]\n"
+                .to_string(),
+            vec![
+                "spec.toml:8:",
+                "design.0.axes.features.peaks",
+                "`features.peaks` = 3 changes the feature columns of the dataset",
+            ],
+        ),
     ];
     for (what, text, want) in cases {
         let spec = write_spec(&d, "spec.toml", &text);

@@ -26,7 +26,7 @@ use crate::dataset::schema::{TABLE_CASES, TABLE_WAVEFORMS};
 use crate::dataset::{DatasetDir, Layout, Table};
 use crate::error::SweepError;
 use crate::fault;
-use crate::merge::{CompactTo, stream_sorted};
+use crate::sorted::{CompactTo, stream_sorted};
 use crate::spec::Sweep;
 
 /// What a compaction did: digests of the tables as written, and a sentence.

@@ -36,6 +36,22 @@ impl SpecError {
     }
 }
 
+/// `YYYY-MM-DD HH:MM:SS UTC` of seconds since 1970.
+pub(crate) fn format_unix(t: u64) -> String {
+    let (days, secs) = (t / 86_400, t % 86_400);
+    // Civil from days (Howard Hinnant's algorithm), proleptic Gregorian, UTC.
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02} UTC", secs / 3600, secs % 3600 / 60, secs % 60)
+}
+
 /// Who holds a lock of a dataset directory (the content of its lock file).
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -61,7 +77,7 @@ impl std::fmt::Display for LockHolder {
             self.what,
             self.pid,
             self.host,
-            crate::dataset::lock::format_unix(self.started_unix)
+            format_unix(self.started_unix)
         )
     }
 }
@@ -221,5 +237,14 @@ impl SweepError {
     /// A data error about `what` (a path or a step).
     pub fn data(what: impl AsRef<Path>, message: impl std::fmt::Display) -> Self {
         SweepError::Data { what: what.as_ref().display().to_string(), message: message.to_string() }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn unix_times_read_as_utc_dates() {
+        assert_eq!(super::format_unix(0), "1970-01-01 00:00:00 UTC");
+        assert_eq!(super::format_unix(1_700_000_000), "2023-11-14 22:13:20 UTC");
     }
 }

@@ -10,8 +10,7 @@
 
 use gearsim_core::acquisition::SensorChain;
 use gearsim_core::case::{
-    CaseError, FeatureKey, Keep, PostProcessor, Simulated, feature_columns as case_columns,
-    feature_key, simulate_case_into,
+    CaseError, Keep, PostProcessor, Simulated, simulate_case_into, simulate_model_into,
 };
 use gearsim_core::features::{FeatureError, FeatureExtractor, FeatureSettings};
 use gearsim_core::model::Model;
@@ -112,14 +111,12 @@ pub enum Outcome {
 }
 
 /// What a worker reuses from case to case: the post-processor (filters, FFT plans,
-/// buffers), built on first use, the feature keys already checked against the dataset's
-/// columns (so a case costs a key comparison, not a rebuild of every column name), and the
-/// sample buffers of the last case (its signals and its sensor record: reused, their pages
-/// are not faulted in again: about 5 % of a 5 s case at 100 kHz).
+/// buffers), built on first use, and the sample buffers of the last case (its signals and its
+/// sensor record: reused, their pages are not faulted in again: about 5 % of a 5 s case at
+/// 100 kHz).
 #[derive(Debug, Default)]
 pub struct Scratch {
     post: Option<PostProcessor>,
-    verified: Vec<FeatureKey>,
     spare: Vec<SignalBuffer>,
 }
 
@@ -169,7 +166,25 @@ pub fn simulate(
     scratch: &mut Scratch,
 ) -> Result<Simulated, Outcome> {
     let buffer = scratch.spare.pop().unwrap_or_default();
-    simulate_case_into(cfg, cancel, buffer, keep).map_err(|e| match e {
+    simulate_case_into(cfg, cancel, buffer, keep).map_err(outcome_of)
+}
+
+/// [`simulate`] for a model the caller validated (a case plan's, `gearsim_core::validate`
+/// with its `warnings`): it is not built again.
+pub fn simulate_model(
+    model: Model,
+    warnings: Vec<gearsim_core::model::Warning>,
+    keep: Keep<'_>,
+    cancel: &dyn Fn() -> bool,
+    scratch: &mut Scratch,
+) -> Result<Simulated, Outcome> {
+    let buffer = scratch.spare.pop().unwrap_or_default();
+    simulate_model_into(model, warnings, cancel, buffer, keep).map_err(outcome_of)
+}
+
+/// The outcome of a case whose simulation failed.
+fn outcome_of(e: CaseError) -> Outcome {
+    match e {
         CaseError::Sim(SimError::Cancelled { .. }) => Outcome::Cancelled,
         CaseError::Sim(e @ SimError::Diverged { .. }) => {
             let (time_s, step, location) = e.place().expect("a divergence has a place");
@@ -179,7 +194,7 @@ pub fn simulate(
         CaseError::Sim(e @ SimError::Stalled { .. }) => Outcome::Stalled { message: e.to_string() },
         CaseError::Config(e) => Outcome::Failed(format!("invalid case config: {e}")),
         e => Outcome::Failed(e.to_string()),
-    })
+    }
 }
 
 impl Scratch {
@@ -190,16 +205,8 @@ impl Scratch {
         }
     }
 
-    /// The post-processor for `post`'s settings (rebuilt when they changed), once its
-    /// feature columns for `model` are checked against `expected`, the dataset's: a case whose
-    /// own list differs (its axes changed the signal set) fails instead of writing misaligned
-    /// columns.
-    pub fn processor(
-        &mut self,
-        model: &Model,
-        post: Post<'_>,
-        expected: &[(String, String)],
-    ) -> Result<&mut PostProcessor, Outcome> {
+    /// The post-processor for `post`'s settings (rebuilt when they changed).
+    pub fn processor(&mut self, post: Post<'_>) -> Result<&mut PostProcessor, Outcome> {
         let stale = self.post.as_ref().is_none_or(|p| {
             p.extractor.settings() != post.features || p.front_end.chain() != post.sensor
         });
@@ -207,33 +214,22 @@ impl Scratch {
             let p = PostProcessor::new(post.sensor.clone(), post.features.clone())
                 .map_err(|e| Outcome::Failed(format!("sensor or feature settings: {e}")))?;
             self.post = Some(p);
-            self.verified.clear();
         }
-        let processor = self.post.as_mut().expect("built above");
-        let key = feature_key(model, &processor.extractor);
-        if !self.verified.contains(&key) {
-            if dataset_columns(case_columns(model, &processor.extractor)) != expected {
-                return Err(Outcome::Failed(
-                    "the case's feature columns differ from the dataset schema".into(),
-                ));
-            }
-            self.verified.push(key);
-        }
-        Ok(processor)
+        Ok(self.post.as_mut().expect("built above"))
     }
 }
 
-/// Post-processes a simulated case: its sensor record, features and waveforms, with the
-/// dataset's feature columns `expected` (see [`Scratch::processor`]).
+/// Post-processes a simulated case: its sensor record, features and waveforms. The feature
+/// values come in the columns of the case's facts (`crate::plan`), which the caller checked
+/// against the dataset's.
 pub fn process(
     sim: &Simulated,
     post: Post<'_>,
-    expected: &[(String, String)],
     window: Option<&WaveformWindow>,
     scratch: &mut Scratch,
 ) -> Outcome {
     let buffer = scratch.spare.pop().unwrap_or_default();
-    let processor = match scratch.processor(&sim.model, post, expected) {
+    let processor = match scratch.processor(post) {
         Ok(p) => p,
         Err(outcome) => return outcome,
     };
@@ -290,14 +286,13 @@ pub fn keep<'a>(features: &'a [&'a FeatureConfig], window: Option<&'a WaveformWi
 pub fn execute(
     cfg: &ModelConfig,
     post: Post<'_>,
-    expected: &[(String, String)],
     window: Option<&WaveformWindow>,
     cancel: &dyn Fn() -> bool,
     scratch: &mut Scratch,
 ) -> Outcome {
     match simulate(cfg, keep(&[post.features], window), cancel, scratch) {
         Ok(sim) => {
-            let outcome = process(&sim, post, expected, window, scratch);
+            let outcome = process(&sim, post, window, scratch);
             scratch.recycle(sim.signals);
             outcome
         }
@@ -331,7 +326,7 @@ mod tests {
         let mut scratch = Scratch::default();
         let sensor = SensorChain::default();
         let post = Post { sensor: &sensor, features: &f, seed: 1 };
-        match execute(&cfg, post, &cols, Some(&w), &|| false, &mut scratch) {
+        match execute(&cfg, post, Some(&w), &|| false, &mut scratch) {
             Outcome::Ok { features, waveforms } => {
                 assert_eq!(features.len(), cols.len());
                 assert_eq!(waveforms.len(), 1);
@@ -339,7 +334,7 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
-        assert_eq!(execute(&cfg, post, &cols, None, &|| true, &mut scratch), Outcome::Cancelled);
+        assert_eq!(execute(&cfg, post, None, &|| true, &mut scratch), Outcome::Cancelled);
     }
 
     /// A worker's reused buffers change nothing: cases of different lengths, rates and
@@ -367,8 +362,6 @@ mod tests {
         let sensors = [SensorChain::default(), decimated];
         let mut shared = Scratch::default();
         for (i, cfg) in cases.iter().enumerate() {
-            let (model, _) = Model::new(cfg).unwrap();
-            let cols = feature_columns(&model, &f).unwrap();
             let w = WaveformWindow {
                 signals: vec!["mesh1_force".into()],
                 start_s: 0.03,
@@ -376,8 +369,8 @@ mod tests {
                 rate_hz: 10_000.0,
             };
             let post = Post { sensor: &sensors[i % 2], features: &f, seed: 7 };
-            let fresh = execute(cfg, post, &cols, Some(&w), &|| false, &mut Scratch::default());
-            let reused = execute(cfg, post, &cols, Some(&w), &|| false, &mut shared);
+            let fresh = execute(cfg, post, Some(&w), &|| false, &mut Scratch::default());
+            let reused = execute(cfg, post, Some(&w), &|| false, &mut shared);
             let bits = |o: &Outcome| match o {
                 Outcome::Ok { features, waveforms } => (
                     features.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
@@ -399,7 +392,6 @@ mod tests {
             .unwrap();
         let f = FeatureConfig { signals: vec!["gear*_alpha".into()], ..Default::default() };
         let (model, _) = Model::new(&cfg).unwrap();
-        let cols = feature_columns(&model, &f).unwrap();
         let w = WaveformWindow {
             signals: vec!["mesh1_force".into()],
             start_s: 0.03,
@@ -423,8 +415,8 @@ mod tests {
             ),
             other => panic!("{other:?}"),
         };
-        let from_kept = bits(process(&kept, post, &cols, Some(&w), &mut scratch));
-        let from_full = bits(process(&full, post, &cols, Some(&w), &mut Scratch::default()));
+        let from_kept = bits(process(&kept, post, Some(&w), &mut scratch));
+        let from_full = bits(process(&full, post, Some(&w), &mut Scratch::default()));
         assert_eq!(from_kept, from_full);
         assert_eq!(from_kept.1.len(), 50);
     }

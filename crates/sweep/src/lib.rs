@@ -10,6 +10,9 @@
 //! 2. [`design`] expands the design blocks (grid, zip, list, random, lhs, repeats) into a
 //!    deterministic case list; [`design::case_seed`] gives each case its seed from
 //!    `(master_seed, case_index)`, so results never depend on threads or shards.
+//!    [`plan`] turns a case index into its resolved [`plan::CasePlan`] (settings, ids,
+//!    labels) and, with its model, the facts its row depends on: the one place axis values
+//!    become settings, checked against the dataset schema.
 //! 3. [`runner::run`] runs one shard ([`runner::Shard`]) on a rayon pool; each finished case
 //!    goes through a bounded channel to one writer thread that journals it at once and writes
 //!    sorted Parquet parts ([`dataset`], layout in `docs/dataset.md`; [`dataset::DatasetDir`]
@@ -31,7 +34,9 @@ pub mod fault;
 pub mod hash;
 pub mod memory;
 pub mod merge;
+pub mod plan;
 pub mod runner;
+mod sorted;
 pub mod spec;
 pub mod table;
 pub mod value;

@@ -177,7 +177,7 @@ proptest! {
         prop_assert_eq!(&back.hash, &s.hash);
         prop_assert_eq!(&back.canonical_json, &s.canonical_json);
         for i in 0..s.plan.len() {
-            prop_assert_eq!(back.case(i).unwrap().id, s.case(i).unwrap().id);
+            prop_assert_eq!(back.case_plan(i).unwrap().id, s.case_plan(i).unwrap().id);
         }
         // The free-text description is stored but not hashed: editing it is not another study.
         let other = Sweep::parse(&text.replace(&format!("\"{description}\""), "\"edited\""), "p.toml", Path::new("."), "p").unwrap();

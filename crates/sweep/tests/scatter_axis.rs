@@ -19,10 +19,10 @@ fn each_scatter_seed_is_a_unit_and_repeats_share_it() {
         (axis.name.as_str(), axis.paths.as_slice()),
         ("scatter_seed", &["scatter.seed".to_string()][..])
     );
-    let cases: Vec<_> = (0..4).map(|i| s.case(i).unwrap()).collect();
+    let cases: Vec<_> = (0..4).map(|i| s.case_plan(i).unwrap()).collect();
     let seeds: Vec<u64> = cases.iter().map(|c| c.config.scatter.as_ref().unwrap().seed).collect();
     assert_eq!(seeds, [1, 1, 2, 2], "repeats vary fastest");
-    let sim: Vec<String> = cases.iter().map(|c| s.sim_id(&c.config)).collect();
+    let sim: Vec<String> = cases.iter().map(|c| c.sim_id.clone()).collect();
     assert_eq!(sim[0], sim[1], "noise repeats of one unit share a simulation");
     assert_ne!(sim[0], sim[2], "another unit is another simulation");
     assert!(cases.iter().all(|c| gearsim_core::validate(&c.config).is_ok()));

@@ -184,6 +184,7 @@ impl Model {
     /// The integrator's own warnings about the time step come from
     /// [`crate::solver::dt_warnings`].
     pub fn new(config: &ModelConfig) -> Result<(Self, Vec<Warning>), ConfigError> {
+        BUILDS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let mut warnings = Vec::new();
         check_motor(&config.motor)?;
         gears::check_gears(config)?;
@@ -471,6 +472,15 @@ fn check_sim(s: &SimConfig) -> Result<(u64, u64), ConfigError> {
         "must be in [0, t_end_s)",
     )?;
     Ok((steps_f as u64, decimation as u64))
+}
+
+/// Calls of [`Model::new`] in this process, for tests that check that a caller builds each
+/// case's model once (a relaxed counter: no cost worth measuring beside a model's assembly).
+static BUILDS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// How many times [`Model::new`] has run in this process.
+pub fn builds() -> u64 {
+    BUILDS.load(std::sync::atomic::Ordering::Relaxed)
 }
 
 #[cfg(test)]

@@ -368,7 +368,7 @@ impl DatasetDir {
                 hash: sweep.hash.clone(),
             });
         }
-        super::card::write_card(self, sweep)
+        Ok(())
     }
 
     /// Writes `_spec.json` unless another writer has: a complete temporary file, linked to the

@@ -2,8 +2,12 @@
 //! killed run loses only the cases in flight. The next run of the shard (or `gearsim merge`)
 //! turns the journal into a part file.
 //!
-//! A record is `GSJ2`, a little-endian u32 payload length, the payload, and the first 8 bytes
-//! of SHA-256 over length and payload. A record whose check fails is dropped (its case is then
+//! A record is `GSJ4`, a little-endian u32 payload length, the payload, and the first 8 bytes
+//! of SHA-256 over length and payload. A case's payload is its lead columns in
+//! [`Lead::ALL`] order (the derived `healthy` left out), each encoded by its Arrow type (a
+//! nullable one behind a presence byte), then its axis values and its features: the row is
+//! described once, by [`Lead`], for the Parquet batches and for the journal. A record of an
+//! older format (another magic) does not check: its case runs again. A record whose check fails is dropped (its case is then
 //! missing and runs again) and reading resumes at the next record that checks; a record cut
 //! short at the end of the file is the torn write of a killed run.
 
@@ -11,13 +15,15 @@ use std::fs::{self, File};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use super::{CaseRow, Divergence, Status, WaveRow};
+use arrow_schema::DataType;
+
+use super::schema::{Cell, Lead};
+use super::{CaseRow, Status, WaveRow};
 use crate::error::SweepError;
 use crate::value::Value;
-use gearsim_core::model::faults::FaultLabels;
 
 /// Marks the start of every journal record.
-const JOURNAL_MAGIC: &[u8; 4] = b"GSJ3";
+const JOURNAL_MAGIC: &[u8; 4] = b"GSJ4";
 /// Bytes of the record check.
 const CHECK_LEN: usize = 8;
 
@@ -38,6 +44,23 @@ fn put_str(out: &mut Vec<u8>, s: &str) {
     out.extend(s.as_bytes());
 }
 
+/// Appends `cell`, the value of column `lead`: a presence byte if the column is nullable,
+/// then the value by its type (little-endian; a string as u32 length and bytes).
+fn put_cell(p: &mut Vec<u8>, lead: Lead, cell: Cell<'_>) {
+    if lead.data_type().1 {
+        p.push(u8::from(cell != Cell::Null));
+    }
+    match cell {
+        Cell::Null => {}
+        Cell::U64(v) => p.extend(v.to_le_bytes()),
+        Cell::U32(v) => p.extend(v.to_le_bytes()),
+        Cell::I64(v) => p.extend(v.to_le_bytes()),
+        Cell::F64(v) => p.extend(v.to_bits().to_le_bytes()),
+        Cell::Bool(v) => p.push(u8::from(v)),
+        Cell::Str(s) => put_str(p, s),
+    }
+}
+
 /// The check of a record: SHA-256 over its length field and payload, first 8 bytes.
 fn check(len_and_payload: &[u8]) -> [u8; CHECK_LEN] {
     use sha2::Digest;
@@ -54,46 +77,8 @@ fn encode(rec: &JournalRecord, out: &mut Vec<u8>) {
     match rec {
         JournalRecord::Case(r) => {
             p.push(1);
-            p.extend(r.index.to_le_bytes());
-            put_str(p, &r.id);
-            put_str(p, &r.sim_id);
-            let l = &r.labels;
-            for text in [&l.kind, &l.gear] {
-                match text {
-                    None => p.push(0),
-                    Some(t) => {
-                        p.push(1);
-                        put_str(p, t);
-                    }
-                }
-            }
-            match (l.tooth, l.severity) {
-                (Some(tooth), Some(sev)) => {
-                    p.push(1);
-                    p.extend(tooth.to_le_bytes());
-                    p.extend(sev.to_bits().to_le_bytes());
-                }
-                _ => p.push(0),
-            }
-            p.push(r.status as u8);
-            match &r.error {
-                None => p.push(0),
-                Some(e) => {
-                    p.push(1);
-                    put_str(p, e);
-                }
-            }
-            p.extend(r.wall_s.to_bits().to_le_bytes());
-            p.extend(r.seed.to_le_bytes());
-            p.extend(r.repeat.to_le_bytes());
-            match &r.diverged {
-                None => p.push(0),
-                Some(d) => {
-                    p.push(1);
-                    p.extend(d.time_s.to_bits().to_le_bytes());
-                    p.extend(d.step.to_le_bytes());
-                    put_str(p, &d.location);
-                }
+            for lead in Lead::ALL.into_iter().filter(|l| !l.derived()) {
+                put_cell(p, lead, lead.cell(r));
             }
             p.extend((r.axes.len() as u32).to_le_bytes());
             for v in &r.axes {
@@ -181,33 +166,40 @@ fn decode(p: &[u8]) -> Option<JournalRecord> {
 fn decode_from(c: &mut Cursor<'_>) -> Option<JournalRecord> {
     match c.u8()? {
         1 => {
-            let index = c.u64()?;
-            let id = c.str()?;
-            let sim_id = c.str()?;
-            let mut text = || -> Option<Option<String>> {
-                Some(if c.u8()? == 1 { Some(c.str()?) } else { None })
+            let mut row = CaseRow {
+                index: 0,
+                id: String::new(),
+                sim_id: String::new(),
+                labels: Default::default(),
+                status: Status::Ok,
+                error: None,
+                wall_s: 0.0,
+                seed: 0,
+                repeat: 0,
+                diverged: None,
+                axes: Vec::new(),
+                features: None,
             };
-            let (kind, gear) = (text()?, text()?);
-            let (tooth, severity) = if c.u8()? == 1 {
-                (Some(c.u32()?), Some(f64::from_bits(c.u64()?)))
-            } else {
-                (None, None)
-            };
-            let labels = FaultLabels { kind, gear, tooth, severity };
-            let status = Status::from_code(c.u8()?)?;
-            let error = if c.u8()? == 1 { Some(c.str()?) } else { None };
-            let wall_s = f64::from_bits(c.u64()?);
-            let seed = c.u64()?;
-            let repeat = c.u32()?;
-            let diverged = match c.u8()? {
-                0 => None,
-                1 => Some(Divergence {
-                    time_s: f64::from_bits(c.u64()?),
-                    step: c.u64()?,
-                    location: c.str()?,
-                }),
-                _ => return None,
-            };
+            for lead in Lead::ALL.into_iter().filter(|l| !l.derived()) {
+                let (ty, nullable) = lead.data_type();
+                if nullable && c.u8()? == 0 {
+                    lead.set(&mut row, Cell::Null)?;
+                    continue;
+                }
+                let text;
+                let cell = match ty {
+                    DataType::UInt64 => Cell::U64(c.u64()?),
+                    DataType::UInt32 => Cell::U32(c.u32()?),
+                    DataType::Int64 => Cell::I64(c.u64()? as i64),
+                    DataType::Float64 => Cell::F64(f64::from_bits(c.u64()?)),
+                    DataType::Boolean => Cell::Bool(c.u8()? != 0),
+                    _ => {
+                        text = c.str()?;
+                        Cell::Str(&text)
+                    }
+                };
+                lead.set(&mut row, cell)?;
+            }
             let n = c.u32()? as usize;
             let mut axes = Vec::with_capacity(n);
             for _ in 0..n {
@@ -226,20 +218,8 @@ fn decode_from(c: &mut Cursor<'_>) -> Option<JournalRecord> {
             } else {
                 None
             };
-            Some(JournalRecord::Case(CaseRow {
-                index,
-                id,
-                sim_id,
-                labels,
-                status,
-                error,
-                wall_s,
-                seed,
-                repeat,
-                diverged,
-                axes,
-                features,
-            }))
+            (row.axes, row.features) = (axes, features);
+            Some(JournalRecord::Case(row))
         }
         2 => {
             let index = c.u64()?;
@@ -366,6 +346,8 @@ pub fn read_journal(path: &Path) -> Result<JournalRead, SweepError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dataset::Divergence;
+    use gearsim_core::model::faults::FaultLabels;
 
     #[test]
     fn journal_round_trip_and_torn_tail() {
@@ -401,20 +383,29 @@ mod tests {
         let mut j = Journal::create(&path).unwrap();
         j.append(&JournalRecord::Wave(wave.clone())).unwrap();
         j.append(&JournalRecord::Case(case.clone())).unwrap();
-        j.append(&JournalRecord::Case(CaseRow { index: 8, ..case.clone() })).unwrap();
+        let healthy = CaseRow {
+            index: 8,
+            labels: FaultLabels::default(),
+            status: Status::Ok,
+            error: None,
+            diverged: None,
+            ..case.clone()
+        };
+        j.append(&JournalRecord::Case(healthy.clone())).unwrap();
         drop(j);
         let back = read_journal(&path).unwrap();
         assert!(back.damaged.is_empty() && back.torn.is_none());
         let back = back.records;
         assert_eq!(back.len(), 3);
         assert_eq!(back[0], JournalRecord::Wave(wave));
-        match &back[1] {
-            JournalRecord::Case(r) => {
-                assert_eq!(r.axes, case.axes);
-                let f = r.features.as_ref().unwrap();
-                assert!(f[1].is_nan() && f[2].to_bits() == (-0.0f64).to_bits());
-            }
-            other => panic!("{other:?}"),
+        // Every column comes back (the features compared by bits: one is NaN).
+        let no_features = |r: &CaseRow| CaseRow { features: None, ..r.clone() };
+        for (rec, want) in back[1..].iter().zip([&case, &healthy]) {
+            let JournalRecord::Case(r) = rec else { panic!("{rec:?}") };
+            assert_eq!(no_features(r), no_features(want));
+            let bits =
+                |r: &CaseRow| r.features.iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(r), bits(want));
         }
         // A torn last record is dropped, the others are kept.
         let bytes = fs::read(&path).unwrap();

@@ -56,22 +56,6 @@ impl Taken {
     }
 }
 
-/// `YYYY-MM-DD HH:MM:SS UTC` of seconds since 1970.
-pub fn format_unix(t: u64) -> String {
-    let (days, secs) = (t / 86_400, t % 86_400);
-    // Civil from days (Howard Hinnant's algorithm), proleptic Gregorian, UTC.
-    let z = days as i64 + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!("{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02} UTC", secs / 3600, secs % 3600 / 60, secs % 60)
-}
-
 fn now_secs() -> u64 {
     SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs())
 }
@@ -276,8 +260,6 @@ mod tests {
         assert!(path.exists(), "the old holder does not remove the new holder's lock");
         drop(c);
         assert!(!path.exists());
-        assert_eq!(format_unix(0), "1970-01-01 00:00:00 UTC");
-        assert_eq!(format_unix(1_700_000_000), "2023-11-14 22:13:20 UTC");
         fs::remove_dir_all(&dir).unwrap();
     }
 }

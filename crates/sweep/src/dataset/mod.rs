@@ -181,6 +181,13 @@ impl CaseRow {
     }
 }
 
+impl CaseRow {
+    /// The row of a planned case before its outcome: its ids, labels and parameters.
+    pub fn of_plan(plan: crate::plan::CasePlan, wall_s: f64) -> CaseRow {
+        CaseRow::of(plan.params, plan.id, plan.sim_id, plan.labels, wall_s)
+    }
+}
+
 /// One row of the waveforms table.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WaveRow {

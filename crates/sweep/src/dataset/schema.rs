@@ -13,7 +13,7 @@ use arrow_array::{ArrayRef, RecordBatch};
 use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use parquet::file::metadata::KeyValue;
 
-use super::{CaseRow, GEARSIM_VERSION, GIT_COMMIT, WaveRow, keys};
+use super::{CaseRow, Divergence, GEARSIM_VERSION, GIT_COMMIT, Status, WaveRow, keys};
 use crate::error::SweepError;
 use crate::spec::Sweep;
 use crate::value::{ColumnType, Value};
@@ -161,55 +161,155 @@ impl Lead {
         Field::new(self.name(), ty, nullable).with_metadata(meta(&m))
     }
 
+    /// Whether the column is a function of others (`healthy`, of the fault labels): the
+    /// journal does not store it.
+    pub const fn derived(self) -> bool {
+        matches!(self, Lead::Healthy)
+    }
+
+    /// The column's value in `row`: what its Arrow column and the journal hold.
+    pub fn cell(self, r: &CaseRow) -> Cell<'_> {
+        fn text(s: &Option<String>) -> Cell<'_> {
+            s.as_deref().map_or(Cell::Null, Cell::Str)
+        }
+        let number = |v: Option<f64>| v.map_or(Cell::Null, Cell::F64);
+        let dv = r.diverged.as_ref();
+        match self {
+            Lead::CaseIndex => Cell::U64(r.index),
+            Lead::CaseId => Cell::Str(&r.id),
+            Lead::SimId => Cell::Str(&r.sim_id),
+            Lead::Healthy => Cell::Bool(r.labels.healthy()),
+            Lead::FaultKind => text(&r.labels.kind),
+            Lead::FaultGear => text(&r.labels.gear),
+            Lead::FaultTooth => r.labels.tooth.map_or(Cell::Null, |t| Cell::I64(t.into())),
+            Lead::FaultSeverity => number(r.labels.severity),
+            Lead::Status => Cell::Str(r.status.as_str()),
+            Lead::Error => text(&r.error),
+            Lead::WallS => Cell::F64(r.wall_s),
+            Lead::Seed => Cell::U64(r.seed),
+            Lead::Repeat => Cell::U32(r.repeat),
+            Lead::DivergedTS => number(dv.map(|d| d.time_s)),
+            Lead::DivergedStep => dv.map_or(Cell::Null, |d| Cell::U64(d.step)),
+            Lead::DivergedAt => dv.map_or(Cell::Null, |d| Cell::Str(&d.location)),
+        }
+    }
+
+    /// Sets the column in `row` from `cell` (read back from a journal); `None` when the cell
+    /// is not a value of the column. A derived column sets nothing.
+    pub fn set(self, r: &mut CaseRow, cell: Cell<'_>) -> Option<()> {
+        let text = || match &cell {
+            Cell::Null => Some(None),
+            Cell::Str(s) => Some(Some(s.to_string())),
+            _ => None,
+        };
+        match (self, &cell) {
+            (Lead::CaseIndex, Cell::U64(v)) => r.index = *v,
+            (Lead::CaseId, Cell::Str(s)) => r.id = s.to_string(),
+            (Lead::SimId, Cell::Str(s)) => r.sim_id = s.to_string(),
+            (Lead::Healthy, _) => {}
+            (Lead::FaultKind, _) => r.labels.kind = text()?,
+            (Lead::FaultGear, _) => r.labels.gear = text()?,
+            (Lead::FaultTooth, Cell::Null) => r.labels.tooth = None,
+            (Lead::FaultTooth, Cell::I64(t)) => r.labels.tooth = Some(u32::try_from(*t).ok()?),
+            (Lead::FaultSeverity, Cell::Null) => r.labels.severity = None,
+            (Lead::FaultSeverity, Cell::F64(v)) => r.labels.severity = Some(*v),
+            (Lead::Status, Cell::Str(s)) => r.status = Status::parse(s)?,
+            (Lead::Error, _) => r.error = text()?,
+            (Lead::WallS, Cell::F64(v)) => r.wall_s = *v,
+            (Lead::Seed, Cell::U64(v)) => r.seed = *v,
+            (Lead::Repeat, Cell::U32(v)) => r.repeat = *v,
+            (Lead::DivergedTS | Lead::DivergedStep | Lead::DivergedAt, Cell::Null) => {
+                r.diverged = None
+            }
+            // The three divergence columns are null together or set together.
+            (Lead::DivergedTS, Cell::F64(v)) => r.divergence().time_s = *v,
+            (Lead::DivergedStep, Cell::U64(v)) => r.divergence().step = *v,
+            (Lead::DivergedAt, Cell::Str(s)) => r.divergence().location = s.to_string(),
+            _ => return None,
+        }
+        Some(())
+    }
+
     /// The column of `rows`.
     fn column(self, rows: &[CaseRow]) -> ArrayRef {
         let n = rows.len();
-        let u64s = |f: &dyn Fn(&CaseRow) -> Option<u64>| -> ArrayRef {
-            let mut b = UInt64Builder::with_capacity(n);
-            rows.iter().for_each(|r| b.append_option(f(r)));
-            Arc::new(b.finish())
-        };
-        let strs = |f: &dyn Fn(&CaseRow) -> Option<&str>| -> ArrayRef {
-            let mut b = StringBuilder::new();
-            rows.iter().for_each(|r| b.append_option(f(r)));
-            Arc::new(b.finish())
-        };
-        let f64s = |f: &dyn Fn(&CaseRow) -> Option<f64>| -> ArrayRef {
-            let mut b = Float64Builder::with_capacity(n);
-            rows.iter().for_each(|r| b.append_option(f(r)));
-            Arc::new(b.finish())
-        };
-        match self {
-            Lead::CaseIndex => u64s(&|r| Some(r.index)),
-            Lead::CaseId => strs(&|r| Some(r.id.as_str())),
-            Lead::SimId => strs(&|r| Some(r.sim_id.as_str())),
-            Lead::Healthy => {
-                let mut b = BooleanBuilder::with_capacity(n);
-                rows.iter().for_each(|r| b.append_value(r.labels.healthy()));
+        let cells = rows.iter().map(|r| self.cell(r));
+        match self.data_type().0 {
+            DataType::UInt64 => {
+                let mut b = UInt64Builder::with_capacity(n);
+                cells.for_each(|c| {
+                    b.append_option(if let Cell::U64(v) = c { Some(v) } else { None })
+                });
                 Arc::new(b.finish())
             }
-            Lead::FaultKind => strs(&|r| r.labels.kind.as_deref()),
-            Lead::FaultGear => strs(&|r| r.labels.gear.as_deref()),
-            Lead::FaultTooth => {
-                let mut b = Int64Builder::with_capacity(n);
-                rows.iter().for_each(|r| b.append_option(r.labels.tooth.map(i64::from)));
-                Arc::new(b.finish())
-            }
-            Lead::FaultSeverity => f64s(&|r| r.labels.severity),
-            Lead::Status => strs(&|r| Some(r.status.as_str())),
-            Lead::Error => strs(&|r| r.error.as_deref()),
-            Lead::WallS => f64s(&|r| Some(r.wall_s)),
-            Lead::Seed => u64s(&|r| Some(r.seed)),
-            Lead::Repeat => {
+            DataType::UInt32 => {
                 let mut b = UInt32Builder::with_capacity(n);
-                rows.iter().for_each(|r| b.append_value(r.repeat));
+                cells.for_each(|c| {
+                    b.append_option(if let Cell::U32(v) = c { Some(v) } else { None })
+                });
                 Arc::new(b.finish())
             }
-            Lead::DivergedTS => f64s(&|r| r.diverged.as_ref().map(|d| d.time_s)),
-            Lead::DivergedStep => u64s(&|r| r.diverged.as_ref().map(|d| d.step)),
-            Lead::DivergedAt => strs(&|r| r.diverged.as_ref().map(|d| d.location.as_str())),
+            DataType::Int64 => {
+                let mut b = Int64Builder::with_capacity(n);
+                cells.for_each(|c| {
+                    b.append_option(if let Cell::I64(v) = c { Some(v) } else { None })
+                });
+                Arc::new(b.finish())
+            }
+            DataType::Float64 => {
+                let mut b = Float64Builder::with_capacity(n);
+                cells.for_each(|c| {
+                    b.append_option(if let Cell::F64(v) = c { Some(v) } else { None })
+                });
+                Arc::new(b.finish())
+            }
+            DataType::Boolean => {
+                let mut b = BooleanBuilder::with_capacity(n);
+                cells.for_each(|c| {
+                    b.append_option(if let Cell::Bool(v) = c { Some(v) } else { None })
+                });
+                Arc::new(b.finish())
+            }
+            _ => {
+                let mut b = StringBuilder::new();
+                cells.for_each(|c| {
+                    b.append_option(if let Cell::Str(v) = c { Some(v) } else { None })
+                });
+                Arc::new(b.finish())
+            }
         }
     }
+}
+
+impl CaseRow {
+    /// The row's divergence, made (empty) if it has none yet.
+    fn divergence(&mut self) -> &mut Divergence {
+        self.diverged.get_or_insert_with(|| Divergence {
+            time_s: f64::NAN,
+            step: 0,
+            location: String::new(),
+        })
+    }
+}
+
+/// The value of one lead column of a row, of the column's Arrow type ([`Lead::data_type`]):
+/// the one form the batch builder and the journal codec both read and write.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Cell<'a> {
+    /// A null (only in a nullable column).
+    Null,
+    /// `UInt64`.
+    U64(u64),
+    /// `UInt32`.
+    U32(u32),
+    /// `Int64`.
+    I64(i64),
+    /// `Float64`.
+    F64(f64),
+    /// `Boolean`.
+    Bool(bool),
+    /// `Utf8`.
+    Str(&'a str),
 }
 
 /// Names of the lead columns, in order.
@@ -306,7 +406,7 @@ impl Layout {
             ),
         )])));
         let sim = &sweep.spec.base.sim;
-        for (name, unit) in &sweep.feature_columns {
+        for (name, unit) in &sweep.schema.feature_columns {
             fields.push(Field::new(name, DataType::Float64, true).with_metadata(meta(&[
                 ("unit", unit.clone()),
                 ("description", feature_description(name, sim.steady_start_s, sim.t_end_s)),
@@ -334,10 +434,10 @@ impl Layout {
                 Some((len, _, _)) => (len, "one window of"),
                 None => (w.count(), "samples of"),
             };
-            for (s, u) in w.signals.iter().zip(sweep.waveform_units()) {
+            for (s, u) in w.signals.iter().zip(&sweep.schema.waveform_units) {
                 let item = Arc::new(Field::new("item", DataType::Float32, true));
                 f.push(Field::new(s, DataType::List(item), false).with_metadata(meta(&[
-                    ("unit", u),
+                    ("unit", u.clone()),
                     ("rate_hz", w.rate_hz.to_string()),
                     ("start_s", w.start_s.to_string()),
                     ("samples", count.to_string()),
@@ -353,6 +453,7 @@ impl Layout {
             f
         });
         let units: serde_json::Map<String, serde_json::Value> = sweep
+            .schema
             .feature_columns
             .iter()
             .map(|(n, u)| (n.clone(), serde_json::Value::String(u.clone())))
@@ -403,7 +504,7 @@ impl Layout {
                     plan: Arc::new(sweep.plan.clone()),
                 })
             }),
-            n_features: sweep.feature_columns.len(),
+            n_features: sweep.schema.feature_columns.len(),
             common,
             wave_json: json(&sweep.spec.waveforms),
         }
@@ -603,4 +704,77 @@ fn feature_description(name: &str, from_s: f64, to_s: f64) -> String {
 /// JSON text of a value that always serialises.
 fn json<T: serde::Serialize>(v: &T) -> String {
     serde_json::to_string(v).expect("serialises")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gearsim_core::model::faults::FaultLabels;
+
+    /// Each lead column's cell is of the Arrow type it declares (null only where nullable),
+    /// and setting every stored column of an empty row from another row's cells gives that row
+    /// back: the description the batches and the journal share is complete.
+    #[test]
+    fn lead_cells_match_their_types_and_rebuild_the_row() {
+        let full = CaseRow {
+            index: 3,
+            id: "id".into(),
+            sim_id: "sim".into(),
+            labels: FaultLabels {
+                kind: Some("crack".into()),
+                gear: Some("gear3".into()),
+                tooth: Some(7),
+                severity: Some(0.5),
+            },
+            status: Status::Diverged,
+            error: Some("e".into()),
+            wall_s: 1.5,
+            seed: 9,
+            repeat: 2,
+            diverged: Some(Divergence { time_s: 0.1, step: 4, location: "x".into() }),
+            axes: Vec::new(),
+            features: None,
+        };
+        let empty = CaseRow {
+            labels: FaultLabels::default(),
+            status: Status::Ok,
+            error: None,
+            diverged: None,
+            ..full.clone()
+        };
+        for row in [&full, &empty] {
+            let mut back = CaseRow {
+                index: 0,
+                id: String::new(),
+                sim_id: String::new(),
+                labels: FaultLabels { kind: Some("?".into()), ..Default::default() },
+                status: Status::Failed,
+                error: Some("?".into()),
+                wall_s: 0.0,
+                seed: 0,
+                repeat: 0,
+                diverged: None,
+                axes: Vec::new(),
+                features: None,
+            };
+            for lead in Lead::ALL {
+                let cell = lead.cell(row);
+                let (ty, nullable) = lead.data_type();
+                let of_type = match cell {
+                    Cell::Null => nullable,
+                    Cell::U64(_) => ty == DataType::UInt64,
+                    Cell::U32(_) => ty == DataType::UInt32,
+                    Cell::I64(_) => ty == DataType::Int64,
+                    Cell::F64(_) => ty == DataType::Float64,
+                    Cell::Bool(_) => ty == DataType::Boolean,
+                    Cell::Str(_) => ty == DataType::Utf8,
+                };
+                assert!(of_type, "{}: {cell:?} is not a {ty:?}", lead.name());
+                if !lead.derived() {
+                    lead.set(&mut back, cell).unwrap_or_else(|| panic!("{}", lead.name()));
+                }
+            }
+            assert_eq!(&back, row);
+        }
+    }
 }

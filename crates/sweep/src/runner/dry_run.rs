@@ -66,7 +66,7 @@ fn steps(sweep: &Sweep, shard: Shard, selected: u64) -> (f64, Option<u64>) {
         (0..n).map(|j| if n > 1 { j * (selected - 1) / (n - 1) } else { 0 }).collect();
     let sum: f64 = ks
         .par_iter()
-        .map(|&k| sweep.case(shard_case(shard, k)).map(|c| count(&c.config)).unwrap_or(0.0))
+        .map(|&k| sweep.case_plan(shard_case(shard, k)).map(|c| count(&c.config)).unwrap_or(0.0))
         .sum();
     let mean = sum / n.max(1) as f64;
     (mean * selected as f64, (n < selected).then_some(n))
@@ -83,15 +83,19 @@ pub fn dry_run(
     let mut first = Vec::new();
     for k in 0..selected.min(show as u64) {
         let i = shard_case(shard, k);
-        let c = sweep.case(i).map_err(|message| SweepError::Case { index: i, message })?;
+        let c = sweep
+            .case_plan(i)
+            .map_err(|e| SweepError::Case { index: i, message: e.to_string() })?;
         first.push((i, c.id, sweep.describe(&c.params)));
     }
     let (total_steps, steps_sampled) = steps(sweep, shard, selected);
     let mut steps_per_s = f64::NAN;
     if selected > 0 {
         let i = shard_case(shard, 0);
-        let mut cfg =
-            sweep.case(i).map_err(|message| SweepError::Case { index: i, message })?.config;
+        let mut cfg = sweep
+            .case_plan(i)
+            .map_err(|e| SweepError::Case { index: i, message: e.to_string() })?
+            .config;
         // About 100 000 steps (0.2 s of wall time at the paper preset's speed), on whole samples.
         let interval = 1.0 / cfg.sim.output_rate_hz;
         let t = ((100_000.0 * cfg.sim.dt_s / interval).ceil() * interval).min(cfg.sim.t_end_s);
@@ -99,8 +103,7 @@ pub fn dry_run(
         cfg.sim.steady_start_s = 0.0;
         let t0 = Instant::now();
         let post = Post { sensor: &sweep.spec.sensor, features: &sweep.spec.features, seed: 0 };
-        let out =
-            execute(&cfg, post, &sweep.feature_columns, None, &|| false, &mut Scratch::default());
+        let out = execute(&cfg, post, None, &|| false, &mut Scratch::default());
         let wall = t0.elapsed().as_secs_f64();
         if matches!(out, Outcome::Ok { .. }) {
             steps_per_s = (cfg.sim.t_end_s / cfg.sim.dt_s).round() / wall.max(1e-9);

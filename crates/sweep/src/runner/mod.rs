@@ -22,10 +22,11 @@ use crate::dataset::manifest::{RunRecord, ShardManifest, now_unix};
 use crate::dataset::{self, CaseRow, DatasetDir, Divergence, Layout, Status, WaveRow};
 use crate::error::SweepError;
 use crate::exec::{
-    FeatureConfig, Outcome, Post, Scratch, WaveformWindow, WorkerScratch, keep, process, simulate,
+    FeatureConfig, Outcome, Post, Scratch, WaveformWindow, WorkerScratch, keep, process,
+    simulate_model,
 };
+use crate::plan::PlanError;
 use crate::spec::Sweep;
-use gearsim_core::model::faults::FaultLabels;
 use writer::Writer;
 
 /// One shard of a sweep: the cases with `case_index % count == index`.
@@ -237,6 +238,7 @@ pub fn run(
     let layout = Layout::new(sweep);
     let label = opts.shard.label();
     dir.prepare(sweep)?;
+    crate::dataset::card::write_card(&dir, sweep)?;
     let ready = resume::ready(&dir, sweep, &layout, opts)?;
     let seq = dir.next_seq(&label)?;
     let mut writer = Writer::new(sweep, &layout, &dir, label, opts.shard.to_string(), seq);
@@ -355,45 +357,45 @@ fn run_pool(
 /// their first case; a case that does not resolve is a group of its own.
 pub(crate) fn sim_groups(sweep: &Sweep, todo: &[u64]) -> Vec<SimGroup> {
     let ids: Vec<Option<String>> =
-        todo.par_iter().map(|&i| sweep.case(i).ok().map(|c| sweep.sim_id(&c.config))).collect();
+        todo.par_iter().map(|&i| sweep.case_plan(i).ok().map(|c| c.sim_id)).collect();
     let mut groups: Vec<SimGroup> = Vec::new();
     let mut at: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
     for (&i, id) in todo.iter().zip(ids) {
         match id.as_ref().and_then(|id| at.get(id).copied()) {
             Some(g) => groups[g].cases.push(i),
             None => {
-                if let Some(id) = &id {
-                    at.insert(id.clone(), groups.len());
+                if let Some(id) = id {
+                    at.insert(id, groups.len());
                 }
-                groups.push(SimGroup { sim_id: id, cases: vec![i] });
+                groups.push(SimGroup { cases: vec![i] });
             }
         }
     }
     groups
 }
 
-/// Cases of a shard that share one simulation.
+/// Cases of a shard that share one simulation (one `sim_id`; a case that does not plan is a
+/// group of its own).
 pub(crate) struct SimGroup {
-    /// Their `sim_id`; `None` for a case that does not resolve (a group of its own).
-    sim_id: Option<String>,
     /// Case indices, in shard order.
     cases: Vec<u64>,
 }
 
-/// The row of a case that did not resolve (cannot happen after validation; kept as a row
+/// The row of a case that did not plan (cannot happen after validation; kept as a row
 /// rather than a crash).
-fn invalid_row(sweep: &Sweep, i: u64, error: String) -> Msg {
+fn invalid_row(sweep: &Sweep, i: u64, error: &PlanError) -> Msg {
     let p = sweep.plan.case(i);
     let id = format!("invalid-{i}");
     let mut row = CaseRow::of(p, id.clone(), id, Default::default(), 0.0);
-    (row.status, row.error) = (Status::Failed, Some(error));
+    (row.status, row.error) = (Status::Failed, Some(error.to_string()));
     Msg::Row(Box::new(row), None)
 }
 
-/// Runs one simulation group (see [`sim_groups`]): the first case's simulation, then every
-/// case's post-processing, each row handed to `send`. Nothing is sent for cases interrupted
-/// by `stop` (they are not results). A case's `wall_s` is its own post-processing, plus the
-/// simulation for the group's first case.
+/// Runs one simulation group (see [`sim_groups`]): the first case's model is built once (all
+/// the group's cases share it), each case's facts are checked against the dataset schema,
+/// then the simulation runs and every case is post-processed, each row handed to `send`.
+/// Nothing is sent for cases interrupted by `stop` (they are not results). A case's `wall_s`
+/// is its own post-processing, plus the simulation for the group's first case.
 fn run_group(
     sweep: &Sweep,
     group: &SimGroup,
@@ -404,14 +406,11 @@ fn run_group(
     send: &dyn Fn(Msg),
 ) {
     let started = Instant::now();
-    let resolved = group.cases.iter().map(|&i| sweep.case(i)).collect::<Result<Vec<_>, _>>();
-    let cases = match resolved {
+    let planned = group.cases.iter().map(|&i| sweep.case_plan(i)).collect::<Result<Vec<_>, _>>();
+    let plans = match planned {
         Ok(c) => c,
-        Err(e) => {
-            return group.cases.iter().for_each(|&i| send(invalid_row(sweep, i, e.clone())));
-        }
+        Err(e) => return group.cases.iter().for_each(|&i| send(invalid_row(sweep, i, &e))),
     };
-    let sim_id = group.sim_id.clone().unwrap_or_else(|| sweep.sim_id(&cases[0].config));
     let timed_out = AtomicBool::new(false);
     let calls = std::cell::Cell::new(0u32);
     let cancel = || {
@@ -429,30 +428,51 @@ fn run_group(
         }
         false
     };
-    // The simulation records only what the group's post-processings read.
-    let features: Vec<&FeatureConfig> = cases.iter().map(|c| &c.features).collect();
-    let recorded = keep(&features, window);
-    let simulated =
-        catch_unwind(AssertUnwindSafe(|| simulate(&cases[0].config, recorded, &cancel, scratch)));
+    // One model for the group; each case's facts on it, checked against the schema. A case
+    // whose facts differ is a failed row; the others still run.
+    let modelled = catch_unwind(AssertUnwindSafe(|| {
+        let (model, warnings) = plans[0].model(sweep)?;
+        let checked: Vec<Result<(), PlanError>> =
+            plans.iter().map(|p| p.facts(sweep, &model, warnings.clone()).map(drop)).collect();
+        Ok::<_, PlanError>((model, warnings, checked))
+    }));
+    let (simulated, checked) = match modelled {
+        Ok(Ok((model, warnings, checked))) => {
+            // The simulation records only what the group's runnable post-processings read.
+            let features: Vec<&FeatureConfig> = plans
+                .iter()
+                .zip(&checked)
+                .filter(|(_, c)| c.is_ok())
+                .map(|(p, _)| &p.features)
+                .collect();
+            let recorded = keep(&features, window);
+            let run = catch_unwind(AssertUnwindSafe(|| {
+                simulate_model(model, warnings, recorded, &cancel, scratch)
+            }));
+            (run.map_err(|p| panic_message(p.as_ref())), checked)
+        }
+        Ok(Err(e)) => (Ok(Err(Outcome::Failed(e.to_string()))), Vec::new()),
+        Err(panic) => (Err(panic_message(panic.as_ref())), Vec::new()),
+    };
     let sim_s = started.elapsed().as_secs_f64();
-    for (k, case) in cases.into_iter().enumerate() {
+    for (k, plan) in plans.into_iter().enumerate() {
         if stop.load(Ordering::Relaxed) {
             return;
         }
         let t0 = Instant::now();
-        let outcome = match &simulated {
-            Ok(Ok(sim)) => catch_unwind(AssertUnwindSafe(|| {
+        let outcome = match (&simulated, checked.get(k)) {
+            (_, Some(Err(e))) => Ok(Outcome::Failed(e.to_string())),
+            (Ok(Ok(sim)), _) => catch_unwind(AssertUnwindSafe(|| {
                 let post =
-                    Post { sensor: &case.sensor, features: &case.features, seed: case.params.seed };
-                process(sim, post, &sweep.feature_columns, window, scratch)
+                    Post { sensor: &plan.sensor, features: &plan.features, seed: plan.params.seed };
+                process(sim, post, window, scratch)
             }))
             .map_err(|p| panic_message(p.as_ref())),
-            Ok(Err(outcome)) => Ok(outcome.clone()),
-            Err(panic) => Err(panic_message(panic.as_ref())),
+            (Ok(Err(outcome)), _) => Ok(outcome.clone()),
+            (Err(panic), _) => Err(panic.clone()),
         };
         let wall_s = t0.elapsed().as_secs_f64() + if k == 0 { sim_s } else { 0.0 };
-        let labels = FaultLabels::of(&case.config);
-        let mut row = CaseRow::of(case.params, case.id, sim_id.clone(), labels, wall_s);
+        let mut row = CaseRow::of_plan(plan, wall_s);
         let mut wave = None;
         match outcome {
             Ok(Outcome::Ok { features, waveforms }) => {

@@ -23,8 +23,6 @@ use arrow_array::types::{Float32Type, UInt64Type};
 use gearsim_core::acquisition::Precision;
 use gearsim_core::case::recorded_signals;
 use gearsim_core::features::TsaReference;
-use gearsim_core::model::Model;
-use gearsim_core::model::faults::FaultLabels;
 use gearsim_core::signals::SignalBuffer;
 use rayon::prelude::*;
 
@@ -97,8 +95,8 @@ fn check_source(
              whole steady window of each case in one row",
         ));
     }
-    let case = sweep.case(0).map_err(|e| refused(dir, e))?;
-    let (model, _) = Model::new(&case.config).map_err(|e| refused(dir, e.to_string()))?;
+    let case = sweep.case_plan(0).map_err(|e| refused(dir, e.to_string()))?;
+    let (model, _) = case.model(sweep).map_err(|e| refused(dir, e.to_string()))?;
     let needs_angle = match case.features.tsa_reference {
         TsaReference::Angle => true,
         TsaReference::Auto => model.tachos.is_empty(),
@@ -138,34 +136,24 @@ fn replay(
     waves: &[Vec<f32>],
     scratch: &mut Scratch,
 ) -> Outcome {
-    let case = match sweep.case(index) {
-        Ok(c) => c,
-        Err(e) => return Outcome::Failed(e),
+    let built = match sweep.case_plan(index).and_then(|p| p.build(sweep)) {
+        Ok(b) => b,
+        Err(e) => return Outcome::Failed(e.to_string()),
     };
-    let model = match Model::new(&case.config) {
-        Ok((m, _)) => m,
-        Err(e) => return Outcome::Failed(format!("invalid case config: {e}")),
-    };
+    let (case, model, record_at) = (&built.plan, &built.model, built.facts.record);
     let post = Post { sensor: &case.sensor, features: &case.features, seed: case.params.seed };
-    let processor = match scratch.processor(&model, post, &sweep.feature_columns) {
+    let processor = match scratch.processor(post) {
         Ok(p) => p,
         Err(outcome) => return outcome,
     };
-    let fs_in = 1.0 / model.sample_interval_s();
-    let timing = match processor.front_end.timing(fs_in, model.samples()) {
-        Ok(t) => t,
-        Err(e) => return Outcome::Failed(format!("sensor: {e}")),
-    };
-    // The record's sample times as the sensor chain made them (the solver starts at t = 0).
-    let t_s: Vec<f64> = (0..timing.len).map(|j| timing.time_s(0.0, fs_in, j)).collect();
-    let start = t_s.partition_point(|&t| t < wave.start_s - 1e-12);
+    let start = record_at.index_at(wave.start_s);
     let count = waves.first().map_or(0, Vec::len);
-    if start + count != timing.len {
+    if start + count != record_at.samples() {
         return Outcome::Failed(format!(
             "the stored waveforms cover record samples {start}..{} of {}: the features need \
              the record to its end",
             start + count,
-            timing.len
+            record_at.samples()
         ));
     }
     let steady_s = model.config.sim.steady_start_s;
@@ -175,8 +163,9 @@ fn replay(
             wave.start_s
         ));
     }
-    let mut record = SignalBuffer { t_s: t_s[start..].to_vec(), ..Default::default() };
-    for i in recorded_signals(&model, processor.extractor.settings(), &[]) {
+    let t_s = (start..record_at.samples()).map(|j| record_at.time_s(j)).collect();
+    let mut record = SignalBuffer { t_s, ..Default::default() };
+    for i in recorded_signals(model, processor.extractor.settings(), &[]) {
         let spec = &model.signals[i];
         let Some(k) = wave.signals.iter().position(|s| *s == spec.name) else {
             return Outcome::Failed(format!(
@@ -187,7 +176,7 @@ fn replay(
         record.signals.push(spec.clone());
         record.columns.push(waves[k].iter().map(|&v| f64::from(v)).collect());
     }
-    match processor.features_of_record(&model, &record, timing.rate_hz) {
+    match processor.features_of_record(model, &record, record_at.rate_hz()) {
         Ok(features) => Outcome::Ok { features, waveforms: Vec::new() },
         Err(e) => Outcome::Failed(format!("features: {e}")),
     }
@@ -269,6 +258,7 @@ pub fn refeature(
     let dir = DatasetDir::new(&opts.out);
     let layout = Layout::new(&sweep);
     dir.prepare(&sweep)?;
+    crate::dataset::card::write_card(&dir, &sweep)?;
     let ready = resume::ready(&dir, &sweep, &layout, &run_opts)?;
     let status: HashMap<u64, Status> =
         src_dir.index(&source.hash, &[])?.cases.into_iter().map(|(i, e)| (i, e.status)).collect();
@@ -377,15 +367,11 @@ pub fn refeature(
 
 /// The dataset row of case `index` with its recomputed `outcome`.
 fn row_of(sweep: &Sweep, index: u64, outcome: Outcome, wall_s: f64) -> CaseRow {
-    let p = sweep.plan.case(index);
-    let mut row = match sweep.case(index) {
-        Ok(c) => {
-            let (sim_id, labels) = (sweep.sim_id(&c.config), FaultLabels::of(&c.config));
-            CaseRow::of(p, c.id, sim_id, labels, wall_s)
-        }
+    let mut row = match sweep.case_plan(index) {
+        Ok(plan) => CaseRow::of_plan(plan, wall_s),
         Err(_) => {
             let id = format!("invalid-{index}");
-            CaseRow::of(p, id.clone(), id, Default::default(), wall_s)
+            CaseRow::of(sweep.plan.case(index), id.clone(), id, Default::default(), wall_s)
         }
     };
     match outcome {

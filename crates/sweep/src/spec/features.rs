@@ -1,22 +1,21 @@
-//! `[features]`: the feature settings (`gearsim_core`'s, docs/features.md) and the feature
-//! columns they give on the base model. A `signals` pattern that matches no signal of the base
-//! model is an error (a typo would silently drop a column family).
+//! `[features]`: the feature settings (`gearsim_core`'s, docs/features.md), checked against
+//! the base model: a `signals` pattern that matches no signal of the base model is an error (a
+//! typo would silently drop a column family). The columns they give are the dataset schema's
+//! (`crate::plan::DatasetSchema`).
 
 use gearsim_core::Model;
 use gearsim_core::signals::glob_match;
 
-use super::SpecWarning;
 use super::raw::{self, Cx, Node};
 use crate::error::SpecError;
-use crate::exec::{FeatureConfig, feature_columns};
+use crate::exec::FeatureConfig;
 
-/// The settings, their columns, and warnings.
+/// The settings.
 pub(crate) fn resolve(
     cx: &Cx<'_>,
     node: Option<&Node<'_>>,
     model: &Model,
-    warnings: &mut Vec<SpecWarning>,
-) -> Result<(FeatureConfig, Vec<(String, String)>), SpecError> {
+) -> Result<FeatureConfig, SpecError> {
     let features: FeatureConfig = match node {
         None => FeatureConfig::default(),
         Some(n) => {
@@ -49,13 +48,5 @@ pub(crate) fn resolve(
             }
         }
     }
-    let cols = feature_columns(model, &features)
-        .map_err(|e| cx.err(node.map(|n| n.span()), "features", e.to_string()))?;
-    if cols.is_empty() {
-        warnings.push(SpecWarning::new(
-            "no-feature-columns",
-            "no signal of the base model matches `features.signals`: the dataset has no feature columns",
-        ));
-    }
-    Ok((features, cols))
+    Ok(features)
 }

@@ -29,7 +29,6 @@ use serde::{Deserialize, Serialize};
 use toml::de::DeTable;
 
 pub use axes::{Axis, WELL_KNOWN_AXES};
-pub use cases::ResolvedCase;
 pub use raw::line_col;
 pub use run::{RunSettings, check_warning_code};
 pub use split::SplitSpec;
@@ -38,8 +37,9 @@ pub use waveforms::WaveformSpec;
 
 use crate::design::{Design, Plan};
 use crate::error::SpecError;
-use crate::exec::{FeatureConfig, WaveformWindow, feature_columns};
+use crate::exec::{FeatureConfig, WaveformWindow};
 use crate::hash::{canonical_json, sha256_hex};
+use crate::plan::DatasetSchema;
 use raw::Cx;
 
 /// Format tag of the canonical spec.
@@ -142,8 +142,9 @@ pub struct Sweep {
     pub hash: String,
     /// The expanded case list.
     pub plan: Plan,
-    /// Feature columns `(name, unit)`.
-    pub feature_columns: Vec<(String, String)>,
+    /// What every row shares: the feature columns, the waveform rate and units (the base
+    /// case's facts, [`crate::plan`]).
+    pub schema: DatasetSchema,
     /// Warnings about the base model and the cases (deduplicated).
     pub warnings: Vec<SpecWarning>,
     /// Cases checked before running (all of them up to `cases::VALIDATE_ALL`), and the largest
@@ -151,7 +152,7 @@ pub struct Sweep {
     pub checked: Option<(u64, (u64, crate::memory::CaseMemory))>,
     /// The base config's JSON with the spec's `sensor` and `features` settings under those two
     /// keys: axes set paths in it, model paths and post-processing paths alike.
-    base_json: serde_json::Value,
+    pub(crate) base_json: serde_json::Value,
 }
 
 /// The base JSON axes apply to: the model config, plus `sensor` and `features`.
@@ -222,8 +223,7 @@ impl Sweep {
             .iter()
             .map(|w| SpecWarning::new(w.code, format!("base model: `{}`: {}", w.field, w.message)))
             .collect();
-        let (features, feature_cols) =
-            features::resolve(&cx, node("features"), &base.model, &mut warnings)?;
+        let features = features::resolve(&cx, node("features"), &base.model)?;
         let sensor = sensor::resolve(&cx, node("sensor"))?;
         let waveforms = node("waveforms")
             .map(|n| waveforms::resolve(&cx, n, &base.model, &base.config.sim, &sensor))
@@ -262,7 +262,15 @@ impl Sweep {
             split,
             features_from: None,
         };
-        let mut sweep = Sweep::assemble(spec, run, root, feature_cols, warnings);
+        let schema = DatasetSchema::new(&base.model, &spec.features, spec.waveforms.as_ref())
+            .map_err(|e| cx.err(node("features").map(|n| n.span()), "features", e.to_string()))?;
+        if schema.feature_columns.is_empty() {
+            warnings.push(SpecWarning::new(
+                "no-feature-columns",
+                "no signal of the base model matches `features.signals`: the dataset has no feature columns",
+            ));
+        }
+        let mut sweep = Sweep::assemble(spec, run, root, schema, warnings);
         let spans: Vec<_> = d.axes.iter().map(|a| (a.span.clone(), a.field.clone())).collect();
         let checked = cases::validate(&cx, &sweep, &spans, d.blocks.first().map(|b| b.1.clone()))?;
         if checked.checked < sweep.plan.len() {
@@ -277,7 +285,7 @@ impl Sweep {
         }
         sweep.checked = Some((checked.checked, checked.largest));
         let base_fields: Vec<String> = base.warnings.iter().map(|w| w.field.clone()).collect();
-        sweep.warnings.extend(cases::case_warnings(&sweep, &base_fields));
+        sweep.warnings.extend(cases::case_warnings(checked.warnings, &base_fields));
         Ok(sweep)
     }
 
@@ -285,7 +293,7 @@ impl Sweep {
         spec: Spec,
         run: RunSettings,
         base_json: serde_json::Value,
-        feature_columns: Vec<(String, String)>,
+        schema: DatasetSchema,
         warnings: Vec<SpecWarning>,
     ) -> Sweep {
         let value = serde_json::to_value(&spec).expect("spec serialises");
@@ -293,17 +301,7 @@ impl Sweep {
         let hash = spec_hash(&spec);
         let names: Vec<String> = spec.axes.iter().map(|a| a.name.clone()).collect();
         let plan = Plan::new(&spec.designs, &names, spec.repeats, spec.master_seed);
-        Sweep {
-            spec,
-            run,
-            canonical_json,
-            hash,
-            plan,
-            feature_columns,
-            warnings,
-            checked: None,
-            base_json,
-        }
+        Sweep { spec, run, canonical_json, hash, plan, schema, warnings, checked: None, base_json }
     }
 
     /// The split settings: `[split]`, or the default (group by every axis).
@@ -337,11 +335,11 @@ impl Sweep {
             return Err(format!("spec format `{}`, this gearsim reads `{FORMAT}`", spec.format));
         }
         let (model, _) = Model::new(&spec.base).map_err(|e| format!("stored base model: {e}"))?;
-        let cols = feature_columns(&model, &spec.features)
+        let schema = DatasetSchema::new(&model, &spec.features, spec.waveforms.as_ref())
             .map_err(|e| format!("stored feature settings: {e}"))?;
         let base_json = serde_json::to_value(&spec.base).expect("config serialises");
         let root = axis_root(&base_json, &spec.sensor, &spec.features);
-        Ok(Sweep::assemble(spec, RunSettings::default(), root, cols, Vec::new()))
+        Ok(Sweep::assemble(spec, RunSettings::default(), root, schema, Vec::new()))
     }
 
     /// The warnings to print: all but those whose code `[run] allow_warnings` or `also` lists.
@@ -357,21 +355,6 @@ impl Sweep {
     /// The waveform window, if the spec asks for waveforms.
     pub fn waveform_window(&self) -> Option<WaveformWindow> {
         self.spec.waveforms.as_ref().map(WaveformSpec::window)
-    }
-
-    /// Units of the waveform signals, in order.
-    pub fn waveform_units(&self) -> Vec<String> {
-        let Some(w) = &self.spec.waveforms else { return Vec::new() };
-        let model = Model::new(&self.spec.base).map(|m| m.0).ok();
-        w.signals
-            .iter()
-            .map(|s| {
-                model
-                    .as_ref()
-                    .and_then(|m| m.signal_index(s).map(|i| m.signals[i].unit.to_string()))
-                    .unwrap_or_default()
-            })
-            .collect()
     }
 }
 

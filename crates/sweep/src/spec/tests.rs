@@ -24,7 +24,7 @@ fn grid_counts_order_and_ids() {
     assert_eq!(names, ["gap_m", "defect_size", "defect_tooth", "restitution"]);
     assert_eq!(s.spec.axes[2].ty, ColumnType::Int64);
     assert_eq!(s.spec.axes[0].paths, ["meshes.0.gap_m", "meshes.1.gap_m"]);
-    let c = s.case(5).unwrap();
+    let c = s.case_plan(5).unwrap();
     // index 5: zip row 5 % 2 = 1 (fastest), then grid row 2 = (gap 0, size 2)
     assert_eq!(c.params.values[0], Some(Value::Float(3e-5)));
     assert_eq!(c.params.values[1], Some(Value::Float(0.5)));
@@ -32,12 +32,12 @@ fn grid_counts_order_and_ids() {
     assert_eq!(c.config.meshes[1].gap_m, 3e-5);
     assert_eq!(c.config.defects[0].tooth, 2);
     let ids: std::collections::HashSet<String> =
-        (0..s.plan.len()).map(|i| s.case(i).unwrap().id).collect();
+        (0..s.plan.len()).map(|i| s.case_plan(i).unwrap().id).collect();
     assert_eq!(ids.len(), 12);
     // Canonical JSON round trip gives the same hash and ids.
     let back = Sweep::from_canonical_json(&s.canonical_json).unwrap();
     assert_eq!(back.hash, s.hash);
-    assert_eq!(back.case(7).unwrap().id, s.case(7).unwrap().id);
+    assert_eq!(back.case_plan(7).unwrap().id, s.case_plan(7).unwrap().id);
 }
 
 #[test]
@@ -127,8 +127,8 @@ fn list_design_and_paths() {
     assert_eq!(s.plan.len(), 2);
     assert_eq!(s.spec.axes[1].ty, ColumnType::Boolean);
     assert_eq!(s.plan.case(0).values[1], None);
-    assert!(!s.case(1).unwrap().config.meshes[0].coast_flank);
-    assert!(s.case(0).unwrap().config.meshes[0].coast_flank);
+    assert!(!s.case_plan(1).unwrap().config.meshes[0].coast_flank);
+    assert!(s.case_plan(0).unwrap().config.meshes[0].coast_flank);
 }
 
 #[test]
@@ -145,8 +145,8 @@ fn model_file_relative_to_the_spec_and_generators() {
     assert_eq!(s.spec.base_source, "model:models/box.toml");
     assert_eq!(s.spec.base.meshes[0].gap_m, 42e-6);
     assert_eq!(s.plan.len(), 3 * 3);
-    assert_eq!(s.case(8).unwrap().config.defects[0].tooth, 8);
-    assert_eq!(s.case(8).unwrap().config.load.torque_n_m, 1.0);
+    assert_eq!(s.case_plan(8).unwrap().config.defects[0].tooth, 8);
+    assert_eq!(s.case_plan(8).unwrap().config.load.torque_n_m, 1.0);
     let e = Sweep::parse(&text.replace("box.toml", "nope.toml"), "s.toml", &dir, "s").unwrap_err();
     assert!(e.to_string().starts_with("s.toml:2:9: `base.model`: cannot read"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
@@ -351,11 +351,11 @@ fn operating_condition_axes_set_their_fields() {
     ))
     .unwrap();
     assert_eq!(s.spec.axes[0].paths, ["motor.supply_omega_rad_s", "motor.synchronous_omega_rad_s"]);
-    let c = s.case(3).unwrap().config;
+    let c = s.case_plan(3).unwrap().config;
     assert_eq!((c.motor.supply_omega_rad_s, c.motor.synchronous_omega_rad_s), (376.8, 376.8));
     let r = c.load.random.unwrap();
     assert_eq!((r.seed, r.rms_n_m, r.band_hz), (2, 0.5, [1.0, 20.0]));
-    assert_ne!(s.sim_id(&s.case(0).unwrap().config), s.sim_id(&s.case(1).unwrap().config));
+    assert_ne!(s.case_plan(0).unwrap().sim_id, s.case_plan(1).unwrap().sim_id);
 }
 
 /// A trajectory: unit after unit, each through the zipped severity steps; the unit number goes
@@ -374,7 +374,7 @@ fn trajectory_runs_each_unit_through_growing_severity() {
     let names: Vec<&str> = s.spec.axes.iter().map(|a| a.name.as_str()).collect();
     assert_eq!(names, ["defect_size", "gap_m", "unit", "trajectory_step"]);
     assert_eq!(s.plan.len(), 12);
-    let case = |i: u64| s.case(i).unwrap();
+    let case = |i: u64| s.case_plan(i).unwrap();
     let c5 = case(5);
     assert_eq!(c5.params.values[2..], [Some(Value::Int(9)), Some(Value::Int(1))]);
     assert_eq!(c5.config.load.random.as_ref().unwrap().seed, 9);
@@ -422,4 +422,37 @@ fn the_memory_estimate_counts_the_recorded_columns() {
     let (varied, s) = columns("axes.\"features.duration_s\" = [0.005, 0.01]");
     let (model, _) = gearsim_core::Model::new(&s.spec.base).unwrap();
     assert_eq!(varied, model.signals.len() as u64 + 1);
+}
+
+/// The two probes of issue 32: a post-processing axis that would change a fact every row
+/// shares (the waveform rate; the feature columns) is refused before anything is written,
+/// naming the axis, its value and the fact; one that changes neither is accepted.
+#[test]
+fn an_axis_that_changes_the_dataset_schema_is_refused_naming_it() {
+    let head = HEAD.replace("t_end_s = 0.02", "t_end_s = 0.05");
+    let e = err(&format!(
+        "{head}[waveforms]\nsignals = [\"mesh1_force\"]\nstart_s = 0.03\nduration_s = 0.005\n\
+         [[design]]\nkind = \"grid\"\naxes.sensor_rate_hz = [2000.0, 5000.0]\n"
+    ));
+    assert!(
+        e.contains("`design.0.axes.sensor_rate_hz`")
+            && e.contains("`sensor_rate_hz` = 2000.0 changes the waveform rate of the dataset (10000 Hz) to 2000 Hz"),
+        "{e}"
+    );
+    let e = err(&format!("{head}[[design]]\nkind = \"grid\"\naxes.\"features.peaks\" = [5, 3]\n"));
+    assert!(
+        e.contains("`design.0.axes.features.peaks`")
+            && e.contains("(case 1: features.peaks=3)")
+            && e.contains("`features.peaks` = 3 changes the feature columns of the dataset"),
+        "{e}"
+    );
+    // The same rates without waveforms, and the base's peak count, are fine.
+    let s = parse(&format!(
+        "{head}[[design]]\nkind = \"grid\"\naxes.sensor_rate_hz = [2000.0, 5000.0]\n"
+    ))
+    .unwrap();
+    assert_eq!(s.plan.len(), 2);
+    let peaks = FeatureConfig::default().peaks;
+    parse(&format!("{head}[[design]]\nkind = \"grid\"\naxes.\"features.peaks\" = [{peaks}]\n"))
+        .unwrap();
 }
