@@ -12,8 +12,8 @@
 //! Severity 0 of every kind leaves the tooth exactly as it was (the factor is 1, no flank
 //! fault is made), so a sound case gives bit-identical results whatever its kind.
 
-use super::PathOfContact;
 use super::check::{finite_below, finite_in, positive};
+use super::involute::{PathOfContact, base_pitch_m};
 use super::topology::Topology;
 use crate::annex_a::{self, ToothGeometry};
 use crate::config::{DefectConfig, DefectKind, ModelConfig};
@@ -115,6 +115,13 @@ pub struct FlankFault {
     pub sigma_hi: f64,
     /// What it does there.
     pub effect: FlankEffect,
+}
+
+/// Defect size from eq. (9) read as a stiffness *loss*: the damaged tooth keeps
+/// `(E_D / E) (1 - L_D / L)^3` of its stiffness, so `D = 1 - (E_D / E) (1 - L_D / L)^3`.
+/// (The paper prints the kept fraction as D, which would make a sound tooth D = 1.)
+pub fn defect_size_from_ratios(modulus_ratio: f64, depth_ratio: f64) -> f64 {
+    1.0 - modulus_ratio * (1.0 - depth_ratio).powi(3)
 }
 
 /// Each kind's own fields.
@@ -265,7 +272,7 @@ fn stiffness_size(i: usize, d: &DefectConfig) -> Result<f64, ConfigError> {
         (None, Some(er), Some(lr)) => {
             finite_in(&f("modulus_ratio"), er, 0.0, 1.0, true, "must be in (0, 1]")?;
             finite_below(&f("depth_ratio"), lr, 0.0, 1.0, "must be in [0, 1)")?;
-            Ok(super::gears::defect_size_from_ratios(er, lr))
+            Ok(defect_size_from_ratios(er, lr))
         }
         _ => Err(ConfigError::BadReference {
             field: f("size"),
@@ -440,7 +447,7 @@ pub fn flank_faults(
                 // Where the remaining tip circle cuts the line of action, from this gear's
                 // base tangent point; below the base circle no involute is left.
                 let x_left = (left_m * left_m - rb * rb).max(0.0).sqrt();
-                let pitch = super::meshes::base_pitch_m(rb, gear.teeth);
+                let pitch = base_pitch_m(rb, gear.teeth);
                 if left_m <= rb {
                     out.push(fault(f64::NEG_INFINITY, f64::INFINITY, FlankEffect::NoContact));
                 } else if driving {
@@ -464,7 +471,7 @@ pub fn flank_faults(
 pub fn severity(d: &DefectConfig) -> f64 {
     match d.kind {
         DefectKind::Stiffness => d.size.unwrap_or_else(|| match (d.modulus_ratio, d.depth_ratio) {
-            (Some(er), Some(lr)) => super::gears::defect_size_from_ratios(er, lr),
+            (Some(er), Some(lr)) => defect_size_from_ratios(er, lr),
             _ => 0.0,
         }),
         DefectKind::Crack => d.crack_depth_ratio.unwrap_or(0.0),

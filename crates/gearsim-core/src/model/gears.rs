@@ -53,13 +53,6 @@ pub fn sound_tooth_stiffness(g: &GearConfig) -> f64 {
     }
 }
 
-/// Defect size from eq. (9) read as a stiffness *loss*: the damaged tooth keeps
-/// `(E_D / E) (1 - L_D / L)^3` of its stiffness, so `D = 1 - (E_D / E) (1 - L_D / L)^3`.
-/// (The paper prints the kept fraction as D, which would make a sound tooth D = 1.)
-pub fn defect_size_from_ratios(modulus_ratio: f64, depth_ratio: f64) -> f64 {
-    1.0 - modulus_ratio * (1.0 - depth_ratio).powi(3)
-}
-
 /// Checks every `[\[gears\]]` table on its own (names unique and not `motor`, counts, positive
 /// physical values, Annex A geometry when asked for).
 pub fn check_gears(cfg: &ModelConfig) -> Result<(), ConfigError> {

@@ -12,6 +12,7 @@
 pub(crate) mod check;
 pub mod faults;
 pub mod gears;
+pub mod involute;
 pub mod meshes;
 pub mod operating;
 pub mod scatter;
@@ -19,8 +20,11 @@ pub mod signal_list;
 pub mod topology;
 
 use check::{finite_below, finite_in, non_negative, positive};
-pub use gears::{Gear, defect_size_from_ratios, sound_tooth_stiffness};
-pub use meshes::{Mesh, MeshDamping, PathOfContact, Relief, derived_hertz_k};
+pub use faults::defect_size_from_ratios;
+pub use gears::{Gear, sound_tooth_stiffness};
+pub use involute::PathOfContact;
+use involute::base_pitch_m;
+pub use meshes::{Mesh, MeshDamping, Relief, derived_hertz_k};
 pub use signal_list::{SignalSpec, Source, mesh_name};
 pub use topology::{Chain, MOTOR_NODE};
 
@@ -301,7 +305,7 @@ fn drifting_defects(
                     "`{}` is driven by mesh {} whose base pitches differ, so its defect recurs at {:.4} x its own rotation, not once per revolution: a TSA on `{}` will not see it. Make the base radii proportional to the teeth counts (e.g. the `rig` preset)",
                     d.gear,
                     mi + 1,
-                    meshes::base_pitch_m(cfg.gears[g].base_radius_m, cfg.gears[g].teeth)
+                    base_pitch_m(cfg.gears[g].base_radius_m, cfg.gears[g].teeth)
                         / m.base_pitch_m,
                     d.gear
                 ),
