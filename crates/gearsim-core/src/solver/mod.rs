@@ -13,7 +13,6 @@
 pub mod contact;
 pub mod exact;
 pub mod rk4;
-mod teeth;
 
 use crate::config::IntegratorKind;
 use crate::error::SimError;

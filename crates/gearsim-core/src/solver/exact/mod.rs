@@ -42,14 +42,16 @@
 //!   (at the price of the step's boxcar, `sinc(pi f h)`: -0.1 dB at 8.7 kHz, -0.6 dB at
 //!   20 kHz at 10 us, and a half-step delay).
 
+mod teeth;
+
 use nalgebra::DMatrix;
 
 use super::contact::{self, ContactState, FlankState, MAX_CONTACTS, MeshPosition, PairMemory};
-use super::teeth::{OwnStates, ToothProp};
 use super::{EnergyLedger, Integrator, SolverStats, StateView};
 use crate::config::MotorLaw;
 use crate::error::SimError;
 use crate::model::{Model, Source, Warning};
+use teeth::{OwnStates, ToothProp};
 
 /// Chain state layout and exact propagator.
 struct ChainSys {
