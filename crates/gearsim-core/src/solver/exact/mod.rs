@@ -42,6 +42,7 @@
 //!   (at the price of the step's boxcar, `sinc(pi f h)`: -0.1 dB at 8.7 kHz, -0.6 dB at
 //!   20 kHz at 10 us, and a half-step delay).
 
+mod subcycling;
 mod teeth;
 
 use nalgebra::DMatrix;
@@ -51,6 +52,7 @@ use super::{EnergyLedger, Integrator, SolverStats, StateView};
 use crate::config::MotorLaw;
 use crate::error::SimError;
 use crate::model::{Model, Source, Warning};
+pub use subcycling::{LEVELS, THETA_MAX, dt_warnings};
 use teeth::{OwnStates, ToothProp};
 
 /// Chain state layout and exact propagator.
@@ -293,13 +295,6 @@ fn damper_force(c: f64, rate: f64, inv_m: f64, h: f64) -> (f64, f64) {
     (f, rate - 0.5 * h * inv_m * f)
 }
 
-/// Sub-cycling levels: a step may be cut into up to `2^(LEVELS-1)` = 32 sub-steps.
-pub const LEVELS: usize = 6;
-
-/// Largest `w_c h` of the stiffest contact for which a (sub-)step is taken as is. The explicit
-/// impulses are stable below 2; 0.7 keeps the contact period resolved by about 9 sub-steps.
-pub const THETA_MAX: f64 = 0.7;
-
 /// The work a contact does over a step besides the tooth impulse, kept for the ledger.
 #[derive(Clone, Copy, Default)]
 struct ContactWork {
@@ -462,38 +457,6 @@ fn tooth_abs(
     let b = classes[tooth_class[t]].base;
     let (w, wd) = own.state(t);
     (gear.r * ch.x[gear.dof] + ch.x[b] + w, gear.r * ch.x[n + gear.dof] + ch.x[b + 1] + wd)
-}
-
-/// The exact-split integrator's warning about the time step: when even the deepest
-/// sub-cycling of the contact impulses would not resolve a mesh's contact mode at a force of
-/// three times the motor's breakdown torque (or the load) over the smallest base radius.
-pub fn dt_warnings(model: &Model) -> Vec<Warning> {
-    let cfg = &model.config;
-    let (m, l) = (&cfg.motor, &cfg.load);
-    let rmin = model.gears.iter().map(|g| g.base_radius_m).fold(f64::INFINITY, f64::min);
-    let limit = THETA_MAX * (1u64 << (LEVELS - 1)) as f64;
-    let mut out = Vec::new();
-    for (i, ms) in model.meshes.iter().enumerate() {
-        let f_ref = 3.0 * m.breakdown_torque_n_m.max(l.torque_n_m.abs() + l.amplitude_n_m) / rmin;
-        let delta = (f_ref / ms.hertz_k).powf(1.0 / ms.exponent);
-        let kc = ms.exponent * ms.hertz_k * delta.powf(ms.exponent - 1.0);
-        let mu = 1.0
-            / (1.0 / model.gears[ms.driving].tooth_mass_kg
-                + 1.0 / model.gears[ms.driven].tooth_mass_kg);
-        let wdt = (kc / mu).sqrt() * cfg.sim.dt_s;
-        if wdt > limit {
-            out.push(Warning {
-                code: "dt-contact",
-                field: "sim.dt_s".into(),
-                message: format!(
-                    "mesh {} contact mode at {:.0} N: w dt = {wdt:.1}, beyond what sub-cycling the contact impulses covers ({limit:.1}); the run will likely diverge: reduce dt_s",
-                    i + 1,
-                    f_ref
-                ),
-            });
-        }
-    }
-    out
 }
 
 /// Tooth classes: per gear, teeth with bitwise-equal stiffness before the manufacturing
@@ -1289,9 +1252,7 @@ impl Integrator for ExactSplit<'_> {
     /// (decided from the state at t_n, so runs stay deterministic).
     fn step(&mut self) -> Result<(), SimError> {
         self.remember_boundary();
-        let theta = self.stiffest.sqrt() * self.dt;
-        let level =
-            (0..LEVELS).find(|&l| theta <= THETA_MAX * (1u64 << l) as f64).unwrap_or(LEVELS - 1);
+        let level = subcycling::level_for(self.stiffest.sqrt() * self.dt);
         if level != self.level {
             self.level = level;
             self.h = self.dt / (1u64 << level) as f64;

@@ -23,7 +23,7 @@ use std::ops::Range;
 
 use nalgebra::DMatrix;
 
-use super::LEVELS;
+use super::subcycling::LEVELS;
 
 /// How a tooth's own state is advanced over the sub-steps of each level, and over any duration
 /// when it is lazy.

@@ -1,0 +1,50 @@
+//! Sub-cycling of exact-split's contact impulses: how finely a step may be cut, which cut a
+//! step takes (from the stiffest contact at its start, so runs stay deterministic), and the
+//! time-step warning for a mesh that even the finest cut would not resolve.
+
+use crate::model::{Model, Warning};
+
+/// Sub-cycling levels: a step may be cut into up to `2^(LEVELS-1)` = 32 sub-steps.
+pub const LEVELS: usize = 6;
+
+/// Largest `w_c h` of the stiffest contact for which a (sub-)step is taken as is. The explicit
+/// impulses are stable below 2; 0.7 keeps the contact period resolved by about 9 sub-steps.
+pub const THETA_MAX: f64 = 0.7;
+
+/// The sub-cycling level of a step whose stiffest contact has `w_c dt = theta`: the coarsest
+/// that keeps each sub-step's `w_c h` within [`THETA_MAX`], the finest when none does.
+pub(super) fn level_for(theta: f64) -> usize {
+    (0..LEVELS).find(|&l| theta <= THETA_MAX * (1u64 << l) as f64).unwrap_or(LEVELS - 1)
+}
+
+/// The exact-split integrator's warning about the time step: when even the deepest
+/// sub-cycling of the contact impulses would not resolve a mesh's contact mode at a force of
+/// three times the motor's breakdown torque (or the load) over the smallest base radius.
+pub fn dt_warnings(model: &Model) -> Vec<Warning> {
+    let cfg = &model.config;
+    let (m, l) = (&cfg.motor, &cfg.load);
+    let rmin = model.gears.iter().map(|g| g.base_radius_m).fold(f64::INFINITY, f64::min);
+    let limit = THETA_MAX * (1u64 << (LEVELS - 1)) as f64;
+    let mut out = Vec::new();
+    for (i, ms) in model.meshes.iter().enumerate() {
+        let f_ref = 3.0 * m.breakdown_torque_n_m.max(l.torque_n_m.abs() + l.amplitude_n_m) / rmin;
+        let delta = (f_ref / ms.hertz_k).powf(1.0 / ms.exponent);
+        let kc = ms.exponent * ms.hertz_k * delta.powf(ms.exponent - 1.0);
+        let mu = 1.0
+            / (1.0 / model.gears[ms.driving].tooth_mass_kg
+                + 1.0 / model.gears[ms.driven].tooth_mass_kg);
+        let wdt = (kc / mu).sqrt() * cfg.sim.dt_s;
+        if wdt > limit {
+            out.push(Warning {
+                code: "dt-contact",
+                field: "sim.dt_s".into(),
+                message: format!(
+                    "mesh {} contact mode at {:.0} N: w dt = {wdt:.1}, beyond what sub-cycling the contact impulses covers ({limit:.1}); the run will likely diverge: reduce dt_s",
+                    i + 1,
+                    f_ref
+                ),
+            });
+        }
+    }
+    out
+}
