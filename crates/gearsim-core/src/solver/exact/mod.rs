@@ -45,6 +45,7 @@
 mod chain;
 mod subcycling;
 mod teeth;
+mod train;
 
 use nalgebra::DMatrix;
 
@@ -56,29 +57,7 @@ use crate::model::{Model, Source, Warning};
 use chain::ChainSys;
 pub use subcycling::{LEVELS, THETA_MAX, dt_warnings};
 use teeth::{OwnStates, ToothProp};
-
-/// Teeth of one gear sharing (m, k, c).
-struct Class {
-    gear: usize,
-    chain: usize,
-    /// Bending stiffness of the class's teeth \[N/m\].
-    k: f64,
-    /// Number of teeth in the class.
-    count: usize,
-    /// Index of `y` in the chain state; `y'`, `W`, `W'` follow.
-    base: usize,
-}
-
-struct GearIx {
-    chain: usize,
-    dof: usize,
-    r: f64,
-    first_tooth: usize,
-    m: f64,
-    /// Change of the chain state per unit angular impulse on this hub \[1 / (kg m^2)\]: the
-    /// column of `M^-1` in the speeds, and `-R_g` times it in each class's `y'`.
-    kick: Vec<f64>,
-}
+use train::{Class, GearIx, Train};
 
 /// The contact force for one step of impulses at a pair whose approach rate (after the drift,
 /// before any kick) is `rate`: Hertz part `fe` plus the Lankarani-Nikravesh damper `cd`, with
@@ -207,13 +186,9 @@ struct Ledger {
 /// The exact-split integrator.
 pub struct ExactSplit<'m> {
     model: &'m Model,
-    chains: Vec<ChainSys>,
-    classes: Vec<Class>,
-    gears: Vec<GearIx>,
+    /// The linear train: chains, hubs, tooth classes, the teeth's own states.
+    train: Train,
     meshes: Vec<MeshSys>,
-    tooth_class: Vec<usize>,
-    /// The teeth's own states `w_i`, held or lazy (`teeth`).
-    own: OwnStates,
     dt: f64,
     step: u64,
     /// Sub-step of the current (sub-)step \[s\] and its level.
@@ -241,32 +216,10 @@ pub struct ExactSplit<'m> {
     fix_runs: Vec<FixRun>,
     /// Probe index of each global tooth.
     probe_of: Vec<Option<usize>>,
-    /// Each global tooth's bending compliance `1 / k` \[m/N\].
-    compliance: Vec<f64>,
     ledger: Option<Ledger>,
     /// Each class's rim-following rate and its teeth's rate square sum, for the ledger.
     class_scratch: (Vec<f64>, Vec<f64>),
     stats: SolverStats,
-}
-
-/// [`ExactSplit::tooth_abs`] on the fields it reads, so that a mesh's evaluation can read
-/// teeth while it writes its own contact records in place.
-#[inline]
-fn tooth_abs(
-    gears: &[GearIx],
-    chains: &[ChainSys],
-    classes: &[Class],
-    tooth_class: &[usize],
-    own: &OwnStates,
-    g: usize,
-    t: usize,
-) -> (f64, f64) {
-    let gear = &gears[g];
-    let ch = &chains[gear.chain];
-    let n = ch.dofs;
-    let b = classes[tooth_class[t]].base;
-    let (w, wd) = own.state(t);
-    (gear.r * ch.x[gear.dof] + ch.x[b] + w, gear.r * ch.x[n + gear.dof] + ch.x[b + 1] + wd)
 }
 
 /// Tooth classes: per gear, teeth with bitwise-equal stiffness before the manufacturing
@@ -532,14 +485,16 @@ impl<'m> ExactSplit<'m> {
             })
             .collect();
         let teeth = tooth_class.len();
+        let compliance = model
+            .gears
+            .iter()
+            .flat_map(|g| g.tooth_stiffness_n_m.iter().map(|k| 1.0 / k))
+            .collect();
+        let train = Train { chains, classes, gears, tooth_class, own, compliance };
         let mut s = Self {
             model,
-            chains,
-            classes,
-            gears,
+            train,
             meshes: Vec::new(),
-            tooth_class,
-            own,
             dt,
             step: 0,
             h: dt,
@@ -554,11 +509,6 @@ impl<'m> ExactSplit<'m> {
             fixes,
             fix_runs,
             probe_of: vec![None; teeth],
-            compliance: model
-                .gears
-                .iter()
-                .flat_map(|g| g.tooth_stiffness_n_m.iter().map(|k| 1.0 / k))
-                .collect(),
             ledger: None,
             class_scratch: (Vec::new(), Vec::new()),
             stats: SolverStats::default(),
@@ -566,7 +516,8 @@ impl<'m> ExactSplit<'m> {
         if model.operating.random_load.is_some() {
             let ci = model.chains.iter().position(|c| c.load_dof.is_some()).expect("a load DOF");
             let dof = model.chains[ci].load_dof.expect("load DOF");
-            let column = dof_kick(model, ci, dof, &s.classes, s.chains[ci].dim, &minvs[ci]);
+            let column =
+                dof_kick(model, ci, dof, &s.train.classes, s.train.chains[ci].dim, &minvs[ci]);
             s.random_load = Some((ci, column, 0.0));
         }
         for mesh in &model.meshes {
@@ -602,19 +553,19 @@ impl<'m> ExactSplit<'m> {
             if let Source::ToothDeflection { gear, tooth } | Source::ToothAccel { gear, tooth } =
                 src
             {
-                let t = s.gears[gear].first_tooth + tooth;
+                let t = s.train.gears[gear].first_tooth + tooth;
                 if s.probe_of[t].is_none() {
                     s.probe_of[t] = Some(s.probes.len());
                     s.probes.push(Probe { tooth: t, gear, ..Probe::default() });
                     // Sampled every step, and for the step-mean acceleration.
-                    s.own.hold(t);
+                    s.train.own.hold(t);
                 }
             }
         }
         // A stiffness fix reads and kicks its tooth at every evaluation.
         for run in &s.fix_runs {
             for t in run.teeth.clone() {
-                s.own.hold(t);
+                s.train.own.hold(t);
             }
         }
         // Validation rejects negative gaps, so nothing overlaps at t = 0 unless the caller
@@ -625,14 +576,14 @@ impl<'m> ExactSplit<'m> {
 
     /// Before a step: the boundary state the step means are taken from.
     fn remember_boundary(&mut self) {
-        for (omega, g) in self.omega_prev.iter_mut().zip(&self.gears) {
-            let ch = &self.chains[g.chain];
+        for (omega, g) in self.omega_prev.iter_mut().zip(&self.train.gears) {
+            let ch = &self.train.chains[g.chain];
             *omega = ch.x[ch.dofs + g.dof];
         }
         self.omega_prev_valid = true;
         for i in 0..self.probes.len() {
             let p = self.probes[i];
-            let (_, v) = self.tooth_abs(p.gear, p.tooth);
+            let (_, v) = self.train.tooth_abs(p.gear, p.tooth);
             self.probes[i] = Probe { v_prev: v, valid: true, ..p };
         }
     }
@@ -645,16 +596,8 @@ impl<'m> ExactSplit<'m> {
         frozen: Option<(i64, i64)>,
         previous: Option<&MeshPosition>,
     ) -> MeshPosition {
-        let (a, b) = (&self.gears[mesh.driving], &self.gears[mesh.driven]);
-        let hub = |g: &GearIx| self.dof(g.chain, g.dof);
-        MeshPosition::following(self.model, mesh, hub(a), hub(b), frozen, previous)
-    }
-
-    /// Absolute displacement and velocity of global tooth `t` of gear `g` along the line of
-    /// action.
-    #[inline]
-    fn tooth_abs(&self, g: usize, t: usize) -> (f64, f64) {
-        tooth_abs(&self.gears, &self.chains, &self.classes, &self.tooth_class, &self.own, g, t)
+        let (a, b) = (self.train.hub(mesh.driving), self.train.hub(mesh.driven));
+        MeshPosition::following(self.model, mesh, a, b, frozen, previous)
     }
 
     /// Positions changed: find the pairs in contact, the force each carries over the step and
@@ -687,12 +630,12 @@ impl<'m> ExactSplit<'m> {
     /// reactions into the hub torques.
     fn evaluate_fixes(&mut self) {
         for run in &self.fix_runs {
-            let c = &self.classes[run.class];
+            let c = &self.train.classes[run.class];
             // The teeth are held: their own states are current.
-            let y = self.chains[c.chain].x[c.base];
-            let r = self.gears[c.gear].r;
+            let y = self.train.chains[c.chain].x[c.base];
+            let r = self.train.gears[c.gear].r;
             let mut torque = self.hub_torque[c.gear];
-            let own_w = self.own.held_w_run(run.teeth.clone());
+            let own_w = self.train.own.held_w_run(run.teeth.clone());
             for (f, &w) in self.fixes[run.fixes()].iter_mut().zip(own_w) {
                 let u = y + w;
                 f.force_own_n = -f.dk * y;
@@ -713,7 +656,8 @@ impl<'m> ExactSplit<'m> {
         let mesh = &self.model.meshes[mi];
         let (za, zb) =
             (self.model.gears[mesh.driving].teeth(), self.model.gears[mesh.driven].teeth());
-        let first = (self.gears[mesh.driving].first_tooth, self.gears[mesh.driven].first_tooth);
+        let first =
+            (self.train.gears[mesh.driving].first_tooth, self.train.gears[mesh.driven].first_tooth);
         let teeth =
             |m: i64| (first.0 + contact::tooth_of(m, za), first.1 + contact::tooth_of(m, zb));
         let inside = |m: i64, z: Option<(i64, i64)>| z.is_some_and(|(lo, hi)| lo <= m && m <= hi);
@@ -721,16 +665,16 @@ impl<'m> ExactSplit<'m> {
         for m in zone.0..=zone.1 {
             if !inside(m, old) {
                 let (a, b) = teeth(m);
-                self.own.hold(a);
-                self.own.hold(b);
+                self.train.own.hold(a);
+                self.train.own.hold(b);
             }
         }
         if let Some((lo, hi)) = old {
             for m in lo..=hi {
                 if !inside(m, Some(zone)) {
                     let (a, b) = teeth(m);
-                    self.own.release(a);
-                    self.own.release(b);
+                    self.train.own.release(a);
+                    self.train.own.release(b);
                 }
             }
         }
@@ -745,7 +689,8 @@ impl<'m> ExactSplit<'m> {
         self.meshes[mi].pos = Some(pos);
         self.hold_zone(mi, pos.zone);
         let inv_mu = self.meshes[mi].inv_mu;
-        let first = (self.gears[mesh.driving].first_tooth, self.gears[mesh.driven].first_tooth);
+        let first =
+            (self.train.gears[mesh.driving].first_tooth, self.train.gears[mesh.driven].first_tooth);
         let h = self.h;
         let mut flanks: [Option<FlankState>; MAX_CONTACTS] = [None; MAX_CONTACTS];
         let mut pair_k = [0.0f64; MAX_CONTACTS];
@@ -753,7 +698,7 @@ impl<'m> ExactSplit<'m> {
         let (mut capped, mut hard) = (0u64, 0u64);
         // Disjoint borrows: the teeth are read while this mesh's records are written in
         // place (copying them out and back cost a few percent of a step).
-        let Self { meshes, gears, chains, classes, tooth_class, own, compliance, .. } = &mut *self;
+        let Self { meshes, train, .. } = &mut *self;
         let ms = &mut meshes[mi];
         let (memory, contacts, work) = (&mut ms.memory, &mut ms.contacts, &mut ms.work);
         contact::for_each_flank(
@@ -761,7 +706,7 @@ impl<'m> ExactSplit<'m> {
             mesh,
             pos,
             first,
-            |g, t| tooth_abs(gears, chains, classes, tooth_class, own, g, t),
+            |g, t| train.tooth_abs(g, t),
             |fl| {
                 let onset = memory.update(fl.m, fl.flank, fl.delta > 0.0, fl.rate);
                 if fl.flank == contact::Flank::Coast || mesh.coast_gap_m.is_none() {
@@ -782,8 +727,11 @@ impl<'m> ExactSplit<'m> {
                 capped += u64::from(cap);
                 let kc = contact::contact_stiffness(mesh, fl.delta, fl.pit, fe);
                 stiffest = stiffest.max(kc * inv_mu);
-                pair_k[n] =
-                    contact::pair_stiffness_of_compliances(compliance[fl.a], compliance[fl.b], kc);
+                pair_k[n] = contact::pair_stiffness_of_compliances(
+                    train.compliance[fl.a],
+                    train.compliance[fl.b],
+                    kc,
+                );
                 contacts[n] = ContactState {
                     a: fl.a,
                     b: fl.b,
@@ -810,13 +758,13 @@ impl<'m> ExactSplit<'m> {
             ));
         }
         let steady = self.time_s() >= model.config.sim.steady_start_s;
-        let omega_a = self.dof(self.gears[mesh.driving].chain, self.gears[mesh.driving].dof).1;
-        let omega_b = self.dof(self.gears[mesh.driven].chain, self.gears[mesh.driven].dof).1;
+        let omega_a = self.train.hub(mesh.driving).1;
+        let omega_b = self.train.hub(mesh.driven).1;
         // The mesh damper on the hubs' relative speed along the line of action, shared among
         // the pairs by stiffness, never pulling a flank apart.
         let k_mesh: f64 = pair_k[..n].iter().sum();
         let c = contact::mesh_damper(mesh, k_mesh);
-        let (ra, rb) = (self.gears[mesh.driving].r, self.gears[mesh.driven].r);
+        let (ra, rb) = (self.train.gears[mesh.driving].r, self.train.gears[mesh.driven].r);
         let v_rel = ra * omega_a - rb * omega_b;
         let ms = &mut self.meshes[mi];
         let (damper, damper_rate) = if c > 0.0 && k_mesh > 0.0 {
@@ -871,43 +819,39 @@ impl<'m> ExactSplit<'m> {
             for ci in 0..self.meshes[mi].n {
                 let c = self.meshes[mi].contacts[ci];
                 let j = c.sign * c.force * h;
-                self.apply_impulse(ga, c.a, -j);
-                self.apply_impulse(gb, c.b, j);
+                self.train.tooth_impulse(ga, c.a, -j, self.level);
+                self.train.tooth_impulse(gb, c.b, j, self.level);
             }
         }
         for run in &self.fix_runs {
             // `h / m` once per run, not per tooth (the same value).
-            let c = &self.classes[run.class];
-            let inv_m = h / self.gears[c.gear].m;
-            let class_rate = &mut self.chains[c.chain].x[c.base + 3];
+            let c = &self.train.classes[run.class];
+            let inv_m = h / self.train.gears[c.gear].m;
+            let class_rate = &mut self.train.chains[c.chain].x[c.base + 3];
             let mut sum = *class_rate;
             // One pass: the sum's chain of additions runs beside the teeth's kicks.
             let kicks = self.fixes[run.fixes()].iter().map(|f| {
                 sum += f.force_class_n * inv_m;
                 f.force_own_n * inv_m
             });
-            self.own.kick_run(run.teeth.clone(), kicks, self.level);
+            self.train.own.kick_run(run.teeth.clone(), kicks, self.level);
             *class_rate = sum;
         }
-        for g in 0..self.gears.len() {
+        for g in 0..self.train.gears.len() {
             let torque = self.hub_torque[g];
             if torque != 0.0 {
-                let gear = &self.gears[g];
-                let x = &mut self.chains[gear.chain].x;
-                for (xi, ki) in x.iter_mut().zip(&gear.kick) {
-                    *xi += torque * h * ki;
-                }
+                self.train.kick_hub(g, torque, h);
             }
         }
         if self.motor_rate != 0.0 {
-            let ch = &mut self.chains[self.model.motor.chain];
+            let ch = &mut self.train.chains[self.model.motor.chain];
             if let Some(mi) = ch.motor {
                 ch.x[mi] += h * self.motor_rate;
             }
         }
         if let Some((ci, column, torque)) = &self.random_load {
             // The load resists: its torque enters the load DOF's equation with a minus sign.
-            let x = &mut self.chains[*ci].x;
+            let x = &mut self.train.chains[*ci].x;
             for (xi, ki) in x.iter_mut().zip(column) {
                 *xi -= torque * h * ki;
             }
@@ -923,21 +867,6 @@ impl<'m> ExactSplit<'m> {
         }
     }
 
-    #[inline]
-    fn apply_impulse(&mut self, g: usize, t: usize, j: f64) {
-        let dv = j / self.gears[g].m;
-        let c = &self.classes[self.tooth_class[t]];
-        self.own.kick(t, dv, self.level);
-        self.chains[c.chain].x[c.base + 3] += dv;
-    }
-
-    fn drift(&mut self) {
-        for ch in &mut self.chains {
-            ch.drift(self.level);
-        }
-        self.own.drift(self.level);
-    }
-
     /// The ledger's step-boundary rates: air-gap power, slip loss, load power, shaft and
     /// tooth dissipation \[W\].
     fn ledger_rates(&mut self) -> [f64; 5] {
@@ -951,7 +880,7 @@ impl<'m> ExactSplit<'m> {
         let w0 = mo.w0_rad_s * model.operating.supply_scale(t);
         let mut output = 0.0;
         let mut shaft = 0.0;
-        for (ch, sys) in model.chains.iter().zip(&self.chains) {
+        for (ch, sys) in model.chains.iter().zip(&self.train.chains) {
             if let Some(d) = ch.load_dof {
                 output = tl * sys.x[sys.dofs + d];
             }
@@ -959,10 +888,10 @@ impl<'m> ExactSplit<'m> {
         }
         let (mut rates, mut sums) = std::mem::take(&mut self.class_scratch);
         rates.clear();
-        rates.extend(self.classes.iter().map(|c| self.chains[c.chain].x[c.base + 1]));
+        rates.extend(self.train.classes.iter().map(|c| self.train.chains[c.chain].x[c.base + 1]));
         sums.resize(rates.len(), 0.0);
-        self.own.rate_square_sums(&rates, &mut sums);
-        let tooth: f64 = (self.classes.iter().zip(&sums))
+        self.train.own.rate_square_sums(&rates, &mut sums);
+        let tooth: f64 = (self.train.classes.iter().zip(&sums))
             .map(|(c, sum)| model.gears[c.gear].tooth_damping_n_s_m * sum)
             .sum();
         self.class_scratch = (rates, sums);
@@ -980,30 +909,28 @@ impl StateView for ExactSplit<'_> {
     }
 
     fn motor_torque_n_m(&self) -> f64 {
-        let ch = &self.chains[self.model.motor.chain];
-        ch.motor.map_or(0.0, |i| ch.x[i])
+        self.train.motor_torque_n_m(self.model.motor.chain)
     }
 
     fn dof(&self, chain: usize, dof: usize) -> (f64, f64) {
-        let ch = &self.chains[chain];
-        (ch.x[dof], ch.x[ch.dofs + dof])
+        self.train.dof(chain, dof)
     }
 
     /// The mean over the step that ended at the current state (see the module doc); at
     /// t = 0 the instantaneous value.
     fn gear_alpha(&self, gear: usize) -> f64 {
-        let g = &self.gears[gear];
+        let g = &self.train.gears[gear];
         if self.omega_prev_valid {
             (self.dof(g.chain, g.dof).1 - self.omega_prev[gear]) / self.dt
         } else {
-            let ch = &self.chains[g.chain];
+            let ch = &self.train.chains[g.chain];
             let linear: f64 =
                 ch.acceleration_row(g.dof).iter().zip(&ch.x).map(|(a, b)| a * b).sum();
             // The hub torques of the contacts (relief, friction, damper) act here too.
             let kicks: f64 = self
                 .hub_torque
                 .iter()
-                .zip(&self.gears)
+                .zip(&self.train.gears)
                 .filter(|(t, other)| **t != 0.0 && other.chain == g.chain)
                 .map(|(t, other)| t * other.kick[ch.dofs + g.dof])
                 .sum();
@@ -1016,16 +943,13 @@ impl StateView for ExactSplit<'_> {
         if !p.valid {
             return None;
         }
-        let (_, v) = self.tooth_abs(p.gear, tooth);
+        let (_, v) = self.train.tooth_abs(p.gear, tooth);
         Some((self.tooth_deflection(tooth).0, (v - p.v_prev) / self.dt))
     }
 
     #[inline]
     fn tooth_deflection(&self, t: usize) -> (f64, f64) {
-        let c = &self.classes[self.tooth_class[t]];
-        let x = &self.chains[c.chain].x;
-        let (w, wd) = self.own.state(t);
-        (x[c.base] + w, x[c.base + 1] + wd)
+        self.train.tooth_deflection(t)
     }
 
     fn contacts(&self, mesh: usize) -> &[ContactState] {
@@ -1054,7 +978,7 @@ impl Integrator for ExactSplit<'_> {
         }
         for _ in 0..1u64 << level {
             self.half_kick();
-            self.drift();
+            self.train.drift(self.level);
             self.evaluate()?;
             self.half_kick();
         }
@@ -1080,13 +1004,13 @@ impl Integrator for ExactSplit<'_> {
 
     fn check_state(&self) -> Result<(), SimError> {
         for (gi, g) in self.model.gears.iter().enumerate() {
-            let first = self.gears[gi].first_tooth;
+            let first = self.train.gears[gi].first_tooth;
             for t in 0..g.teeth() {
-                let c = &self.classes[self.tooth_class[first + t]];
-                let y = self.chains[c.chain].x[c.base];
+                let c = &self.train.classes[self.train.tooth_class[first + t]];
+                let y = self.train.chains[c.chain].x[c.base];
                 // The free ringing's bound spares most lazy teeth their closed form; a tooth
                 // it cannot clear is checked at its present deflection, as before.
-                if y.abs() < 0.5e-2 && self.own.surely_below(first + t, 0.5e-2) {
+                if y.abs() < 0.5e-2 && self.train.own.surely_below(first + t, 0.5e-2) {
                     continue;
                 }
                 let (u, _) = self.tooth_deflection(first + t);
@@ -1098,7 +1022,7 @@ impl Integrator for ExactSplit<'_> {
                 }
             }
         }
-        for (ci, ch) in self.chains.iter().enumerate() {
+        for (ci, ch) in self.train.chains.iter().enumerate() {
             if let Some(i) = ch.x.iter().position(|v| !v.is_finite()) {
                 return Err(
                     self.diverged(format!("chain {ci} state {i}"), format!("value {}", ch.x[i]))
@@ -1109,14 +1033,10 @@ impl Integrator for ExactSplit<'_> {
     }
 
     fn set_tooth(&mut self, gear: usize, tooth: usize, deflection_m: f64, rate_m_s: f64) {
-        let t = self.gears[gear].first_tooth + tooth;
+        let t = self.train.gears[gear].first_tooth + tooth;
         let (u, ud) = self.tooth_deflection(t);
         let (du, dv) = (deflection_m - u, rate_m_s - ud);
-        self.own.shift(t, du, dv);
-        let c = &self.classes[self.tooth_class[t]];
-        let x = &mut self.chains[c.chain].x;
-        x[c.base + 2] += du;
-        x[c.base + 3] += dv;
+        self.train.shift_tooth(t, du, dv);
         self.omega_prev_valid = false;
         self.probes.iter_mut().for_each(|p| p.valid = false);
         let _ = self.evaluate();
@@ -1127,7 +1047,7 @@ impl Integrator for ExactSplit<'_> {
     }
 
     fn start_ledger(&mut self) -> bool {
-        if !self.own.keeps_moments() {
+        if !self.train.own.keeps_moments() {
             return false;
         }
         self.ledger = Some(Ledger { totals: EnergyLedger::default(), rates: self.ledger_rates() });
@@ -1137,7 +1057,7 @@ impl Integrator for ExactSplit<'_> {
     /// The lazy teeth's moments are the ledger's alone (its tooth dissipation): a run
     /// without a ledger drops them (half the instructions of the teeth's drift in a sweep case).
     fn forgo_ledger(&mut self) {
-        self.own.forgo_moments();
+        self.train.own.forgo_moments();
     }
 
     fn ledger(&self) -> Option<EnergyLedger> {
@@ -1207,14 +1127,15 @@ mod tests {
             assert_eq!(run.teeth.len(), run.fixes().len());
             next = run.fixes().end;
             for t in run.teeth.clone() {
-                assert_eq!(s.tooth_class[t], run.class);
+                assert_eq!(s.train.tooth_class[t], run.class);
             }
             for t in run.teeth.start..run.teeth.end - 1 {
-                assert!(s.own.props_follow(t), "tooth {t}");
+                assert!(s.train.own.props_follow(t), "tooth {t}");
             }
         }
         assert_eq!(next, s.fixes.len());
-        let runs_of = |g: usize| s.fix_runs.iter().filter(|r| s.classes[r.class].gear == g).count();
+        let runs_of =
+            |g: usize| s.fix_runs.iter().filter(|r| s.train.classes[r.class].gear == g).count();
         assert_eq!([runs_of(0), runs_of(1), runs_of(2), runs_of(3)], [3, 1, 1, 1]);
     }
 
