@@ -43,83 +43,24 @@
 //!   20 kHz at 10 us, and a half-step delay).
 
 mod chain;
+mod mesh;
 mod subcycling;
 mod teeth;
 mod train;
 
 use nalgebra::DMatrix;
 
-use super::contact::{self, ContactState, FlankState, MAX_CONTACTS, MeshPosition, PairMemory};
+use super::contact::ContactState;
 use super::{EnergyLedger, Integrator, SolverStats, StateView};
 use crate::config::MotorLaw;
 use crate::error::SimError;
 use crate::model::{Model, Source, Warning};
 use chain::ChainSys;
+use mesh::MeshSys;
+use subcycling::Clock;
 pub use subcycling::{LEVELS, THETA_MAX, dt_warnings};
 use teeth::{OwnStates, ToothProp};
 use train::{Class, GearIx, Train};
-
-/// The contact force for one step of impulses at a pair whose approach rate (after the drift,
-/// before any kick) is `rate`: Hertz part `fe` plus the Lankarani-Nikravesh damper `cd`, with
-/// the damper taken at the mean of the rates before and after the step's impulse
-/// (Crank-Nicolson, so a pair resting in contact transmits exactly `fe`), and capped at the
-/// dead-beat value `2 mu / dt` (a damper that would reverse the relative velocity within one
-/// step cannot be resolved at this dt and would ring at the Nyquist rate). Returns the force,
-/// the mean rate over the step and whether the cap applied.
-#[inline]
-fn impulse_force(fe: f64, cd: f64, rate: f64, inv_mu: f64, dt: f64) -> (f64, f64, bool) {
-    let raw = 0.5 * dt * cd * inv_mu;
-    let x = raw.min(1.0);
-    let after = (rate * (1.0 - x) - dt * inv_mu * fe) / (1.0 + x);
-    let force = ((rate - after) / (dt * inv_mu)).max(0.0);
-    let after = rate - dt * inv_mu * force;
-    (force, 0.5 * (rate + after), raw > 1.0)
-}
-
-/// A signed viscous force `c v` with the rate taken at the mean of before and after the
-/// step's impulse (Crank-Nicolson): `c v / (1 + c h inv_m / 2)`, and that mean rate.
-#[inline]
-fn damper_force(c: f64, rate: f64, inv_m: f64, h: f64) -> (f64, f64) {
-    let f = c * rate / (1.0 + 0.5 * c * h * inv_m);
-    (f, rate - 0.5 * h * inv_m * f)
-}
-
-/// The work a contact does over a step besides the tooth impulse, kept for the ledger.
-#[derive(Clone, Copy, Default)]
-struct ContactWork {
-    /// Lankarani-Nikravesh damping force and the mean approach rate over the step.
-    damping_n: f64,
-    mean_rate_m_s: f64,
-}
-
-struct MeshSys {
-    memory: PairMemory,
-    /// The pairs whose teeth this mesh holds (see `teeth`): its zone at the latest evaluation.
-    held: Option<(i64, i64)>,
-    /// Its position at the latest evaluation, which the next one steps its teeth from.
-    pos: Option<MeshPosition>,
-    frozen: Option<(i64, i64)>,
-    contacts: [ContactState; MAX_CONTACTS],
-    work: [ContactWork; MAX_CONTACTS],
-    n: usize,
-    /// Hub torques of this mesh's contacts (relief reaction, friction, damper) \[N m\].
-    torque_a: f64,
-    torque_b: f64,
-    /// Mesh damper force along the line of action and its mean hub rate, for the ledger.
-    damper_n: f64,
-    damper_rate_m_s: f64,
-    /// Friction power \[W\] at the latest evaluation.
-    friction_w: f64,
-    /// `R_a^2 M^-1_aa + R_b^2 M^-1_bb - 2 R_a R_b M^-1_ab`: relative hub mobility on the line
-    /// of action \[1/kg\].
-    hub_mobility: f64,
-    /// `1 / m_a + 1 / m_b` of the two gears' tooth masses \[1/kg\].
-    inv_mu: f64,
-    /// Evaluations whose Lankarani-Nikravesh damper was capped, and contacts that began on
-    /// entering the zone while a relief is configured.
-    capped: u64,
-    hard_entries: u64,
-}
 
 /// A sampled tooth: its absolute velocity at the previous step boundary, for the step mean of
 /// its acceleration.
@@ -189,11 +130,8 @@ pub struct ExactSplit<'m> {
     /// The linear train: chains, hubs, tooth classes, the teeth's own states.
     train: Train,
     meshes: Vec<MeshSys>,
-    dt: f64,
-    step: u64,
-    /// Sub-step of the current (sub-)step \[s\] and its level.
-    h: f64,
-    level: usize,
+    /// The step count and the current sub-step.
+    clock: Clock,
     /// Largest `k_c / mu` of the contacts found by the latest evaluation \[1/s^2\].
     stiffest: f64,
     /// `dM/dt` of the Kloss law's steady torque over the lag, `M_s(omega) / d_v` \[N m/s\], at
@@ -495,10 +433,7 @@ impl<'m> ExactSplit<'m> {
             model,
             train,
             meshes: Vec::new(),
-            dt,
-            step: 0,
-            h: dt,
-            level: 0,
+            clock: Clock::new(dt),
             stiffest: 0.0,
             motor_rate: 0.0,
             random_load: None,
@@ -528,26 +463,13 @@ impl<'m> ExactSplit<'m> {
                 mobility -=
                     2.0 * ga.base_radius_m * gb.base_radius_m * minvs[ga.chain][(ga.dof, gb.dof)];
             }
-            let frozen =
-                model.config.sim.freeze_pairs.then(|| s.mesh_position(mesh, None, None).zone);
-            s.meshes.push(MeshSys {
-                memory: PairMemory::default(),
-                held: None,
-                pos: None,
-                frozen,
-                contacts: [ContactState::default(); MAX_CONTACTS],
-                work: [ContactWork::default(); MAX_CONTACTS],
-                n: 0,
-                torque_a: 0.0,
-                torque_b: 0.0,
-                damper_n: 0.0,
-                damper_rate_m_s: 0.0,
-                friction_w: 0.0,
-                hub_mobility: mobility,
-                inv_mu: 1.0 / ga.tooth_mass_kg + 1.0 / gb.tooth_mass_kg,
-                capped: 0,
-                hard_entries: 0,
-            });
+            let frozen = model
+                .config
+                .sim
+                .freeze_pairs
+                .then(|| mesh::position(model, mesh, &s.train, None, None).zone);
+            let inv_mu = 1.0 / ga.tooth_mass_kg + 1.0 / gb.tooth_mass_kg;
+            s.meshes.push(MeshSys::new(mobility, inv_mu, frozen));
         }
         for src in model.signals.iter().map(|sig| sig.source) {
             if let Source::ToothDeflection { gear, tooth } | Source::ToothAccel { gear, tooth } =
@@ -588,25 +510,18 @@ impl<'m> ExactSplit<'m> {
         }
     }
 
-    /// The mesh's position, rate and zone (the frozen pairs when given), its teeth stepped
-    /// from `previous` (see [`MeshPosition::following`]).
-    fn mesh_position(
-        &self,
-        mesh: &crate::model::Mesh,
-        frozen: Option<(i64, i64)>,
-        previous: Option<&MeshPosition>,
-    ) -> MeshPosition {
-        let (a, b) = (self.train.hub(mesh.driving), self.train.hub(mesh.driven));
-        MeshPosition::following(self.model, mesh, a, b, frozen, previous)
-    }
-
     /// Positions changed: find the pairs in contact, the force each carries over the step and
     /// the torques on the hubs, and the motor's Kloss rate.
     fn evaluate(&mut self) -> Result<(), SimError> {
         self.stiffest = 0.0;
         self.hub_torque.iter_mut().for_each(|t| *t = 0.0);
-        for mi in 0..self.model.meshes.len() {
-            self.evaluate_mesh(mi)?;
+        for (mi, mesh) in self.model.meshes.iter().enumerate() {
+            let ms = &mut self.meshes[mi];
+            ms.evaluate(self.model, mi, &mut self.train, &self.clock, &mut self.stiffest)?;
+            let (ta, tb) = ms.hub_torques();
+            self.hub_torque[mesh.driving] += ta;
+            self.hub_torque[mesh.driven] += tb;
+            self.stats.contact_evaluations += ms.contacts().len() as u64;
         }
         self.evaluate_fixes();
         let mo = &self.model.motor;
@@ -646,182 +561,12 @@ impl<'m> ExactSplit<'m> {
         }
     }
 
-    /// Holds the teeth of the pairs in mesh `mi`'s zone `lo..=hi` (their states are read and
-    /// kicked at every sub-step) and releases those of the pairs that left it.
-    fn hold_zone(&mut self, mi: usize, zone: (i64, i64)) {
-        let old = self.meshes[mi].held;
-        if old == Some(zone) {
-            return;
-        }
-        let mesh = &self.model.meshes[mi];
-        let (za, zb) =
-            (self.model.gears[mesh.driving].teeth(), self.model.gears[mesh.driven].teeth());
-        let first =
-            (self.train.gears[mesh.driving].first_tooth, self.train.gears[mesh.driven].first_tooth);
-        let teeth =
-            |m: i64| (first.0 + contact::tooth_of(m, za), first.1 + contact::tooth_of(m, zb));
-        let inside = |m: i64, z: Option<(i64, i64)>| z.is_some_and(|(lo, hi)| lo <= m && m <= hi);
-        // Hold the new pairs before releasing the old, so a tooth in both is never lazy.
-        for m in zone.0..=zone.1 {
-            if !inside(m, old) {
-                let (a, b) = teeth(m);
-                self.train.own.hold(a);
-                self.train.own.hold(b);
-            }
-        }
-        if let Some((lo, hi)) = old {
-            for m in lo..=hi {
-                if !inside(m, Some(zone)) {
-                    let (a, b) = teeth(m);
-                    self.train.own.release(a);
-                    self.train.own.release(b);
-                }
-            }
-        }
-        self.meshes[mi].held = Some(zone);
-    }
-
-    /// One mesh of [`Self::evaluate`].
-    fn evaluate_mesh(&mut self, mi: usize) -> Result<(), SimError> {
-        let model = self.model;
-        let mesh = &model.meshes[mi];
-        let pos = self.mesh_position(mesh, self.meshes[mi].frozen, self.meshes[mi].pos.as_ref());
-        self.meshes[mi].pos = Some(pos);
-        self.hold_zone(mi, pos.zone);
-        let inv_mu = self.meshes[mi].inv_mu;
-        let first =
-            (self.train.gears[mesh.driving].first_tooth, self.train.gears[mesh.driven].first_tooth);
-        let h = self.h;
-        let mut flanks: [Option<FlankState>; MAX_CONTACTS] = [None; MAX_CONTACTS];
-        let mut pair_k = [0.0f64; MAX_CONTACTS];
-        let (mut n, mut stiffest, mut bad) = (0, self.stiffest, None);
-        let (mut capped, mut hard) = (0u64, 0u64);
-        // Disjoint borrows: the teeth are read while this mesh's records are written in
-        // place (copying them out and back cost a few percent of a step).
-        let Self { meshes, train, .. } = &mut *self;
-        let ms = &mut meshes[mi];
-        let (memory, contacts, work) = (&mut ms.memory, &mut ms.contacts, &mut ms.work);
-        contact::for_each_flank(
-            model,
-            mesh,
-            pos,
-            first,
-            |g, t| train.tooth_abs(g, t),
-            |fl| {
-                let onset = memory.update(fl.m, fl.flank, fl.delta > 0.0, fl.rate);
-                if fl.flank == contact::Flank::Coast || mesh.coast_gap_m.is_none() {
-                    memory.seen(fl.m);
-                }
-                let Some(onset) = onset.filter(|_| bad.is_none()) else { return };
-                // Half a base pitch deep, the teeth would have passed through each other.
-                if !(fl.delta < 0.5 * mesh.base_pitch_m) {
-                    bad = Some(fl);
-                    return;
-                }
-                if onset.fresh && onset.on_entry && mesh.relief.is_some() {
-                    hard += 1;
-                }
-                let fe = contact::flank_hertz(mesh, fl.delta, fl.pit);
-                let cd = contact::ln_coefficient(mesh, fe, onset);
-                let (force, mean_rate, cap) = impulse_force(fe, cd, fl.rate, inv_mu, h);
-                capped += u64::from(cap);
-                let kc = contact::contact_stiffness(mesh, fl.delta, fl.pit, fe);
-                stiffest = stiffest.max(kc * inv_mu);
-                pair_k[n] = contact::pair_stiffness_of_compliances(
-                    train.compliance[fl.a],
-                    train.compliance[fl.b],
-                    kc,
-                );
-                contacts[n] = ContactState {
-                    a: fl.a,
-                    b: fl.b,
-                    sign: fl.sign,
-                    delta: fl.delta,
-                    force,
-                    hub_n: 0.0,
-                    friction_n: 0.0,
-                    pit: fl.pit,
-                };
-                work[n] = ContactWork { damping_n: force - fe, mean_rate_m_s: mean_rate };
-                flanks[n] = Some(fl);
-                n += 1;
-            },
-        );
-        if let Some(fl) = bad {
-            return Err(self.diverged(
-                format!("mesh{} pair {} ({:?} flank)", mi + 1, fl.m, fl.flank),
-                format!(
-                    "penetration {:.3e} m exceeds half the base pitch ({:.3e} m)",
-                    fl.delta,
-                    0.5 * mesh.base_pitch_m
-                ),
-            ));
-        }
-        let steady = self.time_s() >= model.config.sim.steady_start_s;
-        let omega_a = self.train.hub(mesh.driving).1;
-        let omega_b = self.train.hub(mesh.driven).1;
-        // The mesh damper on the hubs' relative speed along the line of action, shared among
-        // the pairs by stiffness, never pulling a flank apart.
-        let k_mesh: f64 = pair_k[..n].iter().sum();
-        let c = contact::mesh_damper(mesh, k_mesh);
-        let (ra, rb) = (self.train.gears[mesh.driving].r, self.train.gears[mesh.driven].r);
-        let v_rel = ra * omega_a - rb * omega_b;
-        let ms = &mut self.meshes[mi];
-        let (damper, damper_rate) = if c > 0.0 && k_mesh > 0.0 {
-            damper_force(c, v_rel, ms.hub_mobility, h)
-        } else {
-            (0.0, v_rel)
-        };
-        // The kicks spread this evaluation's force over the step: so is friction's reversal.
-        let roll_half_width = 0.5 * h * pos.s_rate.abs();
-        let (mut ta, mut tb, mut damper_sum, mut friction_w) = (0.0, 0.0, 0.0, 0.0);
-        for i in 0..n {
-            let ct = &mut ms.contacts[i];
-            let share = if k_mesh > 0.0 { damper * pair_k[i] / k_mesh } else { 0.0 };
-            // The flank's total load along its normal may not go below zero.
-            let d = contact::damper_share(ct.sign, ct.force, share);
-            ct.hub_n = d;
-            damper_sum += d;
-            let fl = flanks[i].as_ref().expect("a flank per contact");
-            ct.friction_n =
-                contact::friction_force(mesh, fl, ct.force + ct.sign * d, omega_a, roll_half_width);
-            let (a, b) = contact::hub_torques(model, mesh, fl, ct.force, ct.friction_n);
-            // What is not the separation's (conservative) reaction is friction.
-            let (sa, sb) = contact::separation_torques(model, mesh, fl, ct.force);
-            friction_w -= (a - sa) * omega_a + (b - sb) * omega_b;
-            ta += a - ra * d;
-            tb += b + rb * d;
-        }
-        ms.n = n;
-        ms.torque_a = ta;
-        ms.torque_b = tb;
-        ms.damper_n = damper_sum;
-        ms.damper_rate_m_s = damper_rate;
-        ms.friction_w = friction_w;
-        // Runtime warnings speak of the steady state, not of the start-up transient.
-        if steady {
-            ms.capped += capped;
-            ms.hard_entries += hard;
-        }
-        self.hub_torque[mesh.driving] += ta;
-        self.hub_torque[mesh.driven] += tb;
-        self.stiffest = stiffest;
-        self.stats.contact_evaluations += n as u64;
-        Ok(())
-    }
-
     /// Applies half a step of the impulses found by the latest evaluation: tooth impulses,
     /// hub torques, the Kloss motor rate; and books their dissipative work.
     fn half_kick(&mut self) {
-        let h = 0.5 * self.h;
-        for mi in 0..self.meshes.len() {
-            let (ga, gb) = (self.model.meshes[mi].driving, self.model.meshes[mi].driven);
-            for ci in 0..self.meshes[mi].n {
-                let c = self.meshes[mi].contacts[ci];
-                let j = c.sign * c.force * h;
-                self.train.tooth_impulse(ga, c.a, -j, self.level);
-                self.train.tooth_impulse(gb, c.b, j, self.level);
-            }
+        let h = 0.5 * self.clock.h;
+        for (ms, mesh) in self.meshes.iter().zip(&self.model.meshes) {
+            ms.half_kick(mesh, &mut self.train, h, self.clock.level);
         }
         for run in &self.fix_runs {
             // `h / m` once per run, not per tooth (the same value).
@@ -834,7 +579,7 @@ impl<'m> ExactSplit<'m> {
                 sum += f.force_class_n * inv_m;
                 f.force_own_n * inv_m
             });
-            self.train.own.kick_run(run.teeth.clone(), kicks, self.level);
+            self.train.own.kick_run(run.teeth.clone(), kicks, self.clock.level);
             *class_rate = sum;
         }
         for g in 0..self.train.gears.len() {
@@ -858,11 +603,7 @@ impl<'m> ExactSplit<'m> {
         }
         if let Some(ledger) = &mut self.ledger {
             for ms in &self.meshes {
-                let t = &mut ledger.totals;
-                t.contact_j +=
-                    h * ms.work[..ms.n].iter().map(|w| w.damping_n * w.mean_rate_m_s).sum::<f64>();
-                t.mesh_j += h * ms.damper_n * ms.damper_rate_m_s;
-                t.friction_j += h * ms.friction_w;
+                ms.book_work(h, &mut ledger.totals);
             }
         }
     }
@@ -899,13 +640,13 @@ impl<'m> ExactSplit<'m> {
     }
 
     fn diverged(&self, location: String, detail: String) -> SimError {
-        SimError::Diverged { time_s: self.time_s(), step: self.step, location, detail }
+        self.clock.diverged(location, detail)
     }
 }
 
 impl StateView for ExactSplit<'_> {
     fn time_s(&self) -> f64 {
-        self.step as f64 * self.dt
+        self.clock.time_s()
     }
 
     fn motor_torque_n_m(&self) -> f64 {
@@ -921,7 +662,7 @@ impl StateView for ExactSplit<'_> {
     fn gear_alpha(&self, gear: usize) -> f64 {
         let g = &self.train.gears[gear];
         if self.omega_prev_valid {
-            (self.dof(g.chain, g.dof).1 - self.omega_prev[gear]) / self.dt
+            (self.dof(g.chain, g.dof).1 - self.omega_prev[gear]) / self.clock.dt
         } else {
             let ch = &self.train.chains[g.chain];
             let linear: f64 =
@@ -944,7 +685,7 @@ impl StateView for ExactSplit<'_> {
             return None;
         }
         let (_, v) = self.train.tooth_abs(p.gear, tooth);
-        Some((self.tooth_deflection(tooth).0, (v - p.v_prev) / self.dt))
+        Some((self.tooth_deflection(tooth).0, (v - p.v_prev) / self.clock.dt))
     }
 
     #[inline]
@@ -953,8 +694,7 @@ impl StateView for ExactSplit<'_> {
     }
 
     fn contacts(&self, mesh: usize) -> &[ContactState] {
-        let m = &self.meshes[mesh];
-        &m.contacts[..m.n]
+        self.meshes[mesh].contacts()
     }
 }
 
@@ -969,26 +709,24 @@ impl Integrator for ExactSplit<'_> {
     /// (decided from the state at t_n, so runs stay deterministic).
     fn step(&mut self) -> Result<(), SimError> {
         self.remember_boundary();
-        let level = subcycling::level_for(self.stiffest.sqrt() * self.dt);
-        if level != self.level {
-            self.level = level;
-            self.h = self.dt / (1u64 << level) as f64;
+        let level = subcycling::level_for(self.stiffest.sqrt() * self.clock.dt);
+        if self.clock.set_level(level) {
             // The dampers' share of the impulses depends on the sub-step.
             self.evaluate()?;
         }
         for _ in 0..1u64 << level {
             self.half_kick();
-            self.train.drift(self.level);
+            self.train.drift(self.clock.level);
             self.evaluate()?;
             self.half_kick();
         }
-        self.step += 1;
+        self.clock.step += 1;
         self.stats.steps += 1;
         self.stats.substeps += 1 << level;
         self.stats.max_level = self.stats.max_level.max(level as u32);
         let now = self.ledger.is_some().then(|| self.ledger_rates());
         if let (Some(now), Some(ledger)) = (now, &mut self.ledger) {
-            let dt = self.dt;
+            let dt = self.clock.dt;
             let t = &mut ledger.totals;
             let trap = |prev: f64, now: f64| 0.5 * dt * (prev + now);
             t.input_j += trap(ledger.rates[0], now[0]);
@@ -1067,36 +805,7 @@ impl Integrator for ExactSplit<'_> {
     fn run_warnings(&self) -> Vec<Warning> {
         let mut out = Vec::new();
         for (mi, ms) in self.meshes.iter().enumerate() {
-            if ms.capped > 0 {
-                out.push(Warning {
-                    code: "damper-capped",
-                    field: format!("meshes.{mi}.restitution"),
-                    message: format!(
-                        "the Lankarani-Nikravesh damper of mesh {} was capped at the dead-beat value 2 mu / dt in {} contact evaluations of the steady state: at dt = {} s the law's damping (restitution, approach_velocity_floor_m_s) is stronger than the step can resolve, so the step, not the law, sets it there; reduce sim.dt_s, or set meshes.{mi}.impact_threshold_m_s and a mesh_damping_ratio for sustained contact",
-                        mi + 1,
-                        ms.capped,
-                        self.dt
-                    ),
-                });
-            }
-            if ms.hard_entries > 0 {
-                // With scatter, the teeth's deviations and the dynamic load they raise take
-                // their share of the relief: say so, the remedy is the same.
-                let scatter = if self.model.meshes[mi].scatter.is_some() {
-                    " (with manufacturing scatter, the pitch and profile deviations of the entering pair and the dynamic load they raise count against the relief too)"
-                } else {
-                    ""
-                };
-                out.push(Warning {
-                    code: "hard-engagement",
-                    field: format!("meshes.{mi}.tip_relief.amount_m"),
-                    message: format!(
-                        "{} tooth pairs of mesh {} entered the contact zone already overlapping in the steady state: the tip relief is smaller than the loaded deflection{scatter}, so those pairs switch in under load; raise tip_relief.amount_m or lower the load",
-                        ms.hard_entries,
-                        mi + 1
-                    ),
-                });
-            }
+            ms.warnings(self.model, mi, self.clock.dt, &mut out);
         }
         out
     }

@@ -1,7 +1,9 @@
 //! Sub-cycling of exact-split's contact impulses: how finely a step may be cut, which cut a
-//! step takes (from the stiffest contact at its start, so runs stay deterministic), and the
-//! time-step warning for a mesh that even the finest cut would not resolve.
+//! step takes (from the stiffest contact at its start, so runs stay deterministic), the clock
+//! of steps and sub-steps, and the time-step warning for a mesh that even the finest cut would
+//! not resolve.
 
+use crate::error::SimError;
 use crate::model::{Model, Warning};
 
 /// Sub-cycling levels: a step may be cut into up to `2^(LEVELS-1)` = 32 sub-steps.
@@ -15,6 +17,46 @@ pub const THETA_MAX: f64 = 0.7;
 /// that keeps each sub-step's `w_c h` within [`THETA_MAX`], the finest when none does.
 pub(super) fn level_for(theta: f64) -> usize {
     (0..LEVELS).find(|&l| theta <= THETA_MAX * (1u64 << l) as f64).unwrap_or(LEVELS - 1)
+}
+
+/// Where the integrator stands in time: the step count and the current sub-step.
+#[derive(Clone, Copy)]
+pub(super) struct Clock {
+    /// The time step \[s\].
+    pub dt: f64,
+    /// Steps taken.
+    pub step: u64,
+    /// The current sub-step `dt / 2^level` \[s\] and its level.
+    pub h: f64,
+    pub level: usize,
+}
+
+impl Clock {
+    /// At t = 0, with whole steps.
+    pub fn new(dt: f64) -> Self {
+        Self { dt, step: 0, h: dt, level: 0 }
+    }
+
+    /// Simulated time of the last step boundary \[s\].
+    #[inline]
+    pub fn time_s(&self) -> f64 {
+        self.step as f64 * self.dt
+    }
+
+    /// Cuts the coming steps into `2^level` sub-steps; whether that changed the cut.
+    pub fn set_level(&mut self, level: usize) -> bool {
+        if level == self.level {
+            return false;
+        }
+        self.level = level;
+        self.h = self.dt / (1u64 << level) as f64;
+        true
+    }
+
+    /// The divergence at the present step, at `location`, for the reason `detail`.
+    pub fn diverged(&self, location: String, detail: String) -> SimError {
+        SimError::Diverged { time_s: self.time_s(), step: self.step, location, detail }
+    }
 }
 
 /// The exact-split integrator's warning about the time step: when even the deepest
