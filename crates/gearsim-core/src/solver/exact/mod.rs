@@ -43,6 +43,7 @@
 //!   20 kHz at 10 us, and a half-step delay).
 
 mod chain;
+mod fixes;
 mod mesh;
 mod subcycling;
 mod teeth;
@@ -56,6 +57,7 @@ use crate::config::MotorLaw;
 use crate::error::SimError;
 use crate::model::{Model, Source, Warning};
 use chain::ChainSys;
+use fixes::Fixes;
 use mesh::MeshSys;
 use subcycling::Clock;
 pub use subcycling::{LEVELS, THETA_MAX, dt_warnings};
@@ -72,48 +74,6 @@ struct Probe {
     v_prev: f64,
     /// Whether a step has been taken since the probe was set.
     valid: bool,
-}
-
-/// A tooth whose bending stiffness `k_i` the manufacturing scatter moved off its class's
-/// `k_c` by `dk`. Its own state `w_i` is advanced exactly with `k_i` (its own
-/// [`ToothProp`]), so it rings at its own frequency and a load deflects it by exactly
-/// `F / k_i`; the class's exact system carries `y` and `W` with `k_c`. What that leaves out is
-/// applied as impulses at each kick, like a contact: `-dk y` on `w_i` (`y`, the class's
-/// answer to the rim's acceleration, is a fraction of a micrometre), `-dk u_i` on the class's
-/// `W'`, and its reaction `R dk u_i` on the hub. The scatter is a few percent of k, so these
-/// explicit parts are second order in the step and small. Its gear and class are its
-/// [`FixRun`]'s, and so is its tooth: 24 bytes a fix.
-#[derive(Clone, Copy)]
-struct StiffnessFix {
-    /// Scattered minus class stiffness \[N/m\].
-    dk: f64,
-    /// `-dk y` and `-dk u_i` at the latest evaluation \[N\].
-    force_own_n: f64,
-    force_class_n: f64,
-}
-
-/// Consecutive fixes of one gear and tooth class on consecutive teeth: they read one `y`,
-/// kick one `W'` and load one hub. A run's sums (its class's `W'` kick, its hub's reaction)
-/// are taken in a register, term by term in the fixes' order: the same additions in the same
-/// order as adding each fix into memory, so the same bits; but a sum through memory waits at
-/// every term for its own store to be forwarded, and the scatter's hundred teeth summed that
-/// way were a fifth of a `rig` step. Its teeth (and their propagators, see
-/// [`OwnStates::props_follow`]) being consecutive, a run reads and kicks their own states as
-/// slices, with no index to look up or bounds check per fix.
-struct FixRun {
-    /// Index into the tooth classes (its gear, its chain and `y`'s place in it).
-    class: usize,
-    /// Index of its first fix; its fixes follow, one a tooth.
-    first_fix: usize,
-    /// The global teeth of its fixes, in the same order.
-    teeth: std::ops::Range<usize>,
-}
-
-impl FixRun {
-    /// Its fixes' indices (as many as its teeth).
-    fn fixes(&self) -> std::ops::Range<usize> {
-        self.first_fix..self.first_fix + self.teeth.len()
-    }
 }
 
 /// The ledger: energy flows since it started, with the step-boundary rates of the trapezoid.
@@ -149,9 +109,8 @@ pub struct ExactSplit<'m> {
     omega_prev_valid: bool,
     /// The teeth sampled by the model's signals, with their step-mean bookkeeping.
     probes: Vec<Probe>,
-    /// Teeth whose stiffness the scatter moved off their class's, and their runs.
-    fixes: Vec<StiffnessFix>,
-    fix_runs: Vec<FixRun>,
+    /// Teeth whose stiffness the scatter moved off their class's.
+    fixes: Fixes,
     /// Probe index of each global tooth.
     probe_of: Vec<Option<usize>>,
     ledger: Option<Ledger>,
@@ -372,34 +331,6 @@ fn dof_kick(
     kick
 }
 
-/// Every tooth whose scattered stiffness differs from its class's, in gear and tooth order,
-/// and their runs.
-fn stiffness_fixes(
-    model: &Model,
-    tooth_class: &[usize],
-    own: &OwnStates,
-) -> (Vec<StiffnessFix>, Vec<FixRun>) {
-    let (mut fixes, mut runs) = (Vec::new(), Vec::<FixRun>::new());
-    for (gi, g) in model.gears.iter().enumerate() {
-        let first = super::first_tooth(model, gi);
-        let pairs = g.tooth_stiffness_n_m.iter().zip(g.unscattered_stiffness_n_m());
-        for (t, (&k, &k_class)) in pairs.enumerate().filter(|(_, (k, c))| k != c) {
-            let (tooth, class) = (first + t, tooth_class[first + t]);
-            let i = fixes.len();
-            fixes.push(StiffnessFix { dk: k - k_class, force_own_n: 0.0, force_class_n: 0.0 });
-            match runs.last_mut() {
-                Some(r)
-                    if r.class == class && r.teeth.end == tooth && own.props_follow(tooth - 1) =>
-                {
-                    r.teeth.end = tooth + 1;
-                }
-                _ => runs.push(FixRun { class, first_fix: i, teeth: tooth..tooth + 1 }),
-            }
-        }
-    }
-    (fixes, runs)
-}
-
 impl<'m> ExactSplit<'m> {
     /// Builds the propagators (one matrix exponential per chain and level) and the initial
     /// state.
@@ -408,7 +339,7 @@ impl<'m> ExactSplit<'m> {
         let (mut classes, tooth_class, own) = tooth_classes(model);
         let (chains, minvs): (Vec<ChainSys>, Vec<DMatrix<f64>>) =
             (0..model.chains.len()).map(|ci| chain_system(model, ci, &mut classes)).unzip();
-        let (fixes, fix_runs) = stiffness_fixes(model, &tooth_class, &own);
+        let fixes = Fixes::new(model, &tooth_class, &own);
         let gears: Vec<GearIx> = model
             .gears
             .iter()
@@ -442,7 +373,6 @@ impl<'m> ExactSplit<'m> {
             omega_prev_valid: false,
             probes: Vec::new(),
             fixes,
-            fix_runs,
             probe_of: vec![None; teeth],
             ledger: None,
             class_scratch: (Vec::new(), Vec::new()),
@@ -484,12 +414,7 @@ impl<'m> ExactSplit<'m> {
                 }
             }
         }
-        // A stiffness fix reads and kicks its tooth at every evaluation.
-        for run in &s.fix_runs {
-            for t in run.teeth.clone() {
-                s.train.own.hold(t);
-            }
-        }
+        s.fixes.hold(&mut s.train.own);
         // Validation rejects negative gaps, so nothing overlaps at t = 0 unless the caller
         // sets teeth; a deeper overlap then surfaces at the first step.
         let _ = s.evaluate();
@@ -523,7 +448,7 @@ impl<'m> ExactSplit<'m> {
             self.hub_torque[mesh.driven] += tb;
             self.stats.contact_evaluations += ms.contacts().len() as u64;
         }
-        self.evaluate_fixes();
+        self.fixes.evaluate(&self.train, &mut self.hub_torque);
         let mo = &self.model.motor;
         let operating = &self.model.operating;
         let t = self.time_s();
@@ -541,26 +466,6 @@ impl<'m> ExactSplit<'m> {
         Ok(())
     }
 
-    /// The scatter's stiffness corrections at the current deflections, and their hub
-    /// reactions into the hub torques.
-    fn evaluate_fixes(&mut self) {
-        for run in &self.fix_runs {
-            let c = &self.train.classes[run.class];
-            // The teeth are held: their own states are current.
-            let y = self.train.chains[c.chain].x[c.base];
-            let r = self.train.gears[c.gear].r;
-            let mut torque = self.hub_torque[c.gear];
-            let own_w = self.train.own.held_w_run(run.teeth.clone());
-            for (f, &w) in self.fixes[run.fixes()].iter_mut().zip(own_w) {
-                let u = y + w;
-                f.force_own_n = -f.dk * y;
-                f.force_class_n = -f.dk * u;
-                torque += r * f.dk * u;
-            }
-            self.hub_torque[c.gear] = torque;
-        }
-    }
-
     /// Applies half a step of the impulses found by the latest evaluation: tooth impulses,
     /// hub torques, the Kloss motor rate; and books their dissipative work.
     fn half_kick(&mut self) {
@@ -568,20 +473,7 @@ impl<'m> ExactSplit<'m> {
         for (ms, mesh) in self.meshes.iter().zip(&self.model.meshes) {
             ms.half_kick(mesh, &mut self.train, h, self.clock.level);
         }
-        for run in &self.fix_runs {
-            // `h / m` once per run, not per tooth (the same value).
-            let c = &self.train.classes[run.class];
-            let inv_m = h / self.train.gears[c.gear].m;
-            let class_rate = &mut self.train.chains[c.chain].x[c.base + 3];
-            let mut sum = *class_rate;
-            // One pass: the sum's chain of additions runs beside the teeth's kicks.
-            let kicks = self.fixes[run.fixes()].iter().map(|f| {
-                sum += f.force_class_n * inv_m;
-                f.force_own_n * inv_m
-            });
-            self.train.own.kick_run(run.teeth.clone(), kicks, self.clock.level);
-            *class_rate = sum;
-        }
+        self.fixes.half_kick(&mut self.train, h, self.clock.level);
         for g in 0..self.train.gears.len() {
             let torque = self.hub_torque[g];
             if torque != 0.0 {
@@ -828,9 +720,9 @@ mod tests {
         cfg.defects[0].size = Some(0.5);
         let model = Model::new(&cfg).expect("valid").0;
         let s = ExactSplit::new(&model);
-        assert_eq!(s.fixes.len(), 100, "the preset's scatter gives every tooth its own k");
+        assert_eq!(s.fixes.count(), 100, "the preset's scatter gives every tooth its own k");
         let mut next = 0;
-        for run in &s.fix_runs {
+        for run in s.fixes.runs() {
             assert_eq!(run.fixes().start, next);
             assert!(!run.fixes().is_empty());
             assert_eq!(run.teeth.len(), run.fixes().len());
@@ -842,9 +734,9 @@ mod tests {
                 assert!(s.train.own.props_follow(t), "tooth {t}");
             }
         }
-        assert_eq!(next, s.fixes.len());
+        assert_eq!(next, s.fixes.count());
         let runs_of =
-            |g: usize| s.fix_runs.iter().filter(|r| s.train.classes[r.class].gear == g).count();
+            |g: usize| s.fixes.runs().iter().filter(|r| s.train.classes[r.class].gear == g).count();
         assert_eq!([runs_of(0), runs_of(1), runs_of(2), runs_of(3)], [3, 1, 1, 1]);
     }
 

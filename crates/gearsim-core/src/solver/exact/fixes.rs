@@ -1,0 +1,147 @@
+//! The manufacturing scatter's stiffness fixes: a tooth whose scattered bending stiffness
+//! differs from its class's is advanced with its own (its own propagator, `teeth`), and what
+//! the class's exact system then gets wrong is applied as impulses at each kick. The fixes are
+//! cut into runs of consecutive teeth of one gear and class, whose sums are taken in registers.
+
+use std::ops::Range;
+
+use super::teeth::OwnStates;
+use super::train::Train;
+use crate::model::Model;
+
+/// A tooth whose bending stiffness `k_i` the manufacturing scatter moved off its class's
+/// `k_c` by `dk`. Its own state `w_i` is advanced exactly with `k_i` (its own
+/// `ToothProp`, `teeth`), so it rings at its own frequency and a load deflects it by exactly
+/// `F / k_i`; the class's exact system carries `y` and `W` with `k_c`. What that leaves out is
+/// applied as impulses at each kick, like a contact: `-dk y` on `w_i` (`y`, the class's
+/// answer to the rim's acceleration, is a fraction of a micrometre), `-dk u_i` on the class's
+/// `W'`, and its reaction `R dk u_i` on the hub. The scatter is a few percent of k, so these
+/// explicit parts are second order in the step and small. Its gear and class are its
+/// [`FixRun`]'s, and so is its tooth: 24 bytes a fix.
+#[derive(Clone, Copy)]
+struct StiffnessFix {
+    /// Scattered minus class stiffness \[N/m\].
+    dk: f64,
+    /// `-dk y` and `-dk u_i` at the latest evaluation \[N\].
+    force_own_n: f64,
+    force_class_n: f64,
+}
+
+/// Consecutive fixes of one gear and tooth class on consecutive teeth: they read one `y`,
+/// kick one `W'` and load one hub. A run's sums (its class's `W'` kick, its hub's reaction)
+/// are taken in a register, term by term in the fixes' order: the same additions in the same
+/// order as adding each fix into memory, so the same bits; but a sum through memory waits at
+/// every term for its own store to be forwarded, and the scatter's hundred teeth summed that
+/// way were a fifth of a `rig` step. Its teeth (and their propagators, see
+/// [`OwnStates::props_follow`]) being consecutive, a run reads and kicks their own states as
+/// slices, with no index to look up or bounds check per fix.
+pub(super) struct FixRun {
+    /// Index into the tooth classes (its gear, its chain and `y`'s place in it).
+    pub class: usize,
+    /// Index of its first fix; its fixes follow, one a tooth.
+    first_fix: usize,
+    /// The global teeth of its fixes, in the same order.
+    pub teeth: Range<usize>,
+}
+
+impl FixRun {
+    /// Its fixes' indices (as many as its teeth).
+    pub fn fixes(&self) -> Range<usize> {
+        self.first_fix..self.first_fix + self.teeth.len()
+    }
+}
+
+/// Every stiffness fix of the model, in gear and tooth order, and their runs.
+pub(super) struct Fixes {
+    fixes: Vec<StiffnessFix>,
+    runs: Vec<FixRun>,
+}
+
+impl Fixes {
+    /// Every tooth of `model` whose scattered stiffness differs from its class's (each global
+    /// tooth's class in `tooth_class`), cut into runs where `own` lays consecutive teeth's
+    /// propagators out consecutively.
+    pub fn new(model: &Model, tooth_class: &[usize], own: &OwnStates) -> Self {
+        let (mut fixes, mut runs) = (Vec::new(), Vec::<FixRun>::new());
+        for (gi, g) in model.gears.iter().enumerate() {
+            let first = crate::solver::first_tooth(model, gi);
+            let pairs = g.tooth_stiffness_n_m.iter().zip(g.unscattered_stiffness_n_m());
+            for (t, (&k, &k_class)) in pairs.enumerate().filter(|(_, (k, c))| k != c) {
+                let (tooth, class) = (first + t, tooth_class[first + t]);
+                let i = fixes.len();
+                fixes.push(StiffnessFix { dk: k - k_class, force_own_n: 0.0, force_class_n: 0.0 });
+                match runs.last_mut() {
+                    Some(r)
+                        if r.class == class
+                            && r.teeth.end == tooth
+                            && own.props_follow(tooth - 1) =>
+                    {
+                        r.teeth.end = tooth + 1;
+                    }
+                    _ => runs.push(FixRun { class, first_fix: i, teeth: tooth..tooth + 1 }),
+                }
+            }
+        }
+        Self { fixes, runs }
+    }
+
+    /// A stiffness fix reads and kicks its tooth at every evaluation: holds them all.
+    pub fn hold(&self, own: &mut OwnStates) {
+        for run in &self.runs {
+            for t in run.teeth.clone() {
+                own.hold(t);
+            }
+        }
+    }
+
+    /// Number of fixes.
+    #[cfg(test)]
+    pub fn count(&self) -> usize {
+        self.fixes.len()
+    }
+
+    /// The runs, in order.
+    #[cfg(test)]
+    pub fn runs(&self) -> &[FixRun] {
+        &self.runs
+    }
+
+    /// The scatter's stiffness corrections at the current deflections, and their hub
+    /// reactions added to `hub_torque` \[N m\], per gear.
+    pub fn evaluate(&mut self, train: &Train, hub_torque: &mut [f64]) {
+        for run in &self.runs {
+            let c = &train.classes[run.class];
+            // The teeth are held: their own states are current.
+            let y = train.chains[c.chain].x[c.base];
+            let r = train.gears[c.gear].r;
+            let mut torque = hub_torque[c.gear];
+            let own_w = train.own.held_w_run(run.teeth.clone());
+            for (f, &w) in self.fixes[run.fixes()].iter_mut().zip(own_w) {
+                let u = y + w;
+                f.force_own_n = -f.dk * y;
+                f.force_class_n = -f.dk * u;
+                torque += r * f.dk * u;
+            }
+            hub_torque[c.gear] = torque;
+        }
+    }
+
+    /// Half a step `h` \[s\] of the latest evaluation's corrections, at sub-cycling `level`:
+    /// on each tooth's own state and, summed over the run, on its class's `W'`.
+    pub fn half_kick(&self, train: &mut Train, h: f64, level: usize) {
+        for run in &self.runs {
+            // `h / m` once per run, not per tooth (the same value).
+            let c = &train.classes[run.class];
+            let inv_m = h / train.gears[c.gear].m;
+            let class_rate = &mut train.chains[c.chain].x[c.base + 3];
+            let mut sum = *class_rate;
+            // One pass: the sum's chain of additions runs beside the teeth's kicks.
+            let kicks = self.fixes[run.fixes()].iter().map(|f| {
+                sum += f.force_class_n * inv_m;
+                f.force_own_n * inv_m
+            });
+            train.own.kick_run(run.teeth.clone(), kicks, level);
+            *class_rate = sum;
+        }
+    }
+}
