@@ -43,6 +43,7 @@
 //!   20 kHz at 10 us, and a half-step delay).
 
 mod chain;
+mod drive;
 mod fixes;
 mod mesh;
 mod subcycling;
@@ -57,6 +58,7 @@ use crate::config::MotorLaw;
 use crate::error::SimError;
 use crate::model::{Model, Source, Warning};
 use chain::ChainSys;
+use drive::Drive;
 use fixes::Fixes;
 use mesh::MeshSys;
 use subcycling::Clock;
@@ -94,13 +96,8 @@ pub struct ExactSplit<'m> {
     clock: Clock,
     /// Largest `k_c / mu` of the contacts found by the latest evaluation \[1/s^2\].
     stiffest: f64,
-    /// `dM/dt` of the Kloss law's steady torque over the lag, `M_s(omega) / d_v` \[N m/s\], at
-    /// the latest evaluation; for the linear law (inside the exact system) only what a supply
-    /// ramp adds to it, `c_v w0 (scale - 1) / d_v`, else 0.
-    motor_rate: f64,
-    /// The load DOF's kick column and the random load torque at the latest evaluation
-    /// \[N m\] (`model::operating`; `None` without a random load).
-    random_load: Option<(usize, Vec<f64>, f64)>,
+    /// The motor's and the random load's kicks.
+    drive: Drive,
     /// Hub torque per gear, summed over meshes, at the latest evaluation \[N m\].
     hub_torque: Vec<f64>,
     /// Each gear's hub speed at the previous step boundary \[rad/s\], valid once a step has
@@ -366,8 +363,7 @@ impl<'m> ExactSplit<'m> {
             meshes: Vec::new(),
             clock: Clock::new(dt),
             stiffest: 0.0,
-            motor_rate: 0.0,
-            random_load: None,
+            drive: Drive::new(None),
             hub_torque: vec![0.0; model.gears.len()],
             omega_prev: vec![0.0; model.gears.len()],
             omega_prev_valid: false,
@@ -383,7 +379,7 @@ impl<'m> ExactSplit<'m> {
             let dof = model.chains[ci].load_dof.expect("load DOF");
             let column =
                 dof_kick(model, ci, dof, &s.train.classes, s.train.chains[ci].dim, &minvs[ci]);
-            s.random_load = Some((ci, column, 0.0));
+            s.drive = Drive::new(Some((ci, column)));
         }
         for mesh in &model.meshes {
             let (ga, gb) = (&model.gears[mesh.driving], &model.gears[mesh.driven]);
@@ -449,20 +445,7 @@ impl<'m> ExactSplit<'m> {
             self.stats.contact_evaluations += ms.contacts().len() as u64;
         }
         self.fixes.evaluate(&self.train, &mut self.hub_torque);
-        let mo = &self.model.motor;
-        let operating = &self.model.operating;
-        let t = self.time_s();
-        if mo.enabled && mo.law == MotorLaw::Kloss {
-            let c = mo.chain;
-            let d = self.model.chains[c].motor_dof.expect("motor chain has the motor DOF");
-            let scale = operating.supply_scale(t);
-            self.motor_rate = mo.steady_torque_at(self.dof(c, d).1, scale) / mo.d_v;
-        } else if mo.enabled && operating.ramp.is_some() {
-            self.motor_rate = mo.c_v * mo.w0_rad_s * (operating.supply_scale(t) - 1.0) / mo.d_v;
-        }
-        if let Some((_, _, torque)) = &mut self.random_load {
-            *torque = operating.random_load_n_m(t);
-        }
+        self.drive.evaluate(self.model, &self.train, self.clock.time_s());
         Ok(())
     }
 
@@ -480,19 +463,7 @@ impl<'m> ExactSplit<'m> {
                 self.train.kick_hub(g, torque, h);
             }
         }
-        if self.motor_rate != 0.0 {
-            let ch = &mut self.train.chains[self.model.motor.chain];
-            if let Some(mi) = ch.motor {
-                ch.x[mi] += h * self.motor_rate;
-            }
-        }
-        if let Some((ci, column, torque)) = &self.random_load {
-            // The load resists: its torque enters the load DOF's equation with a minus sign.
-            let x = &mut self.train.chains[*ci].x;
-            for (xi, ki) in x.iter_mut().zip(column) {
-                *xi -= torque * h * ki;
-            }
-        }
+        self.drive.half_kick(self.model, &mut self.train, h);
         if let Some(ledger) = &mut self.ledger {
             for ms in &self.meshes {
                 ms.book_work(h, &mut ledger.totals);
