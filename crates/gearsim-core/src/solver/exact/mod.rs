@@ -46,6 +46,7 @@ mod chain;
 mod drive;
 mod fixes;
 mod mesh;
+mod sampling;
 mod subcycling;
 mod teeth;
 mod train;
@@ -56,27 +57,16 @@ use super::contact::ContactState;
 use super::{EnergyLedger, Integrator, SolverStats, StateView};
 use crate::config::MotorLaw;
 use crate::error::SimError;
-use crate::model::{Model, Source, Warning};
+use crate::model::{Model, Warning};
 use chain::ChainSys;
 use drive::Drive;
 use fixes::Fixes;
 use mesh::MeshSys;
+use sampling::StepMeans;
 use subcycling::Clock;
 pub use subcycling::{LEVELS, THETA_MAX, dt_warnings};
 use teeth::{OwnStates, ToothProp};
 use train::{Class, GearIx, Train};
-
-/// A sampled tooth: its absolute velocity at the previous step boundary, for the step mean of
-/// its acceleration.
-#[derive(Clone, Copy, Default)]
-struct Probe {
-    tooth: usize,
-    gear: usize,
-    /// Absolute velocity \[m/s\] at the previous boundary.
-    v_prev: f64,
-    /// Whether a step has been taken since the probe was set.
-    valid: bool,
-}
 
 /// The ledger: energy flows since it started, with the step-boundary rates of the trapezoid.
 #[derive(Clone, Copy, Default)]
@@ -100,16 +90,10 @@ pub struct ExactSplit<'m> {
     drive: Drive,
     /// Hub torque per gear, summed over meshes, at the latest evaluation \[N m\].
     hub_torque: Vec<f64>,
-    /// Each gear's hub speed at the previous step boundary \[rad/s\], valid once a step has
-    /// been taken: the step-mean accelerations of the samples.
-    omega_prev: Vec<f64>,
-    omega_prev_valid: bool,
-    /// The teeth sampled by the model's signals, with their step-mean bookkeeping.
-    probes: Vec<Probe>,
+    /// The boundary state of the samples' step means.
+    means: StepMeans,
     /// Teeth whose stiffness the scatter moved off their class's.
     fixes: Fixes,
-    /// Probe index of each global tooth.
-    probe_of: Vec<Option<usize>>,
     ledger: Option<Ledger>,
     /// Each class's rim-following rate and its teeth's rate square sum, for the ledger.
     class_scratch: (Vec<f64>, Vec<f64>),
@@ -350,13 +334,13 @@ impl<'m> ExactSplit<'m> {
                 kick: hub_kick(model, gi, &classes, chains[g.chain].dim, &minvs[g.chain]),
             })
             .collect();
-        let teeth = tooth_class.len();
         let compliance = model
             .gears
             .iter()
             .flat_map(|g| g.tooth_stiffness_n_m.iter().map(|k| 1.0 / k))
             .collect();
-        let train = Train { chains, classes, gears, tooth_class, own, compliance };
+        let mut train = Train { chains, classes, gears, tooth_class, own, compliance };
+        let means = StepMeans::new(model, &mut train);
         let mut s = Self {
             model,
             train,
@@ -365,11 +349,8 @@ impl<'m> ExactSplit<'m> {
             stiffest: 0.0,
             drive: Drive::new(None),
             hub_torque: vec![0.0; model.gears.len()],
-            omega_prev: vec![0.0; model.gears.len()],
-            omega_prev_valid: false,
-            probes: Vec::new(),
+            means,
             fixes,
-            probe_of: vec![None; teeth],
             ledger: None,
             class_scratch: (Vec::new(), Vec::new()),
             stats: SolverStats::default(),
@@ -397,38 +378,11 @@ impl<'m> ExactSplit<'m> {
             let inv_mu = 1.0 / ga.tooth_mass_kg + 1.0 / gb.tooth_mass_kg;
             s.meshes.push(MeshSys::new(mobility, inv_mu, frozen));
         }
-        for src in model.signals.iter().map(|sig| sig.source) {
-            if let Source::ToothDeflection { gear, tooth } | Source::ToothAccel { gear, tooth } =
-                src
-            {
-                let t = s.train.gears[gear].first_tooth + tooth;
-                if s.probe_of[t].is_none() {
-                    s.probe_of[t] = Some(s.probes.len());
-                    s.probes.push(Probe { tooth: t, gear, ..Probe::default() });
-                    // Sampled every step, and for the step-mean acceleration.
-                    s.train.own.hold(t);
-                }
-            }
-        }
         s.fixes.hold(&mut s.train.own);
         // Validation rejects negative gaps, so nothing overlaps at t = 0 unless the caller
         // sets teeth; a deeper overlap then surfaces at the first step.
         let _ = s.evaluate();
         s
-    }
-
-    /// Before a step: the boundary state the step means are taken from.
-    fn remember_boundary(&mut self) {
-        for (omega, g) in self.omega_prev.iter_mut().zip(&self.train.gears) {
-            let ch = &self.train.chains[g.chain];
-            *omega = ch.x[ch.dofs + g.dof];
-        }
-        self.omega_prev_valid = true;
-        for i in 0..self.probes.len() {
-            let p = self.probes[i];
-            let (_, v) = self.train.tooth_abs(p.gear, p.tooth);
-            self.probes[i] = Probe { v_prev: v, valid: true, ..p };
-        }
     }
 
     /// Positions changed: find the pairs in contact, the force each carries over the step and
@@ -523,32 +477,11 @@ impl StateView for ExactSplit<'_> {
     /// The mean over the step that ended at the current state (see the module doc); at
     /// t = 0 the instantaneous value.
     fn gear_alpha(&self, gear: usize) -> f64 {
-        let g = &self.train.gears[gear];
-        if self.omega_prev_valid {
-            (self.dof(g.chain, g.dof).1 - self.omega_prev[gear]) / self.clock.dt
-        } else {
-            let ch = &self.train.chains[g.chain];
-            let linear: f64 =
-                ch.acceleration_row(g.dof).iter().zip(&ch.x).map(|(a, b)| a * b).sum();
-            // The hub torques of the contacts (relief, friction, damper) act here too.
-            let kicks: f64 = self
-                .hub_torque
-                .iter()
-                .zip(&self.train.gears)
-                .filter(|(t, other)| **t != 0.0 && other.chain == g.chain)
-                .map(|(t, other)| t * other.kick[ch.dofs + g.dof])
-                .sum();
-            linear + kicks
-        }
+        self.means.gear_alpha(gear, &self.train, &self.hub_torque, self.clock.dt)
     }
 
     fn sampled_tooth(&self, tooth: usize) -> Option<(f64, f64)> {
-        let p = self.probes[self.probe_of[tooth]?];
-        if !p.valid {
-            return None;
-        }
-        let (_, v) = self.train.tooth_abs(p.gear, tooth);
-        Some((self.tooth_deflection(tooth).0, (v - p.v_prev) / self.clock.dt))
+        self.means.sampled_tooth(tooth, &self.train, self.clock.dt)
     }
 
     #[inline]
@@ -571,7 +504,7 @@ impl Integrator for ExactSplit<'_> {
     /// would make `w_c dt` exceed [`THETA_MAX`], the step is cut into 2^level equal sub-steps
     /// (decided from the state at t_n, so runs stay deterministic).
     fn step(&mut self) -> Result<(), SimError> {
-        self.remember_boundary();
+        self.means.remember(&self.train);
         let level = subcycling::level_for(self.stiffest.sqrt() * self.clock.dt);
         if self.clock.set_level(level) {
             // The dampers' share of the impulses depends on the sub-step.
@@ -638,8 +571,7 @@ impl Integrator for ExactSplit<'_> {
         let (u, ud) = self.tooth_deflection(t);
         let (du, dv) = (deflection_m - u, rate_m_s - ud);
         self.train.shift_tooth(t, du, dv);
-        self.omega_prev_valid = false;
-        self.probes.iter_mut().for_each(|p| p.valid = false);
+        self.means.invalidate();
         let _ = self.evaluate();
     }
 
