@@ -45,6 +45,7 @@
 mod chain;
 mod drive;
 mod fixes;
+mod ledger;
 mod mesh;
 mod sampling;
 mod subcycling;
@@ -61,20 +62,13 @@ use crate::model::{Model, Warning};
 use chain::ChainSys;
 use drive::Drive;
 use fixes::Fixes;
+use ledger::Ledger;
 use mesh::MeshSys;
 use sampling::StepMeans;
 use subcycling::Clock;
 pub use subcycling::{LEVELS, THETA_MAX, dt_warnings};
 use teeth::{OwnStates, ToothProp};
 use train::{Class, GearIx, Train};
-
-/// The ledger: energy flows since it started, with the step-boundary rates of the trapezoid.
-#[derive(Clone, Copy, Default)]
-struct Ledger {
-    totals: EnergyLedger,
-    /// Input, motor loss, output, shaft, tooth \[W\] at the last step boundary.
-    rates: [f64; 5],
-}
 
 /// The exact-split integrator.
 pub struct ExactSplit<'m> {
@@ -94,9 +88,8 @@ pub struct ExactSplit<'m> {
     means: StepMeans,
     /// Teeth whose stiffness the scatter moved off their class's.
     fixes: Fixes,
+    /// The power ledger, once started.
     ledger: Option<Ledger>,
-    /// Each class's rim-following rate and its teeth's rate square sum, for the ledger.
-    class_scratch: (Vec<f64>, Vec<f64>),
     stats: SolverStats,
 }
 
@@ -352,7 +345,6 @@ impl<'m> ExactSplit<'m> {
             means,
             fixes,
             ledger: None,
-            class_scratch: (Vec::new(), Vec::new()),
             stats: SolverStats::default(),
         };
         if model.operating.random_load.is_some() {
@@ -425,37 +417,6 @@ impl<'m> ExactSplit<'m> {
         }
     }
 
-    /// The ledger's step-boundary rates: air-gap power, slip loss, load power, shaft and
-    /// tooth dissipation \[W\].
-    fn ledger_rates(&mut self) -> [f64; 5] {
-        let model = self.model;
-        let mo = &model.motor;
-        let mc = mo.chain;
-        let motor_omega = self.dof(mc, model.chains[mc].motor_dof.expect("motor DOF")).1;
-        let m = self.motor_torque_n_m();
-        let t = self.time_s();
-        let tl = model.load_torque_n_m(t);
-        let w0 = mo.w0_rad_s * model.operating.supply_scale(t);
-        let mut output = 0.0;
-        let mut shaft = 0.0;
-        for (ch, sys) in model.chains.iter().zip(&self.train.chains) {
-            if let Some(d) = ch.load_dof {
-                output = tl * sys.x[sys.dofs + d];
-            }
-            sys.add_shaft_dissipation(&mut shaft);
-        }
-        let (mut rates, mut sums) = std::mem::take(&mut self.class_scratch);
-        rates.clear();
-        rates.extend(self.train.classes.iter().map(|c| self.train.chains[c.chain].x[c.base + 1]));
-        sums.resize(rates.len(), 0.0);
-        self.train.own.rate_square_sums(&rates, &mut sums);
-        let tooth: f64 = (self.train.classes.iter().zip(&sums))
-            .map(|(c, sum)| model.gears[c.gear].tooth_damping_n_s_m * sum)
-            .sum();
-        self.class_scratch = (rates, sums);
-        [m * w0, m * (w0 - motor_omega), output, shaft, tooth]
-    }
-
     fn diverged(&self, location: String, detail: String) -> SimError {
         self.clock.diverged(location, detail)
     }
@@ -520,18 +481,8 @@ impl Integrator for ExactSplit<'_> {
         self.stats.steps += 1;
         self.stats.substeps += 1 << level;
         self.stats.max_level = self.stats.max_level.max(level as u32);
-        let now = self.ledger.is_some().then(|| self.ledger_rates());
-        if let (Some(now), Some(ledger)) = (now, &mut self.ledger) {
-            let dt = self.clock.dt;
-            let t = &mut ledger.totals;
-            let trap = |prev: f64, now: f64| 0.5 * dt * (prev + now);
-            t.input_j += trap(ledger.rates[0], now[0]);
-            t.motor_j += trap(ledger.rates[1], now[1]);
-            t.output_j += trap(ledger.rates[2], now[2]);
-            t.shaft_j += trap(ledger.rates[3], now[3]);
-            t.tooth_j += trap(ledger.rates[4], now[4]);
-            t.duration_s += dt;
-            ledger.rates = now;
+        if let Some(ledger) = &mut self.ledger {
+            ledger.close_step(self.model, &self.train, self.clock.time_s(), self.clock.dt);
         }
         Ok(())
     }
@@ -583,7 +534,11 @@ impl Integrator for ExactSplit<'_> {
         if !self.train.own.keeps_moments() {
             return false;
         }
-        self.ledger = Some(Ledger { totals: EnergyLedger::default(), rates: self.ledger_rates() });
+        let t = self.clock.time_s();
+        match &mut self.ledger {
+            Some(ledger) => ledger.restart(self.model, &self.train, t),
+            None => self.ledger = Some(Ledger::new(self.model, &self.train, t)),
+        }
         true
     }
 
@@ -594,7 +549,7 @@ impl Integrator for ExactSplit<'_> {
     }
 
     fn ledger(&self) -> Option<EnergyLedger> {
-        self.ledger.map(|l| l.totals)
+        self.ledger.as_ref().map(|l| l.totals)
     }
 
     fn run_warnings(&self) -> Vec<Warning> {
