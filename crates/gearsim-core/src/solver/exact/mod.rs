@@ -21,7 +21,7 @@
 //! hubs (the tip relief's reaction, flank friction, the mesh damper) and the Kloss motor law
 //! are kicks on the chain state through precomputed columns of `M^-1`. The Lankarani-Nikravesh
 //! and mesh dampers are taken at the mean of the rates before and after the step's impulse
-//! (Crank-Nicolson, `impulse_force`, `damper_force`). A tooth ringing freely is reproduced to
+//! (Crank-Nicolson, in `mesh`). A tooth ringing freely is reproduced to
 //! rounding: no numerical damping, no period error. The splitting is second order where
 //! contacts are smooth.
 //!
@@ -41,6 +41,20 @@
 //!   sample, `(v(t_n) - v(t_n - h)) / h`, which telescopes to the exact mean whatever the load
 //!   (at the price of the step's boxcar, `sinc(pi f h)`: -0.1 dB at 8.7 kHz, -0.6 dB at
 //!   20 kHz at 10 us, and a half-step delay).
+//!
+//! **Parts.** Each file owns one part of the state and its operations; [`ExactSplit`] holds
+//! them and orchestrates a step (kick, drift, evaluate, kick):
+//!
+//! * `train`: the linear train: the chains' exact systems (`chain`: propagators in register
+//!   blocks, with an AVX copy), the hubs' and tooth classes' places in them and the teeth's
+//!   own states (`teeth`: held or lazy); where a hub or a tooth is, the kicks on them, the
+//!   drift;
+//! * `mesh`: each mesh's contacts, their forces, hub torques and impulses;
+//! * `fixes`: the manufacturing scatter's stiffness corrections;
+//! * `drive`: the Kloss motor's rate and the random load;
+//! * `sampling`: the step means the samples read; `ledger`: the power ledger;
+//! * `subcycling`: the levels, the step's choice of level and the clock;
+//! * `build`: the assembly of all of them from the model, once.
 
 mod build;
 mod chain;
@@ -152,10 +166,6 @@ impl<'m> ExactSplit<'m> {
             }
         }
     }
-
-    fn diverged(&self, location: String, detail: String) -> SimError {
-        self.clock.diverged(location, detail)
-    }
 }
 
 impl StateView for ExactSplit<'_> {
@@ -224,32 +234,7 @@ impl Integrator for ExactSplit<'_> {
     }
 
     fn check_state(&self) -> Result<(), SimError> {
-        for (gi, g) in self.model.gears.iter().enumerate() {
-            let first = self.train.gears[gi].first_tooth;
-            for t in 0..g.teeth() {
-                let c = &self.train.classes[self.train.tooth_class[first + t]];
-                let y = self.train.chains[c.chain].x[c.base];
-                // The free ringing's bound spares most lazy teeth their closed form; a tooth
-                // it cannot clear is checked at its present deflection, as before.
-                if y.abs() < 0.5e-2 && self.train.own.surely_below(first + t, 0.5e-2) {
-                    continue;
-                }
-                let (u, _) = self.tooth_deflection(first + t);
-                if !(u.abs() < 1e-2) {
-                    return Err(self.diverged(
-                        format!("{} tooth {}", g.name, t + 1),
-                        format!("deflection {u:e} m is beyond any physical size (1 cm)"),
-                    ));
-                }
-            }
-        }
-        for (ci, ch) in self.train.chains.iter().enumerate() {
-            if let Some(i) = ch.x.iter().position(|v| !v.is_finite()) {
-                return Err(
-                    self.diverged(format!("chain {ci} state {i}"), format!("value {}", ch.x[i]))
-                );
-            }
-        }
+        self.train.check(self.model, &self.clock)?;
         super::check_stall(self.model, self)
     }
 

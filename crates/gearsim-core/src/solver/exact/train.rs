@@ -2,11 +2,14 @@
 //! ([`ChainSys`]), the hubs' and the tooth classes' places in it, and the teeth's own states
 //! ([`OwnStates`]). It answers where a hub or a tooth is (a tooth's `u_i = y + w_i` from its
 //! class's `y` in the chain state and its own `w_i`), takes the kicks on a tooth or a hub, and
-//! drifts everything over a sub-step. The other parts read and kick it; none holds a piece of
-//! it.
+//! drifts everything over a sub-step, and checks its state for divergence. The other parts
+//! read and kick it; none holds a piece of it.
 
 use super::chain::ChainSys;
+use super::subcycling::Clock;
 use super::teeth::OwnStates;
+use crate::error::SimError;
+use crate::model::Model;
 
 /// Teeth of one gear sharing (m, k, c).
 pub(super) struct Class {
@@ -135,5 +138,37 @@ impl Train {
             ch.drift(level);
         }
         self.own.drift(level);
+    }
+
+    /// The divergence check of the whole state at the present step of `clock`: every tooth's
+    /// deflection below 1 cm, every chain state finite.
+    pub fn check(&self, model: &Model, clock: &Clock) -> Result<(), SimError> {
+        for (gi, g) in model.gears.iter().enumerate() {
+            let first = self.gears[gi].first_tooth;
+            for t in 0..g.teeth() {
+                let c = &self.classes[self.tooth_class[first + t]];
+                let y = self.chains[c.chain].x[c.base];
+                // The free ringing's bound spares most lazy teeth their closed form; a tooth
+                // it cannot clear is checked at its present deflection, as before.
+                if y.abs() < 0.5e-2 && self.own.surely_below(first + t, 0.5e-2) {
+                    continue;
+                }
+                let (u, _) = self.tooth_deflection(first + t);
+                if !(u.abs() < 1e-2) {
+                    return Err(clock.diverged(
+                        format!("{} tooth {}", g.name, t + 1),
+                        format!("deflection {u:e} m is beyond any physical size (1 cm)"),
+                    ));
+                }
+            }
+        }
+        for (ci, ch) in self.chains.iter().enumerate() {
+            if let Some(i) = ch.x.iter().position(|v| !v.is_finite()) {
+                return Err(
+                    clock.diverged(format!("chain {ci} state {i}"), format!("value {}", ch.x[i]))
+                );
+            }
+        }
+        Ok(())
     }
 }
