@@ -108,6 +108,7 @@ impl Fixes {
 
     /// The scatter's stiffness corrections at the current deflections, and their hub
     /// reactions added to `hub_torque` \[N m\], per gear.
+    #[inline]
     pub fn evaluate(&mut self, train: &Train, hub_torque: &mut [f64]) {
         for run in &self.runs {
             let c = &train.classes[run.class];
@@ -128,6 +129,7 @@ impl Fixes {
 
     /// Half a step `h` \[s\] of the latest evaluation's corrections, at sub-cycling `level`:
     /// on each tooth's own state and, summed over the run, on its class's `W'`.
+    #[inline]
     pub fn half_kick(&self, train: &mut Train, h: f64, level: usize) {
         for run in &self.runs {
             // `h / m` once per run, not per tooth (the same value).

@@ -192,6 +192,9 @@ impl MeshSys {
             mesh,
             pos,
             first,
+            // Inlined as the free function of the fields it replaced was (an outlined closure
+            // made each flank's two tooth reads a call).
+            #[inline(always)]
             |g, t| train.tooth_abs(g, t),
             |fl| {
                 let onset = memory.update(fl.m, fl.flank, fl.delta > 0.0, fl.rate);
