@@ -1,0 +1,322 @@
+"""A sweep dataset read back (docs/dataset.md): the cases with pyarrow or pandas, their labels
+and splits, the features as a matrix, the waveform windows as an ``(N, C, L)`` float32 array,
+a PyTorch ``Dataset`` over them and the Hugging Face view. Needs pyarrow (and pandas, torch,
+``datasets`` for the views that return theirs), no compiled code."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+    import pyarrow as pa
+
+#: The typed label columns of every case row.
+LABELS: Tuple[str, ...] = ("healthy", "fault_kind", "fault_gear", "fault_tooth", "fault_severity")
+#: The splits of the ``split`` column.
+SPLITS: Tuple[str, ...] = ("train", "val", "test")
+
+
+def _pq() -> Any:
+    try:
+        import pyarrow.parquet as pq
+    except ImportError as e:  # pragma: no cover - depends on the machine
+        raise ImportError("gearsim.open needs pyarrow: pip install pyarrow") from e
+    return pq
+
+
+def _check_split(split: Optional[str]) -> None:
+    if split is not None and split not in SPLITS:
+        from ._errors import ArgumentError
+
+        raise ArgumentError(
+            f"`split`: `{split}`: one of {', '.join(SPLITS)} (or None for all)", argument="split"
+        )
+
+
+class Windows:
+    """Waveform windows as arrays: ``x`` is ``(N, C, L)`` float32 (N windows, or cases when the
+    spec cuts no windows; C signals in ``signals`` order; L samples at ``rate_hz``), ``index``
+    a pandas DataFrame of the same N rows (``case_index``, ``window_index``, ``t_start_s``,
+    ``split``, the axes and the label columns)."""
+
+    def __init__(self, x: np.ndarray, index: "pd.DataFrame", signals: List[str], rate_hz: float):
+        self.x = x
+        self.index = index
+        self.signals = signals
+        self.rate_hz = rate_hz
+
+    def __len__(self) -> int:
+        return int(self.x.shape[0])
+
+    def labels(self, column: str, classes: Optional[Sequence[Any]] = None) -> Tuple[np.ndarray, List[Any]]:
+        """``column`` of every window as class codes (int64 indices into ``classes``,
+        default its sorted distinct values here) and the classes."""
+        values = [None if _missing(v) else v for v in self.index[column].tolist()]
+        cls = sorted(set(values), key=_sort_key) if classes is None else list(classes)
+        pos = {v: i for i, v in enumerate(cls)}
+        missing = [v for v in set(values) if v not in pos]
+        if missing:
+            from ._errors import ArgumentError
+
+            raise ArgumentError(f"`classes`: {missing} not among {cls}", argument="classes")
+        return np.array([pos[v] for v in values], dtype=np.int64), cls
+
+    def __repr__(self) -> str:
+        n, c, length = self.x.shape
+        return f"Windows({n} x {c} signals ({', '.join(self.signals)}) x {length} samples at {self.rate_hz:g} Hz)"
+
+
+def _missing(v: Any) -> bool:
+    """A null cell as pandas gives it: ``None``, NaN or ``pd.NA``."""
+    return v is None or (isinstance(v, float) and v != v) or type(v).__name__ == "NAType"
+
+
+def _sort_key(v: Any) -> Tuple[int, Any]:
+    """Orders class values with ``None`` (healthy cases' fault columns) first."""
+    return (0, "") if v is None else (1, v)
+
+
+class Dataset:
+    """A gearsim sweep dataset, ``gearsim.open(DIR)``: ``DIR`` holds the case rows (every
+    Parquet file in it), ``DIR.waveforms`` the waveforms of a spec with ``[waveforms]``.
+
+    Attributes:
+        path, waveforms_path: the two folders.
+        spec: the canonical spec (``_spec.json``); ``name``, ``spec_hash``, ``axes``.
+        feature_columns: the ``<signal>__<feature>`` columns (not the ``quality__`` ones).
+    """
+
+    def __init__(self, path: Union[str, "os.PathLike[str]"]) -> None:
+        self.path = Path(path)
+        spec_file = self.path / "_spec.json"
+        if not spec_file.is_file():
+            from ._errors import SweepError
+
+            raise SweepError(
+                f"{self.path} is not a gearsim dataset (no _spec.json)", kind="not_a_dataset"
+            )
+        stored = json.loads(spec_file.read_text())
+        self.spec: Dict[str, Any] = stored["spec"]
+        self.spec_hash: str = stored["spec_hash"]
+        self.name: str = self.spec["name"]
+        self.axes: List[str] = [a["name"] for a in self.spec["axes"]]
+        self.waveforms_path = Path(os.path.normpath(self.path) + ".waveforms")
+        self._cases: Optional["pa.Table"] = None
+
+    @property
+    def manifest(self) -> Optional[Dict[str, Any]]:
+        """``_manifest.json`` (shards, files, digests, timings), or ``None`` before any run
+        has finished."""
+        m = self.path / "_manifest.json"
+        return json.loads(m.read_text()) if m.is_file() else None
+
+    @property
+    def cases(self) -> "pa.Table":
+        """Every case row as a pyarrow Table, in ``case_index`` order (read once)."""
+        if self._cases is None:
+            self._cases = _pq().read_table(self.path).sort_by("case_index")
+        return self._cases
+
+    def __len__(self) -> int:
+        return int(self.cases.num_rows)
+
+    @property
+    def feature_columns(self) -> List[str]:
+        return [c for c in self.cases.schema.names if "__" in c and not c.startswith("quality__")]
+
+    def to_pandas(self, ok_only: bool = False) -> "pd.DataFrame":
+        """The cases as a pandas DataFrame (``ok_only``: the ``status == "ok"`` rows)."""
+        df = self.cases.to_pandas()
+        return df[df["status"] == "ok"].reset_index(drop=True) if ok_only else df
+
+    def labels(self) -> "pd.DataFrame":
+        """Per case: ``case_index``, ``split``, ``status``, the label columns (``healthy``,
+        ``fault_kind``, ``fault_gear``, ``fault_tooth``, ``fault_severity``) and the axes."""
+        cols = ["case_index", "split", "status", *LABELS, *self.axes]
+        return self.cases.select([c for c in dict.fromkeys(cols)]).to_pandas()
+
+    def split(self) -> np.ndarray:
+        """The ``split`` of every case (``train``, ``val``, ``test``), in case order."""
+        return np.asarray(self.cases.column("split").to_pylist(), dtype=object)
+
+    def features(self, split: Optional[str] = None, ok_only: bool = True) -> "pd.DataFrame":
+        """The feature table (``feature_columns``) indexed by ``case_index``: the ok cases
+        (``ok_only``) of ``split`` (default all)."""
+        _check_split(split)
+        t = self.cases
+        df = t.select(["case_index", "split", "status", *self.feature_columns]).to_pandas()
+        keep = np.ones(len(df), dtype=bool)
+        if ok_only:
+            keep &= (df["status"] == "ok").to_numpy()
+        if split is not None:
+            keep &= (df["split"] == split).to_numpy()
+        return df[keep].set_index("case_index").drop(columns=["split", "status"])
+
+    def xy(
+        self, label: str, split: Optional[str] = None, finite_only: bool = True
+    ) -> Tuple[np.ndarray, np.ndarray, List[str]]:
+        """A scikit-learn pair of the ok cases of ``split``: ``X`` (float64, one column per
+        feature), ``y`` (the ``label`` column) and the feature names. ``finite_only`` leaves
+        out the features that are NaN for some ok case of the whole dataset (undefined for
+        it), so every split has the same columns."""
+        _check_split(split)
+        if label not in self.cases.schema.names:
+            from ._errors import ArgumentError
+
+            raise ArgumentError(
+                f"`label`: no column `{label}` in {self.path}; labels are {', '.join(LABELS)} and the axes {', '.join(self.axes)}",
+                argument="label",
+            )
+        ok = self.features()
+        names = list(ok.columns)
+        x_all = ok.to_numpy(dtype=np.float64)
+        if finite_only:
+            keep = np.isfinite(x_all).all(axis=0)
+            names = [n for n, k in zip(names, keep) if k]
+        lab = self.cases.select(["case_index", "split", label]).to_pandas().set_index("case_index")
+        rows = ok.index if split is None else ok.index[lab.loc[ok.index, "split"].to_numpy() == split]
+        return ok.loc[rows, names].to_numpy(dtype=np.float64), lab.loc[rows, label].to_numpy(), names
+
+    def _waveform_table(self, signals: Optional[Sequence[str]], split: Optional[str]) -> Tuple["pa.Table", List[str]]:
+        if not self.waveforms_path.is_dir():
+            from ._errors import ArgumentError
+
+            raise ArgumentError(
+                f"`windows`: {self.path} has no waveforms (no [waveforms] in its spec)", argument="signals"
+            )
+        pq = _pq()
+        schema = pq.read_schema(next(iter(sorted(self.waveforms_path.glob("*.parquet")))))
+        stored = [f.name for f in schema if str(f.type).startswith("list")]
+        names = list(signals) if signals is not None else stored
+        unknown = [s for s in names if s not in stored]
+        if unknown:
+            from ._errors import ArgumentError
+
+            raise ArgumentError(
+                f"`signals`: {', '.join(unknown)} not among the stored waveforms {', '.join(stored)}",
+                argument="signals",
+            )
+        t = pq.read_table(self.waveforms_path, columns=[c for c in schema.names if c not in stored or c in names])
+        keys = ["case_index", "window_index"] if "window_index" in t.schema.names else ["case_index"]
+        t = t.sort_by([(k, "ascending") for k in keys])
+        return t, names
+
+    def windows(
+        self, signals: Optional[Sequence[str]] = None, split: Optional[str] = None
+    ) -> Windows:
+        """The waveforms as one ``(N, C, L)`` float32 array (:class:`Windows`): the windows of a
+        spec with ``[waveforms] window``, else one row per ok case; the ``signals`` given (default
+        all stored), of ``split`` (default all). Each signal's list column is flattened and
+        reshaped (one copy out of Arrow's buffer into the array; no Python lists)."""
+        _check_split(split)
+        import pyarrow.compute as pc
+
+        t, names = self._waveform_table(signals, split)
+        labels = self.labels()
+        if split is not None:
+            if "split" in t.schema.names:
+                t = t.filter(pc.equal(t.column("split"), split))
+            else:
+                ids = labels.loc[labels["split"] == split, "case_index"].to_numpy()
+                t = t.filter(pc.is_in(t.column("case_index"), value_set=_pa().array(ids, _pa().uint64())))
+        n = t.num_rows
+        length = int(t.schema.field(names[0]).metadata[b"samples"])
+        rate_hz = float(t.schema.field(names[0]).metadata[b"rate_hz"])
+        x = np.empty((n, len(names), length), dtype=np.float32)
+        for c, name in enumerate(names):
+            col = t.column(name).combine_chunks()
+            values = col.flatten().to_numpy(zero_copy_only=False)
+            if values.size != n * length:
+                raise ValueError(f"waveform `{name}`: rows of unequal length ({values.size} samples in {n} rows)")
+            x[:, c, :] = values.reshape(n, length)
+        index = t.drop_columns(names).to_pandas()
+        index = index.merge(
+            labels[["case_index", *[c for c in labels.columns if c not in index.columns]]],
+            on="case_index",
+            how="left",
+        )
+        return Windows(x, index, names, rate_hz)
+
+    def torch_dataset(
+        self,
+        signals: Optional[Sequence[str]] = None,
+        split: Optional[str] = None,
+        label: Optional[str] = None,
+        classes: Optional[Sequence[Any]] = None,
+    ) -> Any:
+        """A ``torch.utils.data.Dataset`` over :meth:`windows`: item ``i`` is the ``(C, L)``
+        float32 tensor of window ``i`` (a view of the array), with its class code (int64)
+        when ``label`` names a column (the codes index ``dataset.classes``, by default the
+        column's sorted values over the whole dataset, so every split shares them)."""
+        try:
+            import torch
+        except ImportError as e:
+            raise ImportError(
+                "Dataset.torch_dataset needs PyTorch: pip install torch (CPU wheels: "
+                "--index-url https://download.pytorch.org/whl/cpu)"
+            ) from e
+        w = self.windows(signals, split)
+        y = None
+        cls: List[Any] = []
+        if label is not None:
+            if classes is None:
+                values = [None if _missing(v) else v for v in self.labels()[label].tolist()]
+                classes = sorted(set(values), key=_sort_key)
+            codes, cls = w.labels(label, classes)
+            y = torch.from_numpy(codes)
+        x = torch.from_numpy(w.x)
+
+        class WindowDataset(torch.utils.data.Dataset):  # type: ignore[misc,name-defined]
+            """Waveform windows of a gearsim dataset (``x[i]``, ``y[i]``)."""
+
+            def __len__(self) -> int:
+                return int(x.shape[0])
+
+            def __getitem__(self, i: int) -> Any:
+                return x[i] if y is None else (x[i], y[i])
+
+        ds = WindowDataset()
+        ds.windows = w  # type: ignore[attr-defined]
+        ds.classes = cls  # type: ignore[attr-defined]
+        return ds
+
+    def hf(self, config: str = "cases", by_split: bool = False, **kwargs: Any) -> Any:
+        """The Hugging Face view: ``datasets.load_dataset(DIR, config)`` (``"cases"`` or
+        ``"waveforms"``; its one split is ``all_rows``), through the card's ``configs``. With
+        ``by_split`` a ``DatasetDict`` of ``train``, ``val`` and ``test`` by the ``split``
+        column. ``kwargs`` go to ``load_dataset`` (``cache_dir``, ...)."""
+        try:
+            import datasets
+        except ImportError as e:
+            raise ImportError("Dataset.hf needs Hugging Face datasets: pip install datasets") from e
+        d = datasets.load_dataset(str(self.path), config, split="all_rows", **kwargs)
+        if not by_split:
+            return d
+        if "split" in d.column_names:
+            split = np.asarray(d["split"], dtype=object)
+        else:
+            lab = self.labels().set_index("case_index")["split"]
+            split = lab.loc[np.asarray(d["case_index"])].to_numpy()
+        return datasets.DatasetDict(
+            {s: d.select(np.flatnonzero(split == s).tolist()) for s in SPLITS}
+        )
+
+    def __repr__(self) -> str:
+        return f"Dataset({self.name!r}: {len(self)} cases, axes {self.axes}, {self.path})"
+
+
+def _pa() -> Any:
+    import pyarrow as pa
+
+    return pa
+
+
+def open(path: Union[str, "os.PathLike[str]"]) -> Dataset:  # noqa: A001 - the package's verb
+    """Opens the dataset that ``gearsim sweep ... --out DIR`` (or ``gearsim.sweep``) wrote."""
+    return Dataset(path)
