@@ -123,13 +123,13 @@ def _resolve(
     the overrides in order, then ``t_end`` (which moves the steady window's start to
     ``t_end / 2`` when the base model's start is not before it)."""
     cfg = _config(config, preset_name)
-    steady_start_s = cfg.get("sim.steady_start_s")
-    for path, value in (set or {}).items():
-        cfg.set(path, value)
+    items = list((set or {}).items())
     if t_end is not None:
-        cfg.set("sim.t_end_s", t_end)
-        if steady_start_s >= t_end:
-            cfg.set("sim.steady_start_s", t_end / 2.0)
+        items.append(("sim.t_end_s", t_end))
+        if cfg.get("sim.steady_start_s") >= t_end:
+            items.append(("sim.steady_start_s", t_end / 2.0))
+    if items:
+        cfg.update(items)
     return cfg
 
 

@@ -191,7 +191,14 @@ class Dataset:
                 f"`windows`: {self.path} has no waveforms (no [waveforms] in its spec)", argument="signals"
             )
         pq = _pq()
-        schema = pq.read_schema(next(iter(sorted(self.waveforms_path.glob("*.parquet")))))
+        files = sorted(self.waveforms_path.glob("*.parquet"))
+        if not files:
+            from ._errors import ArgumentError
+
+            raise ArgumentError(
+                f"`windows`: {self.waveforms_path} holds no rows (no case is ok yet)", argument="signals"
+            )
+        schema = pq.read_schema(files[0])
         stored = [f.name for f in schema if str(f.type).startswith("list")]
         names = list(signals) if signals is not None else stored
         unknown = [s for s in names if s not in stored]

@@ -1,15 +1,19 @@
 //! Long work off the interpreter: the solver or a sweep runs on a thread of its own while the
 //! calling thread waits with the GIL released, so other Python threads run meanwhile.
 //!
+//! A single case needs no thread of its own: it runs on the caller's thread with the GIL
+//! released, and its cancel poll ([`Interrupt`]) looks for Ctrl-C every [`POLL`].
+//!
 //! The caller's thread keeps two duties that need the interpreter: it answers Ctrl-C (Python
 //! runs signal handlers only on the main thread, and only when asked, between waits of
 //! [`POLL`]: the work is told to stop through its flag and the `KeyboardInterrupt` is raised
 //! once it has), and it passes the work's progress messages to Python callbacks. A result
 //! wakes it at once, so a short call waits no poll interval.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::mpsc::{self, RecvTimeoutError, Sender};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
@@ -80,4 +84,65 @@ where
             }
         }
     })
+}
+
+/// A cancel poll for work on the calling thread with the GIL released (the solver asks at
+/// every output sample): every [`POLL`] it takes the GIL to run Python's signal handlers, and
+/// answers `true` from the first `KeyboardInterrupt` (or other error a handler raised) on,
+/// which [`Interrupt::raised`] then returns.
+pub struct Interrupt {
+    /// Polls since the clock was last read.
+    calls: AtomicU32,
+    /// When the handlers last ran.
+    last: Mutex<Instant>,
+    /// Set once a handler raised.
+    stopped: AtomicBool,
+    /// What it raised.
+    error: Mutex<Option<PyErr>>,
+}
+
+impl Default for Interrupt {
+    fn default() -> Self {
+        Self {
+            calls: AtomicU32::new(0),
+            last: Mutex::new(Instant::now()),
+            stopped: AtomicBool::new(false),
+            error: Mutex::new(None),
+        }
+    }
+}
+
+impl Interrupt {
+    /// Polls between reads of the clock: an output sample costs far more than one poll.
+    const CALLS_PER_CLOCK: u32 = 256;
+
+    /// Whether to stop; runs the signal handlers when [`POLL`] has passed.
+    pub fn poll(&self) -> bool {
+        if self.stopped.load(Ordering::Relaxed) {
+            return true;
+        }
+        if !self.calls.fetch_add(1, Ordering::Relaxed).is_multiple_of(Self::CALLS_PER_CLOCK) {
+            return false;
+        }
+        let Ok(mut last) = self.last.lock() else { return false };
+        if last.elapsed() < POLL {
+            return false;
+        }
+        *last = Instant::now();
+        if let Err(e) = Python::attach(|py| py.check_signals()) {
+            if let Ok(mut slot) = self.error.lock() {
+                *slot = Some(e);
+            }
+            self.stopped.store(true, Ordering::Relaxed);
+        }
+        self.stopped.load(Ordering::Relaxed)
+    }
+
+    /// The error a signal handler raised while polling, if any.
+    pub fn raised(&self) -> PyResult<()> {
+        match self.error.lock().ok().and_then(|mut e| e.take()) {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
 }

@@ -72,12 +72,13 @@ fn settings<T: serde::de::DeserializeOwned>(
 }
 
 /// The post-processing settings of `sensor` (`[sensor]`, default: the solver output as it
-/// is) and `features` (`[features]`, default: the built-in settings), checked.
+/// is) and `features` (`[features]`, default: the built-in settings), and their
+/// post-processor (which checks them).
 fn post_processor(
     py: Python<'_>,
     sensor: Option<&Bound<'_, PyAny>>,
     features: Option<&Bound<'_, PyAny>>,
-) -> PyResult<(SensorChain, FeatureSettings)> {
+) -> PyResult<(SensorChain, FeatureSettings, PostProcessor)> {
     let chain = match sensor {
         None => SensorChain::default(),
         Some(s) => settings(s, "sensor", |text| {
@@ -94,8 +95,9 @@ fn post_processor(
             s
         }
     };
-    PostProcessor::new(chain.clone(), settings.clone()).map_err(|e| feature_error(py, &e))?;
-    Ok((chain, settings))
+    let post =
+        PostProcessor::new(chain.clone(), settings.clone()).map_err(|e| feature_error(py, &e))?;
+    Ok((chain, settings, post))
 }
 
 /// Checks that every pattern of `signals` matches a signal of `names`.
@@ -204,20 +206,16 @@ pub fn simulate<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let cfg = config.inner.clone();
     drop(config);
-    let (chain, settings) = post_processor(py, sensor.as_ref(), features.as_ref())?;
-    let mut post = PostProcessor::new(chain, settings).map_err(|e| feature_error(py, &e))?;
-    let stop = AtomicBool::new(false);
-    let out = background::run(
-        py,
-        &stop,
-        |_: background::Messages<(), _>| {
-            let started = Instant::now();
-            let out =
-                case::run_case_with(&cfg, &mut post, seed, &[], &|| stop.load(Ordering::Relaxed));
-            out.map(|o| (o, started.elapsed().as_secs_f64()))
-        },
-        |_, ()| Ok(()),
-    )?;
+    let (_, _, mut post) = post_processor(py, sensor.as_ref(), features.as_ref())?;
+    // One case runs on the caller's own thread (no hand-over to wait for): the solver's
+    // cancel poll looks for Ctrl-C itself.
+    let interrupt = background::Interrupt::default();
+    let out = py.detach(|| {
+        let started = Instant::now();
+        let out = case::run_case_with(&cfg, &mut post, seed, &[], &|| interrupt.poll());
+        out.map(|o| (o, started.elapsed().as_secs_f64()))
+    });
+    interrupt.raised()?;
     let out = out.map_err(|e| case_error(py, &e))?;
     case_to_py(py, out, &post, signals.as_deref())
 }
@@ -267,7 +265,8 @@ pub fn simulate_many<'py>(
         let msg = format!("{} seeds for {} configs", seeds.len(), cfgs.len());
         return Err(argument_error(py, "seeds", msg));
     }
-    let (chain, settings) = post_processor(py, sensor.as_ref(), features.as_ref())?;
+    // Feature names depend on the model and the settings only: one post-processor names all.
+    let (chain, settings, names) = post_processor(py, sensor.as_ref(), features.as_ref())?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .thread_name(|i| format!("gearsim-py-{i}"))
@@ -308,8 +307,6 @@ pub fn simulate_many<'py>(
             }
         },
     )?;
-    // Feature names depend on the model and the settings only: one post-processor names all.
-    let names = PostProcessor::new(chain, settings).map_err(|e| feature_error(py, &e))?;
     let mut first_error = None;
     let mut results = Vec::with_capacity(outs.len());
     for (index, out) in outs.into_iter().enumerate() {

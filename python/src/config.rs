@@ -119,10 +119,20 @@ impl Config {
         path: &str,
         value: &Bound<'py, PyAny>,
     ) -> PyResult<PyRefMut<'py, Self>> {
-        let py = value.py();
-        let json = convert::from_py(value, path)?;
-        let item = format!("{path}={json}");
-        slf.inner = slf.overridden(py, &[item])?;
+        let item = override_item(path, value)?;
+        slf.inner = slf.overridden(value.py(), &[item])?;
+        Ok(slf)
+    }
+
+    /// Sets several `(path, value)` pairs in order, as that many `--set` do (at the cost of
+    /// one), and returns the config; unchanged if any is refused.
+    fn update<'py>(
+        mut slf: PyRefMut<'py, Self>,
+        items: Vec<(String, Bound<'py, PyAny>)>,
+    ) -> PyResult<PyRefMut<'py, Self>> {
+        let py = slf.py();
+        let items = items.iter().map(|(p, v)| override_item(p, v)).collect::<PyResult<Vec<_>>>()?;
+        slf.inner = slf.overridden(py, &items)?;
         Ok(slf)
     }
 
@@ -172,6 +182,12 @@ impl Config {
             self.inner.sim.dt_s
         )
     }
+}
+
+/// `value` at `path` as the CLI's `--set` item `PATH=VALUE`, the value written as JSON (which
+/// `--set` reads back exactly: floats print and parse to the same bits).
+fn override_item(path: &str, value: &Bound<'_, PyAny>) -> PyResult<String> {
+    Ok(format!("{path}={}", convert::from_py(value, path)?))
 }
 
 /// A built-in model by name (`paper`, `rig`; `gearsim.PRESETS` lists them).

@@ -138,7 +138,7 @@ enum Event {
 }
 
 /// The runner's progress, sent to the waiting Python thread.
-struct Forward(Messages<Event, Result<RunSummary, SweepError>>);
+struct Forward(Messages<Event, Result<RunSummary, Box<SweepError>>>);
 
 impl Progress for Forward {
     fn start(&mut self, todo: u64, selected: u64) {
@@ -208,7 +208,7 @@ pub fn run_sweep<'py>(
     let s = background::run(
         py,
         &stop,
-        |msgs| sweep::run(sweep, &opts, &mut Forward(msgs), &stop),
+        |msgs| sweep::run(sweep, &opts, &mut Forward(msgs), &stop).map_err(Box::new),
         |py, e| match &progress {
             Some(f) => f.call1((event_to_py(py, e)?,)).map(|_| ()),
             None => Ok(()),
@@ -249,7 +249,7 @@ pub fn dry_run<'py>(
     let r = background::run(
         py,
         &stop,
-        |_: Messages<(), _>| sweep::dry_run(sweep, shard, threads, first),
+        |_: Messages<(), _>| sweep::dry_run(sweep, shard, threads, first).map_err(Box::new),
         |_, ()| Ok(()),
     )?
     .map_err(|e| sweep_error(py, &e))?;

@@ -43,7 +43,12 @@ def test_a_sweep_from_python_is_the_clis_dataset_cell_by_cell(tmp_path, cli_data
     assert sorted(e["index"] for e in events[1:]) == list(range(12))
     statuses = dict(zip(cells(gearsim.open(out).cases, "case_index"), cells(gearsim.open(out).cases, "status")))
     assert {e["index"]: e["status"] for e in events[1:]} == statuses
-    assert spec_json(out) == spec_json(cli_dataset)
+    py_spec, cli_spec = spec_json(out), spec_json(cli_dataset)
+    assert py_spec["git_commit"] == cli_spec["git_commit"], (
+        "the package and the binary were built from different commits: pip install ./python and "
+        "cargo build --release -p gearsim from one checkout"
+    )
+    assert py_spec == cli_spec
     py, cli = s.open(), gearsim.open(cli_dataset)
     assert_same_table(py.cases, cli.cases)
     assert cells(py.cases, "status").count("ok") == 6

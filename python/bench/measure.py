@@ -8,7 +8,7 @@ the tests):
    and overrides, the worker thread, the result's dicts and numpy views);
 2. ``simulate_many`` on 2 threads against 1: the same 16 cases, alternating rounds.
 
-    python3 python/bench.py [--rounds N]
+    python3 python/bench/measure.py [--rounds N]
 
 On a shared machine, run it when it is quiet, and read the spread, not only the median.
 """
@@ -22,7 +22,9 @@ import gearsim
 
 def overhead(preset, rounds):
     rows = []
+    case = None
     for _ in range(rounds):
+        del case  # the last case's buffers are freed outside the timing (as a loop in Rust would)
         started = time.perf_counter()
         case = gearsim.simulate(preset=preset, t_end=0.1, warn=False)
         wall = time.perf_counter() - started
