@@ -12,9 +12,9 @@
 //! 3. the ADC: clipping to the channel's range and rounding to `adc_bits` bits;
 //! 4. the record's precision (`f64`, or `f32` as the dataset stores waveforms).
 //!
-//! Tachometer channels are digital inputs: their 0/5 V level is read at each sample instant
-//! (the last solver sample at or before it), with no filter, noise or ADC, as a counter input
-//! sees a TTL pulse train. Angles that serve as an ideal encoder (the TSA's `angle`
+//! Tachometer and encoder channels are digital inputs: their 0/5 V level or their count is
+//! read at each sample instant (the last solver sample at or before it), with no filter, noise
+//! or ADC, as a counter input sees a TTL pulse train. Angles that serve as an ideal encoder (the TSA's `angle`
 //! reference) are interpolated linearly at the sample instants by [`FrontEnd::encoder`].
 
 use std::borrow::Cow;
@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 use crate::features::sensor::{add_white_noise, interpolate_linear};
 use crate::features::time_domain::time_stats;
 use crate::features::{FeatureError, Resampler};
-use crate::model::{SignalSpec, Source};
+use crate::model::SignalSpec;
 use crate::rng::stream_seed;
 use crate::signals::{SignalBuffer, glob_match};
 
@@ -295,11 +295,17 @@ impl FrontEnd {
         out: &mut Vec<f64>,
     ) {
         out.clear();
-        if matches!(spec.source, Source::Tacho { .. }) {
-            // A digital input: the level at the last solver sample at or before the instant.
+        if spec.source.digital() {
+            // A digital input: the level or count at the last solver sample at or before the
+            // instant.
             out.extend(
                 (0..timing.len).map(|j| x[(timing.offset + j as f64 * timing.step) as usize]),
             );
+            // A count is a number like any other in the record (a 0/5 V level is exact in
+            // either precision).
+            if self.chain.precision == Precision::F32 {
+                out.iter_mut().for_each(|v| *v = f64::from(*v as f32));
+            }
             return;
         }
         match (self.chain.rate_hz, self.chain.anti_alias, &self.resampler) {
@@ -372,6 +378,7 @@ pub fn auto_range(x: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::Source;
     use std::f64::consts::PI;
 
     /// A test signal: name, source, value at time t.

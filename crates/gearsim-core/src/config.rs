@@ -46,6 +46,12 @@ pub struct ModelConfig {
     /// `tacho_<gear>` \[V\] that the TSA can take as its angle reference.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub tachos: Vec<TachoConfig>,
+    /// Rotary encoders, as gear test rigs measure shaft angles: each gives the counted angle
+    /// `encoder_<gear>` \[rad\], and each encoder with the one before it in this list the
+    /// transmission error between their gears `encoder_te_<gear a>_<gear b>` \[m\]. The TSA
+    /// takes a gear's encoder as its angle reference before any tachometer.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub encoders: Vec<EncoderConfig>,
     /// Manufacturing scatter of this unit's gears (docs/model.md, "Manufacturing scatter"):
     /// tooth-to-tooth stiffness, pitch and profile deviations and run-out, drawn from the ISO
     /// 1328 tolerances of a grade, seeded. `None` (or `enabled = false`): ideal gears.
@@ -166,6 +172,38 @@ pub struct TachoConfig {
 
 fn one_pulse() -> u32 {
     1
+}
+
+/// An incremental rotary encoder with a once-per-revolution index mark on a gear's hub, read
+/// by a counter: the angle it records is a whole number of counts since the index,
+/// `floor((phi - index_error_rad) C / 2 pi) 2 pi / C`, `C = lines_per_rev x
+/// counts_per_line`, latched at each sample instant.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EncoderConfig {
+    /// The gear whose hub angle it reads.
+    pub gear: String,
+    /// Lines (graduations) on the disc per revolution, 1 to 1000000. Default 5000.
+    #[serde(default = "default_encoder_lines")]
+    pub lines_per_rev: u32,
+    /// Counts per line, 1 to 65536: 4 for the quadrature decoding of its two tracks (the
+    /// default), more for an interpolating read-out of sine tracks; the angle's quantisation
+    /// is `2 pi / (lines_per_rev counts_per_line)`.
+    #[serde(default = "default_counts_per_line")]
+    pub counts_per_line: u32,
+    /// Where the index mark sits from the gear's zero, the angle at which its tooth 1 enters
+    /// mesh \[rad\], in [-pi, pi]: the recorded angle counts from there, so the TSA of this
+    /// gear starts there and its teeth are numbered from there. Default 0.
+    #[serde(default)]
+    pub index_error_rad: f64,
+}
+
+fn default_encoder_lines() -> u32 {
+    5000
+}
+
+fn default_counts_per_line() -> u32 {
+    4
 }
 
 /// The motor's steady torque-slip characteristic `M_s(s)`, `s = (w0 - w) / w0`, inside the

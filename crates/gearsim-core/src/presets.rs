@@ -127,6 +127,7 @@ pub fn paper() -> ModelConfig {
         },
         housing: None,
         tachos: Vec::new(),
+        encoders: Vec::new(),
         scatter: None,
     }
 }

@@ -172,6 +172,10 @@ pub struct Model {
     pub housing: Option<crate::housing::Housing>,
     /// Tachometers `(gear, pulses per revolution)`.
     pub tachos: Vec<(usize, u32)>,
+    /// Rotary encoders, in configuration order.
+    pub encoders: Vec<Encoder>,
+    /// The transmission errors measured by consecutive encoders.
+    pub encoder_tes: Vec<EncoderTe>,
     /// Each chain's nominal speed per unit motor speed (base-radius ratios across the
     /// meshes); `None` for a chain no mesh path reaches from the motor.
     pub chain_speed_ratio: Vec<Option<f64>>,
@@ -216,6 +220,8 @@ impl Model {
         };
         let tachos = check_tachos(config, &topo)?;
         let chain_speed_ratio = speed_ratios(topo.chains.len(), &gears, &meshes, motor.chain);
+        let encoders = check_encoders(config, &topo)?;
+        let encoder_tes = encoder_tes(config, &encoders, &gears, &chain_speed_ratio)?;
         let signals = signal_list::signal_list(&signal_list::Parts {
             gears: &gears,
             rotors: &rotors,
@@ -223,6 +229,8 @@ impl Model {
             watched: watched_tooth,
             housing: housing.as_ref(),
             tachos: &tachos,
+            encoders: &encoders,
+            encoder_tes: &encoder_tes,
         });
         let model = Model {
             config: config.clone(),
@@ -237,6 +245,8 @@ impl Model {
             signals,
             housing,
             tachos,
+            encoders,
+            encoder_tes,
             chain_speed_ratio,
             operating,
         };
@@ -432,6 +442,109 @@ fn check_tachos(
         out.push((g, t.pulses_per_rev));
     }
     Ok(out)
+}
+
+/// A rotary encoder of the model (`[[encoders]]`, [`EncoderConfig`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Encoder {
+    /// The gear it reads.
+    pub gear: usize,
+    /// Counts per revolution, `lines_per_rev x counts_per_line`.
+    pub counts_per_rev: f64,
+    /// Angle of the index mark from the gear's zero \[rad\].
+    pub index_error_rad: f64,
+}
+
+impl Encoder {
+    /// One count \[rad\].
+    pub fn count_rad(&self) -> f64 {
+        std::f64::consts::TAU / self.counts_per_rev
+    }
+
+    /// The angle the encoder records for the hub angle `phi_rad`: whole counts since the index.
+    #[inline]
+    pub fn read(&self, phi_rad: f64) -> f64 {
+        ((phi_rad - self.index_error_rad) / self.count_rad()).floor() * self.count_rad()
+    }
+}
+
+/// The transmission error between two encoders' gears `a` and `b`, along gear b's base circle:
+/// `R_b (ratio phi_a - phi_b)` \[m\], `ratio` the nominal speed of b per unit speed of a. For a
+/// meshing pair this is the mesh's `R_a phi_a - R_b phi_b` (`mesh<k>_te`), as the encoders
+/// count it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EncoderTe {
+    /// The earlier encoder (index into [`Model::encoders`]).
+    pub a: usize,
+    /// The later one.
+    pub b: usize,
+    /// Nominal speed of b's gear per unit speed of a's \[-\].
+    pub ratio: f64,
+    /// Base radius of b's gear \[m\].
+    pub radius_m: f64,
+}
+
+/// Resolves `[[encoders]]`: a gear name each, one encoder per gear, line and count numbers
+/// and an index error in range.
+fn check_encoders(
+    cfg: &ModelConfig,
+    topo: &topology::Topology,
+) -> Result<Vec<Encoder>, ConfigError> {
+    let mut out: Vec<Encoder> = Vec::new();
+    for (i, e) in cfg.encoders.iter().enumerate() {
+        let f = |s: &str| format!("encoders.{i}.{s}");
+        let gear = topo.gear(&f("gear"), &e.gear)?;
+        check::count_in(&f("lines_per_rev"), e.lines_per_rev, 1, 1_000_000)?;
+        check::count_in(&f("counts_per_line"), e.counts_per_line, 1, 65_536)?;
+        let pi = std::f64::consts::PI;
+        finite_in(
+            &f("index_error_rad"),
+            e.index_error_rad,
+            -pi,
+            pi,
+            false,
+            "must be in [-pi, pi]",
+        )?;
+        if out.iter().any(|o| o.gear == gear) {
+            return Err(ConfigError::BadReference {
+                field: f("gear"),
+                value: e.gear.clone(),
+                reason: "this gear already has an encoder".into(),
+            });
+        }
+        let counts_per_rev = f64::from(e.lines_per_rev) * f64::from(e.counts_per_line);
+        out.push(Encoder { gear, counts_per_rev, index_error_rad: e.index_error_rad });
+    }
+    Ok(out)
+}
+
+/// The transmission error of each encoder with the one before it; their gears must be linked
+/// by meshes (a nominal speed ratio).
+fn encoder_tes(
+    cfg: &ModelConfig,
+    encoders: &[Encoder],
+    gears: &[Gear],
+    chain_speed_ratio: &[Option<f64>],
+) -> Result<Vec<EncoderTe>, ConfigError> {
+    (1..encoders.len())
+        .map(|b| {
+            let (ga, gb) = (&gears[encoders[b - 1].gear], &gears[encoders[b].gear]);
+            match (chain_speed_ratio[ga.chain], chain_speed_ratio[gb.chain]) {
+                (Some(ra), Some(rb)) => {
+                    Ok(EncoderTe { a: b - 1, b, ratio: rb / ra, radius_m: gb.base_radius_m })
+                }
+                _ => Err(ConfigError::BadReference {
+                    field: format!("encoders.{b}.gear"),
+                    value: cfg.encoders[b].gear.clone(),
+                    reason: format!(
+                        "no mesh path links it to the motor and to `{}` (encoders.{}), so their transmission error has no nominal ratio",
+                        cfg.encoders[b - 1].gear,
+                        b - 1
+                    ),
+                }),
+            }
+        })
+        .collect()
 }
 
 /// Checks the `\[sim\]` table; returns the number of steps and the steps per output sample.

@@ -2,7 +2,7 @@
 //! this list; integrators only answer the questions in [`crate::solver::StateView`], and one
 //! generic writer ([`crate::solver::write_sample`]) turns the answers into a row in this order.
 
-use super::{Gear, Mesh, Rotor};
+use super::{Encoder, EncoderTe, Gear, Mesh, Rotor};
 
 /// What a signal measures, in terms an integrator can answer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -48,6 +48,11 @@ pub enum Source {
         /// Pulses per revolution.
         pulses: u32,
     },
+    /// The angle a rotary encoder counts \[rad\] (index into the model's encoders).
+    Encoder(usize),
+    /// The transmission error two encoders measure \[m\] (index into the model's encoder
+    /// pairs, [`super::EncoderTe`]).
+    EncoderTe(usize),
 }
 
 impl Source {
@@ -60,9 +65,18 @@ impl Source {
             self,
             Source::HousingAccel(_)
                 | Source::Tacho { .. }
+                | Source::Encoder(_)
+                | Source::EncoderTe(_)
                 | Source::MotorTorque
                 | Source::MotorOmega
         )
+    }
+
+    /// Whether a data-acquisition system reads it as a digital input (a counter or a TTL
+    /// level, latched at each sample instant) rather than an analog channel: no anti-alias
+    /// filter, noise or ADC.
+    pub fn digital(&self) -> bool {
+        matches!(self, Source::Tacho { .. } | Source::Encoder(_) | Source::EncoderTe(_))
     }
 }
 
@@ -99,11 +113,15 @@ pub struct Parts<'a> {
     pub housing: Option<&'a crate::housing::Housing>,
     /// Tachometers `(gear, pulses per revolution)`.
     pub tachos: &'a [(usize, u32)],
+    /// Rotary encoders.
+    pub encoders: &'a [Encoder],
+    /// The encoder pairs' transmission errors.
+    pub encoder_tes: &'a [EncoderTe],
 }
 
 /// The signal list of a model, in output order.
 pub fn signal_list(parts: &Parts) -> Vec<SignalSpec> {
-    let Parts { gears, rotors, meshes, watched, housing, tachos } = *parts;
+    let Parts { gears, rotors, meshes, watched, housing, tachos, encoders, encoder_tes } = *parts;
     let sig = |name: String, unit, source| SignalSpec { name, unit, source };
     let mut s = vec![
         sig("motor_torque".into(), "N m", Source::MotorTorque),
@@ -144,6 +162,15 @@ pub fn signal_list(parts: &Parts) -> Vec<SignalSpec> {
     }
     s.extend(tachos.iter().map(|&(gear, pulses)| {
         sig(format!("tacho_{}", gears[gear].name), "V", Source::Tacho { gear, pulses })
+    }));
+    let encoder_gear = |e: usize| &gears[encoders[e].gear].name;
+    s.extend(
+        (0..encoders.len())
+            .map(|e| sig(format!("encoder_{}", encoder_gear(e)), "rad", Source::Encoder(e))),
+    );
+    s.extend(encoder_tes.iter().enumerate().map(|(k, te)| {
+        let name = format!("encoder_te_{}_{}", encoder_gear(te.a), encoder_gear(te.b));
+        sig(name, "m", Source::EncoderTe(k))
     }));
     s
 }

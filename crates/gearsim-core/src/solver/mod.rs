@@ -317,6 +317,15 @@ fn signal_value<V: StateView + ?Sized>(model: &Model, view: &V, source: Source) 
                 (gear_dof(gear).0 * f64::from(pulses) / std::f64::consts::TAU).rem_euclid(1.0);
             if phase < 0.5 { TACHO_HIGH_V } else { 0.0 }
         }
+        Source::Encoder(e) => {
+            let enc = &model.encoders[e];
+            enc.read(gear_dof(enc.gear).0)
+        }
+        Source::EncoderTe(k) => {
+            let te = &model.encoder_tes[k];
+            let (a, b) = (&model.encoders[te.a], &model.encoders[te.b]);
+            te.radius_m * (te.ratio * a.read(gear_dof(a.gear).0) - b.read(gear_dof(b.gear).0))
+        }
         Source::ToothDeflection { gear, tooth } => {
             let t = first_tooth(model, gear) + tooth;
             view.sampled_tooth(t).map_or_else(|| view.tooth_deflection(t).0, |s| s.0)
