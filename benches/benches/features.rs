@@ -33,7 +33,7 @@ fn run(bencher: divan::Bencher, settings: FeatureSettings) {
     // Warm-up outside the timing: FFT plans, filter tables and buffers are built once per
     // worker, not per case.
     ex.extract_values(&case, &mut values).expect("features");
-    assert_eq!(values.len(), 10 * ex.features_per_signal(2));
+    assert_eq!(values.len(), 10 * ex.features_per_signal(&syn.meshes));
     bencher.bench_local(|| {
         ex.extract_values(&case, &mut values).expect("features");
         values.len()

@@ -36,8 +36,11 @@ fn main() {
             driven_teeth: 20,
             driving_shaft_hz: mean("gear1_omega"),
             driven_shaft_hz: mean("gear2_omega"),
+            driving_gear: "gear1".into(),
+            driven_gear: "gear2".into(),
         }];
-        let tachos = [TachoRef { name: "g", angle_rad: sig("gear1_phi"), teeth: 30 }];
+        let tachos =
+            [TachoRef { name: "g", angle_rad: sig("gear1_phi"), teeth: 30, indexed: true }];
         let case =
             CaseSignals { sample_rate_hz: 1e5, signals: &refs, meshes: &meshes, tachos: &tachos };
         let mut ex = FeatureExtractor::new(FeatureSettings {

@@ -39,7 +39,7 @@ fn features(r: &Run, gear: &str, teeth: u32, signals: &[&str]) -> Vec<(String, f
         .map(|n| SignalRef { name: n, unit: "", samples: &r.buf.get(n).unwrap()[r.from..] })
         .collect();
     let angle = &r.buf.get(&format!("{gear}_phi")).unwrap()[r.from..];
-    let tachos = [TachoRef { name: "faulty", angle_rad: angle, teeth }];
+    let tachos = [TachoRef { name: "faulty", angle_rad: angle, teeth, indexed: true }];
     let mean = |n: &str| {
         let w = &r.buf.get(n).unwrap()[r.from..];
         w.iter().sum::<f64>() / w.len() as f64 / (2.0 * std::f64::consts::PI)
@@ -50,6 +50,8 @@ fn features(r: &Run, gear: &str, teeth: u32, signals: &[&str]) -> Vec<(String, f
         driven_teeth: 20,
         driving_shaft_hz: mean("gear1_omega"),
         driven_shaft_hz: mean("gear2_omega"),
+        driving_gear: "gear1".into(),
+        driven_gear: "gear2".into(),
     }];
     let case =
         CaseSignals { sample_rate_hz: r.fs, signals: &refs, meshes: &meshes, tachos: &tachos };

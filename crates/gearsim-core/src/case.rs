@@ -190,13 +190,15 @@ impl SensorRecord<'_> {
 }
 
 /// The signals the sensor records for a case, in model order: those the features select,
-/// every tachometer, and those named in `extra`.
+/// every shaft sensor (tachometer, encoder: the TSA's angle references), and those named in
+/// `extra`.
 pub fn recorded_signals(model: &Model, features: &FeatureSettings, extra: &[String]) -> Vec<usize> {
+    use crate::model::Source;
     (0..model.signals.len())
         .filter(|&i| {
             let s = &model.signals[i];
             features.selects(&s.name)
-                || matches!(s.source, crate::model::Source::Tacho { .. })
+                || matches!(s.source, Source::Tacho { .. } | Source::Encoder(_))
                 || extra.contains(&s.name)
         })
         .collect()
@@ -224,6 +226,8 @@ fn mesh_refs(model: &Model, shaft_hz: &dyn Fn(usize) -> f64) -> Vec<MeshRef> {
             driven_teeth: model.gears[m.driven].teeth() as u32,
             driving_shaft_hz: shaft_hz(m.driving),
             driven_shaft_hz: shaft_hz(m.driven),
+            driving_gear: model.gears[m.driving].name.clone(),
+            driven_gear: model.gears[m.driven].name.clone(),
         })
         .collect()
 }
@@ -251,13 +255,14 @@ pub fn feature_columns(model: &Model, extractor: &FeatureExtractor) -> Vec<(Stri
 }
 
 /// What decides a model's feature columns besides the settings: its featurised signals (name
-/// and unit, in order) and its mesh names. Two models with equal keys have equal
+/// and unit, in order) and its meshes' names and gears. Two models with equal keys have equal
 /// [`feature_columns`]; comparing keys is how a sweep checks a case against its schema without
 /// building 500 names per case.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FeatureKey {
     signals: Vec<(String, String)>,
-    meshes: Vec<String>,
+    /// Per mesh: its name and those of its driving and driven gears.
+    meshes: Vec<[String; 3]>,
 }
 
 /// The [`FeatureKey`] of `model` under `extractor`'s settings.
@@ -268,7 +273,12 @@ pub fn feature_key(model: &Model, extractor: &FeatureExtractor) -> FeatureKey {
             .into_iter()
             .map(|(n, u)| (n.to_string(), u.to_string()))
             .collect(),
-        meshes: (0..model.meshes.len()).map(mesh_name).collect(),
+        meshes: (model.meshes.iter().enumerate())
+            .map(|(i, m)| {
+                let gear = |g: usize| model.gears[g].name.clone();
+                [mesh_name(i), gear(m.driving), gear(m.driven)]
+            })
+            .collect(),
     }
 }
 
@@ -296,17 +306,18 @@ fn case_features(
         .iter()
         .zip(&angles)
         .filter_map(|(g, a)| {
-            a.as_deref().map(|angle| TachoRef {
+            a.as_ref().map(|(angle, indexed)| TachoRef {
                 name: &g.name,
                 angle_rad: angle,
                 teeth: g.teeth() as u32,
+                indexed: *indexed,
             })
         })
         .collect();
     // The shaft speeds (and so the mesh frequencies) come from the same angle reference as the
     // TSA: with tachometers, what an analyst measures; never the solver's own speeds.
     let meshes = mesh_refs(model, &|g| {
-        angles[g].as_deref().map_or(f64::NAN, |a| crate::features::mean_rotation_hz(a, rate_hz))
+        angles[g].as_ref().map_or(f64::NAN, |a| crate::features::mean_rotation_hz(&a.0, rate_hz))
     });
     let case =
         CaseSignals { sample_rate_hz: rate_hz, signals: &refs, meshes: &meshes, tachos: &tachos };
@@ -316,9 +327,12 @@ fn case_features(
 }
 
 /// Each gear's TSA angle reference over the record's window from sample `from` (see
-/// [`TsaReference`]): the simulated hub angle read by an ideal encoder at the record's
-/// instants (this needs `raw`), or the angle rebuilt from the recorded tachometer pulses, a
-/// gear without its own tachometer taking the first one's times the nominal ratio.
+/// [`TsaReference`]), with whether its zero is the gear's own ([`TachoRef::indexed`]): the
+/// simulated hub angle read by an ideal encoder at the record's instants (this needs `raw`),
+/// or the angle of the model's recorded shaft sensors. A gear takes its own sensor, else one
+/// on its rotor chain (the same speed), else the first sensor times the nominal speed ratio;
+/// encoders come before tachometers, as their count is an angle from the index mark where a
+/// tachometer's is rebuilt from its pulses and known only up to a whole pulse.
 fn reference_angles<'a>(
     model: &Model,
     raw: Option<(&'a SignalBuffer, &Timing)>,
@@ -326,12 +340,12 @@ fn reference_angles<'a>(
     front_end: &FrontEnd,
     from: usize,
     reference: TsaReference,
-) -> Result<Vec<Option<Cow<'a, [f64]>>>, FeatureError> {
-    if reference == TsaReference::Tacho && model.tachos.is_empty() {
+) -> Result<Vec<Option<(Cow<'a, [f64]>, bool)>>, FeatureError> {
+    if reference == TsaReference::Tacho && model.tachos.is_empty() && model.encoders.is_empty() {
         return Err(FeatureError::range(
             "tsa_reference",
             "tacho",
-            "`auto` or `angle` for a model without `[[tachos]]`",
+            "`auto` or `angle` for a model without `[[tachos]]` or `[[encoders]]`",
         ));
     }
     if uses_hub_angles(model, reference) {
@@ -339,33 +353,65 @@ fn reference_angles<'a>(
             return Err(FeatureError::range(
                 "tsa_reference",
                 format!("{reference:?}").to_lowercase(),
-                "`tacho` (with `[[tachos]]` in the model) to compute features from a stored \
-                 record: the `angle` reference reads the simulated hub angles",
+                "`tacho` (with `[[tachos]]` or `[[encoders]]` in the model) to compute features \
+                 from a stored record: the `angle` reference reads the simulated hub angles",
             ));
         };
         let gear_angle = |g: usize| {
             raw.get(&format!("{}_phi", model.gears[g].name))
-                .map(|a| front_end.encoder(a, timing, from))
+                .map(|a| (front_end.encoder(a, timing, from), true))
         };
         return Ok((0..model.gears.len()).map(gear_angle).collect());
     }
-    let rebuilt = |g: usize, pulses: u32| {
-        let x = record.get(&format!("tacho_{}", model.gears[g].name))?;
-        let mut angle = Vec::new();
-        crate::features::angle_from_pulses(&x[from..], pulses, &mut angle).then_some(angle)
-    };
-    let own: Vec<Option<Vec<f64>>> = (0..model.gears.len())
-        .map(|g| model.tachos.iter().find(|t| t.0 == g).and_then(|&(_, p)| rebuilt(g, p)))
+    // The shaft sensors, encoders first: (gear, angle over the window, the angle's period of
+    // ambiguity in turns: 0 for an encoder's count from its index, 1 / pulses for a
+    // tachometer's angle rebuilt from its first pulse in the window).
+    let name = |g: usize| &model.gears[g].name;
+    let encoders = model.encoders.iter().map(|e| {
+        // The middle of the count: the hub is somewhere in it, the middle errs least.
+        let half = 0.5 * e.count_rad();
+        let angle = record
+            .get(&format!("encoder_{}", name(e.gear)))
+            .map(|x| x[from..].iter().map(|v| v + half).collect::<Vec<f64>>());
+        (e.gear, angle, 0.0)
+    });
+    let tachos = model.tachos.iter().map(|&(g, pulses)| {
+        let angle = record.get(&format!("tacho_{}", name(g))).and_then(|x| {
+            let mut angle = Vec::new();
+            crate::features::angle_from_pulses(&x[from..], pulses, &mut angle).then_some(angle)
+        });
+        (g, angle, 1.0 / f64::from(pulses))
+    });
+    let sensors: Vec<(usize, Vec<f64>, f64)> = encoders
+        .chain(tachos)
+        .filter_map(|(g, angle, period)| angle.map(|a| (g, a, period)))
         .collect();
-    let (t0, _) = model.tachos[0];
-    let ratio = |g: usize| model.chain_speed_ratio[model.gears[g].chain];
-    let derived: Vec<Option<Vec<f64>>> = (0..model.gears.len())
-        .map(|g| match (&own[g], &own[t0], ratio(g), ratio(t0)) {
-            (None, Some(a), Some(rg), Some(rt)) => Some(a.iter().map(|v| v * rg / rt).collect()),
-            _ => None,
+    let chain = |g: usize| model.gears[g].chain;
+    let ratio = |g: usize| model.chain_speed_ratio[chain(g)];
+    Ok((0..model.gears.len())
+        .map(|g| {
+            let pick = sensors
+                .iter()
+                .find(|s| s.0 == g)
+                .or_else(|| sensors.iter().find(|s| chain(s.0) == chain(g)))
+                .or(sensors.first())?;
+            let (sg, angle, period) = (pick.0, &pick.1, pick.2);
+            if chain(sg) == chain(g) {
+                return Some((Cow::Owned(angle.clone()), whole(period)));
+            }
+            let (rg, rs) = (ratio(g)?, ratio(sg)?);
+            // The sensor's zero is known up to `period` turns of its own shaft: that many
+            // turns times the ratio of this gear, harmless when a whole number.
+            let angle = angle.iter().map(|v| v * rg / rs).collect();
+            Some((Cow::Owned(angle), whole(rg / rs * period)))
         })
-        .collect();
-    Ok(own.into_iter().zip(derived).map(|(own, derived)| own.or(derived).map(Cow::Owned)).collect())
+        .collect())
+}
+
+/// Whether `turns` is a whole number of turns (0 included), as a speed ratio of base radii
+/// gives one (to rounding).
+fn whole(turns: f64) -> bool {
+    (turns - turns.round()).abs() < 1e-9
 }
 
 /// What a case's simulation records ([`solver::Recording`]).
@@ -421,11 +467,11 @@ pub fn needed_signals(model: &Model, features: &FeatureSettings, extra: &[String
 }
 
 /// Whether the TSA `reference` of `model` is the simulated hub angle read by an ideal
-/// encoder (else the recorded tachometer pulses).
-fn uses_hub_angles(model: &Model, reference: TsaReference) -> bool {
+/// encoder (else the recorded tachometers and encoders).
+pub fn uses_hub_angles(model: &Model, reference: TsaReference) -> bool {
     match reference {
         TsaReference::Angle => true,
-        TsaReference::Auto => model.tachos.is_empty(),
+        TsaReference::Auto => model.tachos.is_empty() && model.encoders.is_empty(),
         TsaReference::Tacho => false,
     }
 }

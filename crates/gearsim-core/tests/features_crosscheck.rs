@@ -67,7 +67,8 @@ fn features_crosscheck_with_numpy_scipy() {
         .iter()
         .map(|&(name, unit, samples, _, _)| SignalRef { name, unit, samples })
         .collect();
-    let tachos = [TachoRef { name: "gear1", angle_rad: &syn.gear1_angle, teeth: 30 }];
+    let tachos =
+        [TachoRef { name: "gear1", angle_rad: &syn.gear1_angle, teeth: 30, indexed: true }];
     let settings = FeatureSettings { signals: vec!["*".into()], ..Default::default() };
     let case = CaseSignals {
         sample_rate_hz: fs_hz,

@@ -64,7 +64,7 @@ impl Run {
             .map(|n| SignalRef { name: n, unit: "", samples: self.steady(n) })
             .collect();
         let angle = self.steady(&format!("{gear}_phi"));
-        let tachos = [TachoRef { name: "faulty", angle_rad: angle, teeth }];
+        let tachos = [TachoRef { name: "faulty", angle_rad: angle, teeth, indexed: true }];
         let hz = |n: &str| self.mean(n) / (2.0 * std::f64::consts::PI);
         let mesh = |name: &str, driving: &str, driven: &str| MeshRef {
             name: name.into(),
@@ -72,6 +72,8 @@ impl Run {
             driven_teeth: 20,
             driving_shaft_hz: hz(&format!("{driving}_omega")),
             driven_shaft_hz: hz(&format!("{driven}_omega")),
+            driving_gear: driving.into(),
+            driven_gear: driven.into(),
         };
         let meshes = [mesh("mesh1", "gear1", "gear2"), mesh("mesh2", "gear3", "gear4")];
         let case =

@@ -47,7 +47,7 @@ fn housing_on_gear2(out: &CaseOutput) -> Vec<(String, f64)> {
     let mut angle = Vec::new();
     assert!(angle_from_pulses(&out.signals.get("tacho_gear1").unwrap()[from..], 1, &mut angle));
     angle.iter_mut().for_each(|a| *a *= 30.0 / 20.0);
-    let tachos = [TachoRef { name: "gear2", angle_rad: &angle, teeth: 20 }];
+    let tachos = [TachoRef { name: "gear2", angle_rad: &angle, teeth: 20, indexed: false }];
     let meshes = gearsim_core::case::mesh_refs_of(out);
     let case = CaseSignals {
         sample_rate_hz: 1.0 / out.model.sample_interval_s(),

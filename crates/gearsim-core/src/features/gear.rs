@@ -397,6 +397,12 @@ impl OrderSets {
     fn is_mesh(&self, k: usize) -> bool {
         self.mesh_orders().any(|o| self.regular_harmonic_near(k, o, 0))
     }
+
+    /// Whether order `k` is a regular harmonic of another stage's mesh order: a line that
+    /// lies in this gear's demodulation band without being its modulation.
+    pub fn is_other_mesh(&self, k: usize) -> bool {
+        self.other_mesh_orders.iter().any(|&o| self.regular_harmonic_near(k, o, 0))
+    }
 }
 
 /// The regular, difference and residual signals of a TSA and the gear condition indicators.
@@ -417,6 +423,12 @@ pub struct ConditionIndicators {
     pub na4: f64,
     /// ER = RMS of the difference signal / RMS of the regular signal \[-\].
     pub er: f64,
+    /// Variance of the residual signal \[signal unit^2\]: NA4's denominator, what a healthy
+    /// history's mean replaces in NA4* ([`super::baseline`]).
+    pub residual_var: f64,
+    /// Variance of the difference signal \[signal unit^2\]: FM4's denominator, the baseline of
+    /// FM4*.
+    pub difference_var: f64,
 }
 
 impl ConditionIndicators {
@@ -429,6 +441,8 @@ impl ConditionIndicators {
         m8a: f64::NAN,
         na4: f64::NAN,
         er: f64::NAN,
+        residual_var: f64::NAN,
+        difference_var: f64::NAN,
     };
 }
 
@@ -565,8 +579,22 @@ impl OrderAnalyzer {
             m8a: normalized_even_moment(&self.difference, 8, scale),
             na4: normalized_even_moment(&self.residual, 4, scale),
             er: ratio(rms(&self.difference), rms(&self.regular)),
+            residual_var: variance(&self.residual),
+            difference_var: variance(&self.difference),
         }
     }
+
+    /// The unnormalised DFT (bins 0..=M/2) of the TSA last analysed.
+    pub fn spectrum(&self) -> &[Complex<f64>] {
+        &self.spectrum
+    }
+}
+
+/// Population variance of `x` about its mean.
+fn variance(x: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    x.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n
 }
 
 #[cfg(test)]
@@ -803,6 +831,8 @@ mod tests {
             driven_teeth: 47,
             driving_shaft_hz: f1,
             driven_shaft_hz: f2,
+            driving_gear: "gear1".into(),
+            driven_gear: "gear2".into(),
         };
         let mut out = MeshLines::default();
         let std = time_stats(&x).std;

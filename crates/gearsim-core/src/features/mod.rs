@@ -20,24 +20,32 @@
 //!
 //! Per signal, in this order (`docs/features.md` has every formula and reference):
 //! time domain (10), spectrum (2K peaks, centroid, bands), for each mesh 5H + 4 mesh values,
-//! then 8 TSA condition indicators. Names are `<signal>__<feature>`.
+//! then 10 TSA condition indicators, then for each gear of the meshes its tooth-resolved
+//! indicators (3, [`tooth`]) and the demodulation of each of its meshes (3 each, [`demod`]).
+//! Names are `<signal>__<feature>`. [`baseline`] normalises a case's features by a unit's
+//! healthy history once that history is known.
 
+pub mod baseline;
+pub mod demod;
 pub mod gear;
 pub mod sensor;
 pub mod settings;
 pub mod spectrum;
 pub mod synthetic;
 pub mod time_domain;
+pub mod tooth;
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+pub use demod::{Demodulation, Demodulator};
 pub use gear::{AngleGrid, ConditionIndicators, MeshLines, OrderAnalyzer, OrderSets, tsa};
 pub use sensor::{Resampler, add_noise, angle_from_pulses, resample, tacho_pulses};
 pub use settings::{Band, DEFAULT_SIGNALS, FeatureSettings, TsaReference};
 pub use spectrum::{Peak, Spectrum, SpectrumAnalyzer, WindowKind, find_peaks};
 use time_domain::MomentSums;
 pub use time_domain::{TimeStats, time_stats};
+pub use tooth::{ToothStats, tooth_stats};
 
 /// Why features could not be computed. Settings errors name the field (dotted path inside the
 /// feature settings), the value and the allowed range.
@@ -126,6 +134,11 @@ pub struct MeshRef {
     pub driving_shaft_hz: f64,
     /// Mean rotation frequency of the driven gear \[Hz\].
     pub driven_shaft_hz: f64,
+    /// Name of the driving gear (`gear1`): the gear-wise features of its TSA are named after
+    /// it and read the tacho of that name.
+    pub driving_gear: String,
+    /// Name of the driven gear (`gear2`).
+    pub driven_gear: String,
 }
 
 /// The unwrapped angle of a gear, used as the tachometer of the TSA.
@@ -137,6 +150,13 @@ pub struct TachoRef<'a> {
     pub angle_rad: &'a [f64],
     /// Teeth of this gear: its mesh harmonics sit at shaft orders h x teeth in its TSA.
     pub teeth: u32,
+    /// Whether angle 0 is the gear's own zero, where its tooth 1 (index 0) enters mesh: true
+    /// for a gear's own encoder, once-per-rev tachometer or hub angle, and for an angle taken
+    /// through a whole speed ratio from one of those. False for an angle whose zero is only
+    /// known up to a whole pulse of another shaft's tachometer (a fractional ratio, or more
+    /// than one pulse per revolution): its TSA is right but does not say which tooth is
+    /// which, so the worst-tooth index is NaN.
+    pub indexed: bool,
 }
 
 /// Everything the features need from one case.
@@ -190,11 +210,13 @@ impl FeatureSink for ValueSink<'_> {
     }
 }
 
-/// Whether a feature carries the signal's unit or is dimensionless.
+/// The unit of a feature: the signal's, its square, dimensionless, or revolutions.
 #[derive(Clone, Copy)]
 enum UnitOf {
     Signal,
+    Squared,
     None,
+    Rev,
 }
 
 /// A feature of a computed record: name, unit, value.
@@ -225,17 +247,70 @@ impl TsaResult {
     const NAN: Self = Self { revolutions: f64::NAN, ci: ConditionIndicators::NAN };
 }
 
-/// Condition-indicator features, in order (`tsa_revolutions` is counted in revolutions).
-const TSA_FEATURES: [Field<TsaResult, Option<UnitOf>>; 8] = [
-    ("tsa_revolutions", None, |r| r.revolutions),
-    ("tsa_rms", Some(UnitOf::Signal), |r| r.ci.tsa_rms),
-    ("fm0", Some(UnitOf::None), |r| r.ci.fm0),
-    ("fm4", Some(UnitOf::None), |r| r.ci.fm4),
-    ("m6a", Some(UnitOf::None), |r| r.ci.m6a),
-    ("m8a", Some(UnitOf::None), |r| r.ci.m8a),
-    ("na4", Some(UnitOf::None), |r| r.ci.na4),
-    ("er", Some(UnitOf::None), |r| r.ci.er),
+/// Condition-indicator features, in order. The two variances are what a healthy history
+/// normalises NA4 and FM4 by ([`baseline`]).
+const TSA_FEATURES: [Field<TsaResult, UnitOf>; 10] = [
+    ("tsa_revolutions", UnitOf::Rev, |r| r.revolutions),
+    ("tsa_rms", UnitOf::Signal, |r| r.ci.tsa_rms),
+    ("fm0", UnitOf::None, |r| r.ci.fm0),
+    ("fm4", UnitOf::None, |r| r.ci.fm4),
+    ("m6a", UnitOf::None, |r| r.ci.m6a),
+    ("m8a", UnitOf::None, |r| r.ci.m8a),
+    ("na4", UnitOf::None, |r| r.ci.na4),
+    ("er", UnitOf::None, |r| r.ci.er),
+    ("tsa_residual_var", UnitOf::Squared, |r| r.ci.residual_var),
+    ("tsa_difference_var", UnitOf::Squared, |r| r.ci.difference_var),
 ];
+
+/// Tooth-resolved features of a gear, in order (`<gear>_<feature>`).
+const TOOTH_FEATURES: [Field<ToothStats, UnitOf>; 3] = [
+    ("tooth_energy_ratio", UnitOf::None, |t| t.energy_ratio),
+    ("tooth_z", UnitOf::None, |t| t.robust_z),
+    ("worst_tooth", UnitOf::None, |t| t.worst_tooth),
+];
+
+/// Demodulation features of a gear's mesh, in order (`<gear>_<mesh>_<feature>`); `None`: in
+/// radians.
+const DEMOD_FEATURES: [Field<Demodulation, Option<UnitOf>>; 3] = [
+    ("am_kurtosis", Some(UnitOf::None), |d| d.am_kurtosis),
+    ("pm_kurtosis", Some(UnitOf::None), |d| d.pm_kurtosis),
+    ("pm_peak", None, |d| d.pm_peak_rad),
+];
+
+/// A gear of a case's meshes, for the gear-wise features: its name (that of its tacho), its
+/// teeth and the meshes it is in.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GearOfMeshes<'a> {
+    /// Gear name.
+    pub name: &'a str,
+    /// Teeth.
+    pub teeth: u32,
+    /// Indices of the meshes it is in, in mesh order.
+    pub meshes: Vec<usize>,
+}
+
+/// The gears of `meshes`, each once, in order of first appearance (driving before driven).
+pub fn gears_of_meshes(meshes: &[MeshRef]) -> Vec<GearOfMeshes<'_>> {
+    let mut gears: Vec<GearOfMeshes> = Vec::new();
+    for (i, m) in meshes.iter().enumerate() {
+        for (name, teeth) in [(&m.driving_gear, m.driving_teeth), (&m.driven_gear, m.driven_teeth)]
+        {
+            match gears.iter_mut().find(|g| g.name == name.as_str()) {
+                Some(g) => g.meshes.push(i),
+                None => gears.push(GearOfMeshes { name, teeth, meshes: vec![i] }),
+            }
+        }
+    }
+    gears
+}
+
+/// The gear-wise features of one signal and gear: tooth-resolved, and per mesh of the gear
+/// its demodulation.
+#[derive(Debug, Clone, Default)]
+struct GearRecord {
+    tooth: Option<ToothStats>,
+    demod: Vec<Demodulation>,
+}
 
 /// Dimensionless unit.
 const NO_UNIT: &str = "-";
@@ -266,6 +341,8 @@ struct SignalRecord {
     bands: Vec<f64>,
     meshes: Vec<MeshLines>,
     tsa: Option<TsaResult>,
+    /// Per gear of [`gears_of_meshes`], its TSA's gear-wise features.
+    gears: Vec<GearRecord>,
 }
 
 /// Computes the features of cases, reusing FFT plans, filters and buffers from call to call.
@@ -285,6 +362,10 @@ pub struct FeatureExtractor {
     records: Vec<SignalRecord>,
     tsa_bufs: Vec<Vec<f64>>,
     tsa_scratch: gear::TsaScratch,
+    demodulator: Demodulator,
+    /// Scratch of [`tooth_stats`].
+    tooth_energies: Vec<f64>,
+    tooth_sorted: Vec<f64>,
 }
 
 impl FeatureExtractor {
@@ -302,6 +383,9 @@ impl FeatureExtractor {
             records: Vec::new(),
             tsa_bufs: Vec::new(),
             tsa_scratch: gear::TsaScratch::default(),
+            demodulator: Demodulator::new(),
+            tooth_energies: Vec::new(),
+            tooth_sorted: Vec::new(),
         })
     }
 
@@ -310,15 +394,18 @@ impl FeatureExtractor {
         &self.settings
     }
 
-    /// Number of features per featurised signal for `meshes` meshes.
-    pub fn features_per_signal(&self, meshes: usize) -> usize {
+    /// Number of features per featurised signal of a case with these meshes.
+    pub fn features_per_signal(&self, meshes: &[MeshRef]) -> usize {
         let s = &self.settings;
+        let gears = gears_of_meshes(meshes);
         TIME_FEATURES.len()
             + 2 * s.peaks
             + 1
             + s.bands.len()
-            + meshes * gear::mesh_feature_count(s.mesh_harmonics)
+            + meshes.len() * gear::mesh_feature_count(s.mesh_harmonics)
             + TSA_FEATURES.len()
+            + gears.len() * TOOTH_FEATURES.len()
+            + gears.iter().map(|g| g.meshes.len()).sum::<usize>() * DEMOD_FEATURES.len()
     }
 
     /// The names `(signal, unit)` of the featurised signals among `signals`, in order: what
@@ -454,23 +541,47 @@ impl FeatureExtractor {
         Ok(())
     }
 
-    /// Pass 2: the TSA of all signals that share a tacho, averaged together, and their
-    /// condition indicators.
+    /// Pass 2: per tacho, the TSA of every signal that reads it, averaged together: the
+    /// signals whose own tacho it is (their condition indicators) and, when the tacho is that
+    /// of a gear of the meshes, every featurised signal (that gear's tooth-resolved and
+    /// demodulation features).
     fn tsa_pass(&mut self, case: &CaseSignals, start: usize, len: usize) {
-        let Self { settings: s, orders, grids, selected, records, tsa_bufs, tsa_scratch, .. } =
-            self;
+        let Self {
+            settings: s,
+            orders,
+            grids,
+            selected,
+            records,
+            tsa_bufs,
+            tsa_scratch,
+            demodulator,
+            tooth_energies,
+            tooth_sorted,
+            ..
+        } = self;
+        let gears = gears_of_meshes(case.meshes);
+        for rec in records.iter_mut().take(selected.len()) {
+            rec.gears.clear();
+            rec.gears.resize_with(gears.len(), GearRecord::default);
+        }
         for (i, tacho) in case.tachos.iter().enumerate() {
-            let members = || selected.iter().enumerate().filter(move |(_, sel)| sel.1 == Some(i));
-            let count = members().count();
-            if count == 0 {
+            let gear = gears.iter().position(|g| g.name == tacho.name);
+            let reads = |sel: &(usize, Option<usize>)| gear.is_some() || sel.1 == Some(i);
+            let members: Vec<usize> =
+                (0..selected.len()).filter(|&k| reads(&selected[k])).collect();
+            if members.is_empty() {
                 continue;
             }
-            let xs: Vec<&[f64]> = members()
-                .map(|(_, &(index, _))| &case.signals[index].samples[start..start + len])
+            let (grid, state) = &mut grids[i];
+            if !*state.get_or_insert_with(|| build_tacho_grid(s, tacho, start, len, grid)) {
+                continue;
+            }
+            let xs: Vec<&[f64]> = members
+                .iter()
+                .map(|&k| &case.signals[selected[k].0].samples[start..start + len])
                 .collect();
-            tsa_bufs.resize_with(tsa_bufs.len().max(count), Vec::new);
-            let grid = &grids[i].0;
-            gear::tsa_many(&xs, grid, &mut tsa_bufs[..count], tsa_scratch);
+            tsa_bufs.resize_with(tsa_bufs.len().max(members.len()), Vec::new);
+            gear::tsa_many(&xs, grid, &mut tsa_bufs[..members.len()], tsa_scratch);
             let sets = OrderSets {
                 teeth: tacho.teeth,
                 harmonics: s.mesh_harmonics,
@@ -483,10 +594,44 @@ impl FeatureExtractor {
                     tacho.teeth,
                 ),
             };
-            let slots: Vec<usize> = members().map(|(slot, _)| slot).collect();
-            for (slot, tsa) in slots.into_iter().zip(tsa_bufs.iter()) {
+            let revolutions = grid.revolutions as f64;
+            for (&k, tsa) in members.iter().zip(tsa_bufs.iter()) {
                 let ci = orders.analyze(tsa, &sets);
-                records[slot].tsa = Some(TsaResult { revolutions: grid.revolutions as f64, ci });
+                if selected[k].1 == Some(i) {
+                    records[k].tsa = Some(TsaResult { revolutions, ci });
+                }
+                let Some(g) = gear else { continue };
+                // `analyze` decomposes only a TSA it can resolve; its RMS is then finite.
+                let decomposed = ci.tsa_rms.is_finite();
+                let rec = &mut records[k].gears[g];
+                rec.tooth = decomposed.then(|| {
+                    tooth_stats(
+                        &orders.residual,
+                        tacho.teeth,
+                        s.tooth_offset_pitches,
+                        tacho.indexed,
+                        tooth_energies,
+                        tooth_sorted,
+                    )
+                });
+                let carrier = (s.demod_harmonic * tacho.teeth) as usize;
+                let half_width = demod::band_half_width(tacho.teeth);
+                rec.demod.clear();
+                for _ in &gears[g].meshes {
+                    // Every mesh of a gear sits at the same orders of its TSA (h z): one band.
+                    let d = if decomposed {
+                        demodulator.demodulate(
+                            orders.spectrum(),
+                            tsa.len(),
+                            carrier,
+                            half_width,
+                            &|k| sets.is_other_mesh(k),
+                        )
+                    } else {
+                        Demodulation::NAN
+                    };
+                    rec.demod.push(d);
+                }
             }
         }
     }
@@ -581,9 +726,12 @@ fn emit_signal(
     sink: &mut dyn FeatureSink,
 ) {
     let unit = unit_or_none(unit);
+    let sq = squared(unit);
     let unit_of = |u: UnitOf| match u {
         UnitOf::Signal => unit,
+        UnitOf::Squared => sq.as_str(),
         UnitOf::None => NO_UNIT,
+        UnitOf::Rev => "rev",
     };
     let time = rec.and_then(|r| r.time).unwrap_or(TimeStats::NAN);
     for (f, u, value) in TIME_FEATURES {
@@ -595,7 +743,6 @@ fn emit_signal(
         sink.put(sig, format_args!("peak{k}_amp"), unit, p.map_or(f64::NAN, |p| p.amplitude));
     }
     sink.put(sig, format_args!("centroid_hz"), "Hz", rec.map_or(f64::NAN, |r| r.centroid_hz));
-    let sq = squared(unit);
     for (i, b) in s.bands.iter().enumerate() {
         let v = rec.and_then(|r| r.bands.get(i).copied()).unwrap_or(f64::NAN);
         sink.put(sig, format_args!("band_{}", b.name), &sq, v);
@@ -606,7 +753,22 @@ fn emit_signal(
     }
     let tsa = rec.and_then(|r| r.tsa).unwrap_or(TsaResult::NAN);
     for (f, u, value) in TSA_FEATURES {
-        sink.put(sig, format_args!("{f}"), u.map_or("rev", unit_of), value(&tsa));
+        sink.put(sig, format_args!("{f}"), unit_of(u), value(&tsa));
+    }
+    for (g, gear) in gears_of_meshes(meshes).iter().enumerate() {
+        let gr = rec.and_then(|r| r.gears.get(g));
+        let tooth = gr.and_then(|r| r.tooth).unwrap_or(ToothStats::NAN);
+        for (f, u, value) in TOOTH_FEATURES {
+            sink.put(sig, format_args!("{}_{f}", gear.name), unit_of(u), value(&tooth));
+        }
+        for (j, &mi) in gear.meshes.iter().enumerate() {
+            let d = gr.and_then(|r| r.demod.get(j)).copied().unwrap_or(Demodulation::NAN);
+            let mesh = &meshes[mi].name;
+            for (f, u, value) in DEMOD_FEATURES {
+                let unit = u.map_or("rad", unit_of);
+                sink.put(sig, format_args!("{}_{mesh}_{f}", gear.name), unit, value(&d));
+            }
+        }
     }
 }
 

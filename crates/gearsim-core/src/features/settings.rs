@@ -86,6 +86,17 @@ pub struct FeatureSettings {
     pub tsa_regular_harmonics: Option<u32>,
     /// Angle reference of the TSA. Default `auto`.
     pub tsa_reference: TsaReference,
+    /// Where each tooth's segment of the TSA starts, past the angle at which the tooth enters
+    /// the zone of contact \[tooth pitches\]: tooth t's segment is `[t + offset, t + 1 +
+    /// offset)` pitches of the gear's angle. Default 0.5: a spur tooth with a contact ratio
+    /// near 1.6 shares the load with the tooth before it for its first half pitch or so (and
+    /// the `rig`'s entry relief, 0.6 pitch long, unloads it there), so its own effect starts
+    /// about half a pitch in. Allowed -1 to 1.
+    pub tooth_offset_pitches: f64,
+    /// Mesh harmonic demodulated (`<gear>_<mesh>_am_kurtosis`, ...): the band of orders
+    /// `h z +- floor((z - 1) / 2)` of the gear's TSA. Default 1 (the mesh frequency), allowed 1
+    /// to 10.
+    pub demod_harmonic: u32,
 }
 
 /// Where the TSA takes each gear's angle from.
@@ -105,9 +116,11 @@ pub enum TsaReference {
 }
 
 /// The default feature signals: what a test rig measures (housing accelerometers, the motor's
-/// torque and speed). The model's internal signals (`gear*_alpha`, `mesh*_force`, `mesh*_te`,
-/// `defect_tooth_*`) are there by name, never by default: no sensor sees them.
-pub const DEFAULT_SIGNALS: [&str; 3] = ["housing_accel_*", "motor_torque", "motor_omega"];
+/// torque and speed, the transmission error its encoders count). The model's internal signals
+/// (`gear*_alpha`, `mesh*_force`, `mesh*_te`, `defect_tooth_*`) are there by name, never by
+/// default: no sensor sees them.
+pub const DEFAULT_SIGNALS: [&str; 4] =
+    ["housing_accel_*", "motor_torque", "motor_omega", "encoder_te_*"];
 
 impl Default for FeatureSettings {
     fn default() -> Self {
@@ -133,6 +146,8 @@ impl Default for FeatureSettings {
             tsa_sidebands: 1,
             tsa_regular_harmonics: None,
             tsa_reference: TsaReference::Auto,
+            tooth_offset_pitches: 0.5,
+            demod_harmonic: 1,
         }
     }
 }
@@ -258,6 +273,8 @@ impl FeatureSettings {
         if let Some(h) = self.tsa_regular_harmonics {
             check_int("tsa_regular_harmonics", h.into(), 1, 1000)?;
         }
+        check("tooth_offset_pitches", self.tooth_offset_pitches, -1.0, 1.0)?;
+        check_int("demod_harmonic", self.demod_harmonic.into(), 1, 10)?;
         Ok(())
     }
 
@@ -310,6 +327,7 @@ mod tests {
         // The defaults are what a rig measures; the model's internal states are there by name.
         let s = FeatureSettings::default();
         assert!(s.selects("housing_accel_top") && s.selects("motor_torque"));
+        assert!(s.selects("encoder_te_gear1_gear2") && !s.selects("encoder_gear1"));
         assert!(
             !s.selects("defect_tooth_accel") && !s.selects("gear1_alpha") && !s.selects("mesh1_te")
         );

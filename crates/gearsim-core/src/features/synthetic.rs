@@ -106,6 +106,8 @@ impl SyntheticCase {
                 driven_teeth: TEETH[1],
                 driving_shaft_hz: f1,
                 driven_shaft_hz: f2,
+                driving_gear: "gear1".into(),
+                driven_gear: "gear2".into(),
             },
             MeshRef {
                 name: "mesh2".into(),
@@ -113,6 +115,8 @@ impl SyntheticCase {
                 driven_teeth: TEETH[3],
                 driving_shaft_hz: f2,
                 driven_shaft_hz: f4,
+                driving_gear: "gear3".into(),
+                driven_gear: "gear4".into(),
             },
         ];
         Self { sample_rate_hz: fs_hz, names, data, gear1_angle, gear3_angle, meshes }
@@ -131,8 +135,18 @@ impl SyntheticCase {
     /// first, gear 1's.
     pub fn tachos(&self) -> [TachoRef<'_>; 2] {
         [
-            TachoRef { name: "gear1", angle_rad: &self.gear1_angle, teeth: TEETH[0] },
-            TachoRef { name: "gear3", angle_rad: &self.gear3_angle, teeth: TEETH[2] },
+            TachoRef {
+                name: "gear1",
+                angle_rad: &self.gear1_angle,
+                teeth: TEETH[0],
+                indexed: true,
+            },
+            TachoRef {
+                name: "gear3",
+                angle_rad: &self.gear3_angle,
+                teeth: TEETH[2],
+                indexed: true,
+            },
         ]
     }
 

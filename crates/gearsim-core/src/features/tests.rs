@@ -40,7 +40,7 @@ fn features_names_depend_only_on_settings_signals_and_meshes() {
     let names = ex.feature_names(&su, &a.meshes);
     assert_eq!(names.len(), fa.len());
     // Default selection: 8 of the 10 synthetic signals (not mesh*_te).
-    assert_eq!(names.len(), 8 * ex.features_per_signal(2));
+    assert_eq!(names.len(), 8 * ex.features_per_signal(&a.meshes));
     let unique: std::collections::HashSet<_> = names.iter().map(|n| &n.0).collect();
     assert_eq!(unique.len(), names.len());
     // The documented leading names and units.
@@ -51,7 +51,28 @@ fn features_names_depend_only_on_settings_signals_and_meshes() {
     assert!(names.contains(&("mesh1_force__band_0_1khz".into(), "N^2".into())));
     assert!(names.contains(&("defect_tooth_accel__mesh2_h3_usb_driven".into(), "m/s^2".into())));
     assert!(names.contains(&("gear1_alpha__fm4".into(), "-".into())));
-    assert_eq!(names.last().unwrap().0, "defect_tooth_accel__er");
+    assert!(names.contains(&("gear1_alpha__tsa_residual_var".into(), "(rad/s^2)^2".into())));
+    // Then each gear of the meshes, in mesh order: its tooth-resolved indicators, then its
+    // meshes' demodulation.
+    let tail: Vec<&str> = names[names.len() - 24..].iter().map(|n| n.0.as_str()).collect();
+    let gear_part = |g: &str, m: &str| {
+        [
+            format!("defect_tooth_accel__{g}_tooth_energy_ratio"),
+            format!("defect_tooth_accel__{g}_tooth_z"),
+            format!("defect_tooth_accel__{g}_worst_tooth"),
+            format!("defect_tooth_accel__{g}_{m}_am_kurtosis"),
+            format!("defect_tooth_accel__{g}_{m}_pm_kurtosis"),
+            format!("defect_tooth_accel__{g}_{m}_pm_peak"),
+        ]
+    };
+    let expected: Vec<String> = [("gear1", "mesh1"), ("gear2", "mesh1"), ("gear3", "mesh2")]
+        .iter()
+        .chain(&[("gear4", "mesh2")])
+        .flat_map(|&(g, m)| gear_part(g, m))
+        .collect();
+    assert_eq!(tail, expected);
+    assert_eq!(names[names.len() - 25].0, "defect_tooth_accel__tsa_difference_var");
+    assert_eq!(names.last().unwrap().1, "rad");
     assert!(
         value(&fb, "gear1_alpha__fm4").is_nan()
             && value(&fb, "gear1_alpha__tsa_revolutions").is_nan()
@@ -66,8 +87,10 @@ fn features_gearbox_defaults_are_finite_and_physical() {
     let tachos = syn.tachos();
     let f = extract(&case_of(&syn, &sigs, &tachos), &internal()).unwrap();
     for feat in &f {
-        // 5_20khz is within the 25 kHz Nyquist: every default feature is defined here.
-        assert!(feat.value.is_finite(), "{} = {}", feat.name, feat.value);
+        // 5_20khz is within the 25 kHz Nyquist: every default feature is defined here, but
+        // those of gears 2 and 4, which have no tacho.
+        let no_tacho = feat.name.contains("__gear2_") || feat.name.contains("__gear4_");
+        assert_eq!(feat.value.is_finite(), !no_tacho, "{} = {}", feat.name, feat.value);
     }
     let gmf1 = 30.0 * synthetic::GEAR1_HZ;
     // gear1_alpha: strongest line at the mesh-1 fundamental with amplitude 800.
@@ -190,4 +213,47 @@ fn an_unknown_shaft_speed_gives_nan_mesh_lines_not_an_error() {
     let case = CaseSignals { meshes: &meshes, ..case_of(&syn, &sigs, &tachos) };
     let e = ex.extract(&case).unwrap_err().to_string();
     assert!(e.contains("meshes.1.driven_shaft_hz"), "{e}");
+}
+
+/// The gear-wise features end to end on the synthetic gearbox: its defect rings once per
+/// revolution of gear 1 from angle 2 rad on, pitch 2 x 30 / 2 pi = 9.55 of its 30 teeth, so
+/// in the segment of tooth 10 (pitches 9.5 to 10.5 with the default offset). Expected: gear 1's
+/// worst tooth is 10 and stands out of the others, the phase of its demodulated mesh band turns
+/// impulsive (the ring, at 4.5 GMF, lies outside the band: it shows only through its short
+/// duration, as a phase spike, not in the envelope); healthy, no tooth stands out (the healthy
+/// energies vary smoothly over the teeth with gear 2's asynchronous modulation, which the TSA
+/// leaves: a ratio near 2, but no outlier). A gear without a tacho (gear 2) has NaN features.
+#[test]
+fn features_gearwise_indicators_locate_the_synthetic_defect() {
+    let settings = FeatureSettings { signals: vec!["mesh1_force".into()], ..Default::default() };
+    let mut ex = FeatureExtractor::new(settings).unwrap();
+    let mut get = |defect: f64| {
+        let syn = SyntheticCase::gearbox(50_000.0, 2.0, defect, 0.02, 5);
+        let sigs = syn.signals();
+        let tachos = syn.tachos();
+        let f = ex.extract(&case_of(&syn, &sigs, &tachos)).unwrap();
+        let v = |k: &str| value(&f, &format!("mesh1_force__{k}"));
+        let keys = [
+            "gear1_worst_tooth",
+            "gear1_tooth_z",
+            "gear1_tooth_energy_ratio",
+            "gear1_mesh1_am_kurtosis",
+            "gear1_mesh1_pm_kurtosis",
+            "gear1_mesh1_pm_peak",
+            "gear2_tooth_z",
+        ];
+        keys.map(v)
+    };
+    let healthy = get(0.0);
+    let faulty = get(0.5);
+    eprintln!(
+        "gear1 [worst, z, ratio, am_k, pm_k, pm_peak, gear2 z]:\n  healthy {healthy:?}\n  defect 0.5 {faulty:?}"
+    );
+    assert_eq!(faulty[0], 10.0);
+    assert!(faulty[1] > 5.0 * healthy[1] && faulty[2] > 3.0 * healthy[2], "{faulty:?}");
+    // No outlier when healthy: under the z of the worst of 30 noise-only teeth (7, tooth.rs).
+    assert!(healthy[1] < 7.0, "{healthy:?}");
+    assert!(faulty[4] > 4.0 * healthy[4] && faulty[5] > 10.0 * healthy[5], "{faulty:?}");
+    assert!(healthy[3].is_finite() && faulty[3].is_finite());
+    assert!(healthy[6].is_nan() && faulty[6].is_nan());
 }
