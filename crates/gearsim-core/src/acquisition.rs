@@ -566,6 +566,52 @@ mod tests {
     }
 
     #[test]
+    fn an_encoder_count_is_latched_like_a_tacho_and_kept_in_the_record_precision() {
+        // An encoder's angle (whole counts of 2 pi / 20000) and a transmission error: through a
+        // chain with a rate change, noise and a 4-bit ADC, each record sample is the solver
+        // sample at or before its instant, untouched but for the record's f32 precision.
+        let step = std::f64::consts::TAU / 20_000.0;
+        let raw = buffer(
+            100_000.0,
+            20_000,
+            &[
+                ("encoder_gear1", Source::Encoder(0), |t| {
+                    (2.0 * PI * 44.1 * t / (std::f64::consts::TAU / 20_000.0)).floor()
+                        * (std::f64::consts::TAU / 20_000.0)
+                }),
+                ("encoder_te_gear1_gear2", Source::EncoderTe(0), |t| 1e-5 * (9e3 * t).sin()),
+            ],
+        );
+        for precision in [Precision::F64, Precision::F32] {
+            let chain = SensorChain {
+                rate_hz: Some(20_000.0),
+                noise_snr_db: Some(0.0),
+                adc_bits: Some(4),
+                precision,
+                ..Default::default()
+            };
+            let mut fe = FrontEnd::new(chain).unwrap();
+            let mut out = SignalBuffer::default();
+            let timing = fe.record(&raw, rate(&raw), &[0, 1], 0.0, 1, &mut out).unwrap();
+            for (c, column) in out.columns.iter().enumerate() {
+                for (j, &v) in column.iter().enumerate() {
+                    let x = raw.columns[c][(timing.offset + j as f64 * timing.step) as usize];
+                    let expected = match precision {
+                        Precision::F64 => x,
+                        Precision::F32 => f64::from(x as f32),
+                    };
+                    assert_eq!(v.to_bits(), expected.to_bits(), "{precision:?} {c} {j}");
+                }
+            }
+            if precision == Precision::F64 {
+                assert!(
+                    out.columns[0].iter().all(|v| ((v / step) - (v / step).round()).abs() < 1e-6)
+                );
+            }
+        }
+    }
+
+    #[test]
     fn a_decimal_time_step_records_at_the_solver_instants() {
         // dt = 1e-5 s gives a solver rate of 1 / 1e-5 = 99,999.99999999999 Hz in binary: the
         // 20 kHz record must still sit on every fifth solver sample, to the end of a 3 s case

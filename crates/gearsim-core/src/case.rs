@@ -326,6 +326,10 @@ fn case_features(
     Ok(values)
 }
 
+/// A gear's TSA angle reference over the analysed window, and whether its zero is the gear's
+/// own ([`TachoRef::indexed`]).
+type ReferenceAngle<'a> = (Cow<'a, [f64]>, bool);
+
 /// Each gear's TSA angle reference over the record's window from sample `from` (see
 /// [`TsaReference`]), with whether its zero is the gear's own ([`TachoRef::indexed`]): the
 /// simulated hub angle read by an ideal encoder at the record's instants (this needs `raw`),
@@ -340,7 +344,7 @@ fn reference_angles<'a>(
     front_end: &FrontEnd,
     from: usize,
     reference: TsaReference,
-) -> Result<Vec<Option<(Cow<'a, [f64]>, bool)>>, FeatureError> {
+) -> Result<Vec<Option<ReferenceAngle<'a>>>, FeatureError> {
     if reference == TsaReference::Tacho && model.tachos.is_empty() && model.encoders.is_empty() {
         return Err(FeatureError::range(
             "tsa_reference",

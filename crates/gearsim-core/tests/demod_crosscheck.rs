@@ -35,6 +35,10 @@ fn scratch_dir() -> PathBuf {
     dir
 }
 
+/// A TSA to check: name, reference angle, teeth, the other meshes' orders in it, and orders
+/// excluded from its demodulation band by hand.
+type Averaged<'a> = (&'a str, &'a [f64], u32, Vec<u32>, Vec<usize>);
+
 #[test]
 fn demodulation_and_tooth_statistics_crosscheck_with_numpy_scipy() {
     let fs_hz = 50_000.0;
@@ -60,7 +64,7 @@ fn demodulation_and_tooth_statistics_crosscheck_with_numpy_scipy() {
     // teeth, on gear 2's shaft, where mesh 1 is order 47: a regular line of its TSA) as the
     // extractor averages them, and gear 3's band with a line excluded by hand (order 25,
     // inside 19 +- 9) to check the exclusion.
-    let cases: [(&str, &[f64], u32, Vec<u32>, Vec<usize>); 3] = [
+    let cases: [Averaged; 3] = [
         ("gear1", &syn.gear1_angle, 30, vec![], vec![]),
         ("gear3", &syn.gear3_angle, 19, vec![47], vec![]),
         ("gear3_excl", &syn.gear3_angle, 19, vec![47], vec![25]),
