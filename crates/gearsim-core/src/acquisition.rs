@@ -12,9 +12,9 @@
 //! 3. the ADC: clipping to the channel's range and rounding to `adc_bits` bits;
 //! 4. the record's precision (`f64`, or `f32` as the dataset stores waveforms).
 //!
-//! Tachometer channels are digital inputs: their 0/5 V level is read at each sample instant
-//! (the last solver sample at or before it), with no filter, noise or ADC, as a counter input
-//! sees a TTL pulse train. Angles that serve as an ideal encoder (the TSA's `angle`
+//! Tachometer and encoder channels are digital inputs: their 0/5 V level or their count is
+//! read at each sample instant (the last solver sample at or before it), with no filter, noise
+//! or ADC, as a counter input sees a TTL pulse train. Angles that serve as an ideal encoder (the TSA's `angle`
 //! reference) are interpolated linearly at the sample instants by [`FrontEnd::encoder`].
 
 use std::borrow::Cow;
@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 use crate::features::sensor::{add_white_noise, interpolate_linear};
 use crate::features::time_domain::time_stats;
 use crate::features::{FeatureError, Resampler};
-use crate::model::{SignalSpec, Source};
+use crate::model::SignalSpec;
 use crate::rng::stream_seed;
 use crate::signals::{SignalBuffer, glob_match};
 
@@ -295,11 +295,17 @@ impl FrontEnd {
         out: &mut Vec<f64>,
     ) {
         out.clear();
-        if matches!(spec.source, Source::Tacho { .. }) {
-            // A digital input: the level at the last solver sample at or before the instant.
+        if spec.source.digital() {
+            // A digital input: the level or count at the last solver sample at or before the
+            // instant.
             out.extend(
                 (0..timing.len).map(|j| x[(timing.offset + j as f64 * timing.step) as usize]),
             );
+            // A count is a number like any other in the record (a 0/5 V level is exact in
+            // either precision).
+            if self.chain.precision == Precision::F32 {
+                out.iter_mut().for_each(|v| *v = f64::from(*v as f32));
+            }
             return;
         }
         match (self.chain.rate_hz, self.chain.anti_alias, &self.resampler) {
@@ -372,6 +378,7 @@ pub fn auto_range(x: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::Source;
     use std::f64::consts::PI;
 
     /// A test signal: name, source, value at time t.
@@ -556,6 +563,52 @@ mod tests {
         fe.record(&raw, rate(&raw), &[0], 0.0, 1, &mut out).unwrap();
         assert!(out.columns[0].iter().all(|&v| v == 0.0 || v == 5.0));
         assert!(out.columns[0].contains(&5.0) && out.columns[0].contains(&0.0));
+    }
+
+    #[test]
+    fn an_encoder_count_is_latched_like_a_tacho_and_kept_in_the_record_precision() {
+        // An encoder's angle (whole counts of 2 pi / 20000) and a transmission error: through a
+        // chain with a rate change, noise and a 4-bit ADC, each record sample is the solver
+        // sample at or before its instant, untouched but for the record's f32 precision.
+        let step = std::f64::consts::TAU / 20_000.0;
+        let raw = buffer(
+            100_000.0,
+            20_000,
+            &[
+                ("encoder_gear1", Source::Encoder(0), |t| {
+                    (2.0 * PI * 44.1 * t / (std::f64::consts::TAU / 20_000.0)).floor()
+                        * (std::f64::consts::TAU / 20_000.0)
+                }),
+                ("encoder_te_gear1_gear2", Source::EncoderTe(0), |t| 1e-5 * (9e3 * t).sin()),
+            ],
+        );
+        for precision in [Precision::F64, Precision::F32] {
+            let chain = SensorChain {
+                rate_hz: Some(20_000.0),
+                noise_snr_db: Some(0.0),
+                adc_bits: Some(4),
+                precision,
+                ..Default::default()
+            };
+            let mut fe = FrontEnd::new(chain).unwrap();
+            let mut out = SignalBuffer::default();
+            let timing = fe.record(&raw, rate(&raw), &[0, 1], 0.0, 1, &mut out).unwrap();
+            for (c, column) in out.columns.iter().enumerate() {
+                for (j, &v) in column.iter().enumerate() {
+                    let x = raw.columns[c][(timing.offset + j as f64 * timing.step) as usize];
+                    let expected = match precision {
+                        Precision::F64 => x,
+                        Precision::F32 => f64::from(x as f32),
+                    };
+                    assert_eq!(v.to_bits(), expected.to_bits(), "{precision:?} {c} {j}");
+                }
+            }
+            if precision == Precision::F64 {
+                assert!(
+                    out.columns[0].iter().all(|v| ((v / step) - (v / step).round()).abs() < 1e-6)
+                );
+            }
+        }
     }
 
     #[test]
