@@ -5,12 +5,25 @@
 //! times `repeats` (fastest). Case `i` is always the same case: the order is a pure function of
 //! the spec, and per-case seeds are a pure function of `(master_seed, case_index)`, so results
 //! never depend on thread count or sharding.
+//!
+//! Every kind is lazy: a [`Block`] holds what its rows are made of (the axes' values, a
+//! distribution's parameters, the direction numbers of a Sobol' sequence), never the rows, and
+//! computes row `r` from its number. The `sobol` and `morris` kinds are the samples of the
+//! `sensitivity` crate ([`sensitivity::saltelli::Sample`], [`sensitivity::morris::Design`])
+//! mapped through each factor's distribution; [`Design::study`] gives `gearsim sensitivity`
+//! their layout back.
 
 use serde::{Deserialize, Serialize};
 
 use crate::value::{ColumnType, Value};
 
 use gearsim_core::rng::{SplitMix64, mix64};
+use sensitivity::{morris, saltelli};
+
+/// The column of a trajectory's unit number.
+pub const UNIT_AXIS: &str = "unit";
+/// The column of a trajectory's step (0, 1, ...: growing severity).
+pub const STEP_AXIS: &str = "trajectory_step";
 
 /// The seed of case `case_index`: `splitmix64(master_seed ^ splitmix64(case_index))`, with
 /// splitmix64 the one-step output [`mix64`].
@@ -98,6 +111,8 @@ pub enum Dist {
     Loguniform([f64; 2]),
     /// Normal with `[mean, standard deviation]`.
     Normal([f64; 2]),
+    /// Normal with `[mean, standard deviation, lo, hi]`, truncated to `[lo, hi]`.
+    Truncnormal([f64; 4]),
     /// Uniform integer in `[lo, hi]`, both inclusive.
     Int([i64; 2]),
     /// One of the listed values, each equally likely.
@@ -115,6 +130,9 @@ impl Dist {
             Dist::Normal([mean, sd]) => {
                 Value::Float(mean + sd * inverse_normal_cdf(u.clamp(1e-16, 1.0 - 1e-16)))
             }
+            Dist::Truncnormal([mean, sd, lo, hi]) => {
+                Value::Float(sensitivity::normal::truncated_quantile(*mean, *sd, *lo, *hi, u))
+            }
             Dist::Int([lo, hi]) => {
                 // i128: `hi - lo + 1` of two i64 may not fit an i64.
                 let span = (i128::from(*hi) - i128::from(*lo) + 1) as f64;
@@ -131,7 +149,9 @@ impl Dist {
     /// The column type of the values this distribution gives.
     pub fn column_type(&self) -> Option<ColumnType> {
         match self {
-            Dist::Uniform(_) | Dist::Loguniform(_) | Dist::Normal(_) => Some(ColumnType::Float64),
+            Dist::Uniform(_) | Dist::Loguniform(_) | Dist::Normal(_) | Dist::Truncnormal(_) => {
+                Some(ColumnType::Float64)
+            }
             Dist::Int(_) => Some(ColumnType::Int64),
             Dist::Choice(v) => ColumnType::infer(v),
         }
@@ -150,6 +170,21 @@ impl Dist {
             Dist::Normal([m, sd]) if !(finite(*m, *sd) && *sd > 0.0) => {
                 Err(format!("normal = [{m}, {sd}]: needs a finite mean and sd > 0"))
             }
+            Dist::Truncnormal([m, sd, lo, hi])
+                if !([*m, *sd, *lo, *hi].iter().all(|x| x.is_finite()) && *sd > 0.0 && lo < hi) =>
+            {
+                Err(format!(
+                    "truncnormal = [{m}, {sd}, {lo}, {hi}]: needs [mean, sd, lo, hi], finite, sd > 0 and lo < hi"
+                ))
+            }
+            // Beyond 37 sd the tail's probability is below f64's smallest normal number.
+            Dist::Truncnormal([m, sd, lo, hi])
+                if (lo - m) / sd > TAIL_SD || (hi - m) / sd < -TAIL_SD =>
+            {
+                Err(format!(
+                    "truncnormal = [{m}, {sd}, {lo}, {hi}]: the window lies more than {TAIL_SD} sd from the mean, where the normal has no probability left; use `uniform`"
+                ))
+            }
             Dist::Int([lo, hi]) if lo > hi => Err(format!("int = [{lo}, {hi}]: needs lo <= hi")),
             Dist::Choice(v) if v.is_empty() => Err("choice = []: needs at least one value".into()),
             Dist::Choice(v) if ColumnType::infer(v).is_none() => {
@@ -157,6 +192,17 @@ impl Dist {
             }
             _ => Ok(()),
         }
+    }
+}
+
+/// How far from its mean (in standard deviations) a truncated normal's window may start.
+const TAIL_SD: f64 = 37.0;
+
+impl Dist {
+    /// Whether the distribution has finite bounds (what a Morris grid needs: its levels run
+    /// from the 0 to the 1 quantile).
+    pub fn is_bounded(&self) -> bool {
+        !matches!(self, Dist::Normal(_))
     }
 }
 
@@ -268,11 +314,75 @@ pub enum Design {
         /// Axes.
         axes: Vec<AxisDist>,
     },
+    /// Run-to-failure sequences: each unit through every step of the zipped `steps` axes,
+    /// unit after unit. Its axes are [`UNIT_AXIS`], [`STEP_AXIS`] (the 0-based step) and the
+    /// steps' axes.
+    Trajectory {
+        /// Unit numbers (integers).
+        units: Vec<Value>,
+        /// The zipped step axes (equal lengths).
+        steps: Vec<AxisValues>,
+    },
+    /// Saltelli's sample for Sobol' indices on a scrambled Sobol' sequence: `n` base points,
+    /// `n (k + 2)` rows for `k` groups, `n (2k + 2)` with second order
+    /// ([`sensitivity::saltelli`]).
+    Sobol {
+        /// Base points N (a power of two).
+        n: u64,
+        /// Seed of the scrambling.
+        seed: u64,
+        /// Whether the rows for second-order indices are there.
+        second_order: bool,
+        /// The factors, in column order.
+        axes: Vec<AxisDist>,
+        /// The factor groups, in index order: every axis in exactly one.
+        groups: Vec<FactorGroup>,
+    },
+    /// Morris trajectories: `r` of them, each of `k + 1` rows for `k` groups, on a
+    /// `levels`-level grid of the factors' quantiles ([`sensitivity::morris`]).
+    Morris {
+        /// Trajectories.
+        r: u64,
+        /// Grid levels p (even).
+        levels: u32,
+        /// Seed of the trajectories.
+        seed: u64,
+        /// The factors, in column order.
+        axes: Vec<AxisDist>,
+        /// The factor groups, in index order: every axis in exactly one.
+        groups: Vec<FactorGroup>,
+    },
 }
 
-/// A design block ready to give any of its rows in O(1): grid, zip and list rows are computed
-/// from the row number, random draws by [`draw_at`]; a Latin hypercube keeps one permutation
-/// per axis (4 bytes per row). Nothing grows with the number of cases.
+/// A group of factors that a sensitivity design treats as one (one index for all of them).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FactorGroup {
+    /// The group's name: an axis's own for a factor alone, else the name the spec gives.
+    pub name: String,
+    /// Its axes.
+    pub axes: Vec<String>,
+}
+
+/// What a sensitivity design's rows are, for the analysis of its outputs.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Study {
+    /// A Saltelli sample (`sobol` design).
+    Sobol(saltelli::Sample),
+    /// Morris trajectories (`morris` design).
+    Morris(morris::Design),
+}
+
+/// The group of each axis of a sensitivity design (indices into `groups`).
+fn group_of(axes: &[AxisDist], groups: &[FactorGroup]) -> Vec<usize> {
+    axes.iter()
+        .map(|a| groups.iter().position(|g| g.axes.contains(&a.name)).unwrap_or(usize::MAX))
+        .collect()
+}
+
+/// A design block ready to give any of its rows in O(1): grid, zip, list and trajectory rows are
+/// computed from the row number, random draws by [`draw_at`], Sobol' and Morris rows from
+/// their sequence or trajectory; a Latin hypercube keeps one permutation per axis (4 bytes per
+/// row). Nothing grows with the number of cases but a Latin hypercube's `n`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Block {
     /// Axis names of the block.
@@ -287,6 +397,9 @@ enum Rows {
     List(Vec<Vec<Option<Value>>>),
     Random { n: usize, seed: u64, dists: Vec<Dist> },
     Lhs { n: usize, seed: u64, dists: Vec<Dist>, perms: Vec<Vec<u32>>, jitter_at: Vec<u64> },
+    Trajectory { units: Vec<Value>, steps: Vec<Vec<Value>> },
+    Sobol { sample: saltelli::Sample, dists: Vec<Dist> },
+    Morris { design: morris::Design, dists: Vec<Dist> },
 }
 
 impl Block {
@@ -297,6 +410,9 @@ impl Block {
             Rows::Zip(v) => v.first().map_or(0, Vec::len),
             Rows::List(c) => c.len(),
             Rows::Random { n, .. } | Rows::Lhs { n, .. } => *n,
+            Rows::Trajectory { units, steps } => units.len() * steps[0].len(),
+            Rows::Sobol { sample, .. } => sample.layout.len() as usize,
+            Rows::Morris { design, .. } => design.len() as usize,
         }
     }
 
@@ -330,6 +446,28 @@ impl Block {
                     *o = Some(dists[a].quantile(u));
                 }
             }
+            Rows::Trajectory { units, steps } => {
+                let n = steps[0].len();
+                out[0] = Some(units[r / n].clone());
+                out[1] = Some(Value::Int((r % n) as i64));
+                for (o, a) in out[2..].iter_mut().zip(steps) {
+                    *o = Some(a[r % n].clone());
+                }
+            }
+            Rows::Sobol { sample, dists } => {
+                let mut u = vec![0.0; dists.len()];
+                sample.unit_row_into(r as u64, &mut u);
+                for ((o, d), u) in out.iter_mut().zip(dists).zip(u) {
+                    *o = Some(d.quantile(u));
+                }
+            }
+            Rows::Morris { design, dists } => {
+                let mut u = vec![0.0; dists.len()];
+                design.unit_row_into(r as u64, &mut u);
+                for ((o, d), u) in out.iter_mut().zip(dists).zip(u) {
+                    *o = Some(d.quantile(u));
+                }
+            }
         }
     }
 
@@ -349,10 +487,64 @@ impl Design {
                 axes.iter().map(|a| a.name.clone()).collect()
             }
             Design::List { axes, .. } => axes.clone(),
-            Design::Random { axes, .. } | Design::Lhs { axes, .. } => {
-                axes.iter().map(|a| a.name.clone()).collect()
-            }
+            Design::Random { axes, .. }
+            | Design::Lhs { axes, .. }
+            | Design::Sobol { axes, .. }
+            | Design::Morris { axes, .. } => axes.iter().map(|a| a.name.clone()).collect(),
+            Design::Trajectory { steps, .. } => [UNIT_AXIS, STEP_AXIS]
+                .into_iter()
+                .map(String::from)
+                .chain(steps.iter().map(|a| a.name.clone()))
+                .collect(),
         }
+    }
+
+    /// The kind as a spec writes it.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Design::Grid { .. } => "grid",
+            Design::Zip { .. } => "zip",
+            Design::List { .. } => "list",
+            Design::Random { .. } => "random",
+            Design::Lhs { .. } => "lhs",
+            Design::Trajectory { .. } => "trajectory",
+            Design::Sobol { .. } => "sobol",
+            Design::Morris { .. } => "morris",
+        }
+    }
+
+    /// The sample of a `sobol` or `morris` design (None for the other kinds), or why its
+    /// parameters are not a valid one.
+    pub fn study(&self) -> Option<Result<Study, String>> {
+        let study = match self {
+            Design::Sobol { n, seed, second_order, axes, groups } => {
+                saltelli::Sample::new(*n, group_of(axes, groups), *second_order, *seed)
+                    .map(Study::Sobol)
+            }
+            Design::Morris { r, levels, seed, axes, groups } => {
+                morris::Design::new(*r, *levels, group_of(axes, groups), *seed).map(Study::Morris)
+            }
+            _ => return None,
+        };
+        Some(study.map_err(|e| format!("`{}` design: {e}", self.kind())))
+    }
+
+    /// Checks what the spec reader checks and a stored spec could still get wrong: a valid
+    /// sensitivity sample, equal step lengths of a trajectory.
+    pub fn check(&self) -> Result<(), String> {
+        if let Some(study) = self.study() {
+            study?;
+        }
+        if let Design::Trajectory { units, steps } = self
+            && (units.is_empty()
+                || steps.is_empty()
+                || steps
+                    .iter()
+                    .any(|a| a.values.is_empty() || a.values.len() != steps[0].values.len()))
+        {
+            return Err("`trajectory` design: needs units and steps of one non-zero length".into());
+        }
+        Ok(())
     }
 
     /// Number of rows without expanding.
@@ -362,6 +554,14 @@ impl Design {
             Design::Zip { axes } => axes.first().map_or(0, |a| a.values.len()),
             Design::List { cases, .. } => cases.len(),
             Design::Random { n, .. } | Design::Lhs { n, .. } => *n,
+            Design::Trajectory { units, steps } => {
+                units.len() * steps.first().map_or(0, |a| a.values.len())
+            }
+            Design::Sobol { n, groups, second_order, .. } => {
+                let per = if *second_order { 2 * groups.len() + 2 } else { groups.len() + 2 };
+                (*n as usize).saturating_mul(per)
+            }
+            Design::Morris { r, groups, .. } => (*r as usize).saturating_mul(groups.len() + 1),
         }
     }
 
@@ -399,6 +599,18 @@ impl Design {
                 }
                 let dists = axes.iter().map(|a| a.dist.clone()).collect();
                 Rows::Lhs { n: *n, seed: *seed, dists, perms, jitter_at }
+            }
+            Design::Trajectory { units, steps } => Rows::Trajectory {
+                units: units.clone(),
+                steps: steps.iter().map(|a| a.values.clone()).collect(),
+            },
+            Design::Sobol { axes, .. } | Design::Morris { axes, .. } => {
+                let dists = axes.iter().map(|a| a.dist.clone()).collect();
+                match self.study().expect("a sensitivity design").expect("checked by Design::check")
+                {
+                    Study::Sobol(sample) => Rows::Sobol { sample, dists },
+                    Study::Morris(design) => Rows::Morris { design, dists },
+                }
             }
         };
         Block { axes, rows }
@@ -647,6 +859,91 @@ mod tests {
             let want = eager(&d);
             let got: Vec<_> = (0..d.len()).map(|i| b.row(i)).collect();
             assert_eq!(format!("{got:?}"), format!("{want:?}"), "{d:?}");
+        }
+    }
+
+    /// A trajectory's rows are its units in turn, each through every step: the rows the eager
+    /// expansion (a `list` of unit x step rows) gave, computed from the row number.
+    #[test]
+    fn trajectory_rows_are_unit_after_unit_through_every_step() {
+        let units = vec![Value::Int(4), Value::Int(9), Value::Int(2)];
+        let steps = vec![
+            AxisValues { name: "defect_size".into(), values: f(&[0.0, 0.3, 0.6, 0.9]) },
+            AxisValues { name: "gap_m".into(), values: f(&[1e-5, 2e-5, 3e-5, 4e-5]) },
+        ];
+        let d = Design::Trajectory { units: units.clone(), steps: steps.clone() };
+        assert_eq!(d.axis_names(), ["unit", "trajectory_step", "defect_size", "gap_m"]);
+        let b = d.expand();
+        assert_eq!((b.len(), d.len()), (12, 12));
+        let mut eager = Vec::new();
+        for u in &units {
+            for k in 0..4 {
+                let mut row = vec![Some(u.clone()), Some(Value::Int(k as i64))];
+                row.extend(steps.iter().map(|a| Some(a.values[k].clone())));
+                eager.push(row);
+            }
+        }
+        assert_eq!((0..12).map(|r| b.row(r)).collect::<Vec<_>>(), eager);
+    }
+
+    /// A `sobol` block's rows are its Saltelli sample's rows mapped through each factor's
+    /// distribution, and the study it gives back is that sample.
+    #[test]
+    fn sobol_rows_are_the_saltelli_sample_through_the_distributions() {
+        let axes = vec![
+            AxisDist { name: "a".into(), dist: Dist::Uniform([2.0, 4.0]) },
+            AxisDist { name: "b".into(), dist: Dist::Int([1, 3]) },
+            AxisDist { name: "c".into(), dist: Dist::Truncnormal([0.0, 1.0, -0.5, 2.0]) },
+        ];
+        let groups = vec![
+            FactorGroup { name: "a".into(), axes: vec!["a".into()] },
+            FactorGroup { name: "bc".into(), axes: vec!["b".into(), "c".into()] },
+        ];
+        let d = Design::Sobol {
+            n: 16,
+            seed: 5,
+            second_order: true,
+            axes: axes.clone(),
+            groups: groups.clone(),
+        };
+        assert_eq!(d.len(), 16 * 6);
+        let Some(Ok(Study::Sobol(sample))) = d.study() else { panic!("a sobol study") };
+        assert_eq!(sample.layout.groups, 2);
+        let b = d.expand();
+        let mut u = [0.0; 3];
+        for r in 0..d.len() {
+            sample.unit_row_into(r as u64, &mut u);
+            let want: Vec<Option<Value>> =
+                axes.iter().zip(u).map(|(a, u)| Some(a.dist.quantile(u))).collect();
+            assert_eq!(b.row(r), want, "row {r}");
+        }
+        let x = b.row(7);
+        let c = x[2].as_ref().unwrap().as_f64().unwrap();
+        assert!((-0.5..=2.0).contains(&c), "{c}");
+        // A bad stored sample is an error, not a panic.
+        let bad = Design::Sobol { n: 12, seed: 5, second_order: true, axes, groups };
+        assert!(bad.check().unwrap_err().contains("N = 12"));
+    }
+
+    #[test]
+    fn morris_rows_are_grid_levels_of_the_quantiles() {
+        let axes = vec![
+            AxisDist { name: "a".into(), dist: Dist::Uniform([0.0, 3.0]) },
+            AxisDist { name: "b".into(), dist: Dist::Loguniform([1.0, 1000.0]) },
+        ];
+        let groups = axes
+            .iter()
+            .map(|a| FactorGroup { name: a.name.clone(), axes: vec![a.name.clone()] })
+            .collect();
+        let d = Design::Morris { r: 5, levels: 4, seed: 1, axes, groups };
+        assert_eq!(d.len(), 15);
+        let b = d.expand();
+        for r in 0..15 {
+            let row = b.row(r);
+            let a = row[0].as_ref().unwrap().as_f64().unwrap();
+            let l = row[1].as_ref().unwrap().as_f64().unwrap().log10();
+            assert!([0.0, 1.0, 2.0, 3.0].contains(&a), "{a}");
+            assert!([0.0, 1.0, 2.0, 3.0].iter().any(|x| (x - l).abs() < 1e-12), "{l}");
         }
     }
 

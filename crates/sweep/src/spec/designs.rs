@@ -2,25 +2,32 @@
 //! every axis it names is registered once, resolved to config paths against the base model and
 //! typed. An axis may belong to one block only and may not set a field the spec fixes in
 //! `[base] set` or `[sim]` (which one would win?).
+//!
+//! Each block's rows are counted from what the spec writes (list lengths, generator counts,
+//! `n`) before its values are made, so a spec of more than [`MAX_CASES`] cases is refused in
+//! constant memory, whatever its kind. A `sobol` or `morris` block (factors with distributions,
+//! optional `groups`) is a sensitivity study's whole design: the only block, with `repeats = 1`.
 
 use std::ops::Range;
 
 use toml::de::{DeTable, DeValue};
 
+use super::MAX_CASES;
 use super::axes::{Axis, path_covers, resolve_axis_name};
 use super::base::Fixed;
 use super::raw::{self, Cx, Node};
 use super::values;
-use crate::design::{AxisDist, AxisValues, Design, Dist, block_seed};
+use crate::design::{AxisDist, AxisValues, Design, Dist, FactorGroup, block_seed};
+pub use crate::design::{STEP_AXIS, UNIT_AXIS};
 use crate::error::SpecError;
 use crate::value::{ColumnType, Value};
 
-const DESIGN_KINDS: &str = "`grid`, `zip`, `list`, `random`, `lhs`, `trajectory`";
+const DESIGN_KINDS: &str =
+    "`grid`, `zip`, `list`, `random`, `lhs`, `trajectory`, `sobol`, `morris`";
 
-/// The column of a trajectory's unit number.
-pub const UNIT_AXIS: &str = "unit";
-/// The column of a trajectory's step (0, 1, ...: growing severity).
-pub const STEP_AXIS: &str = "trajectory_step";
+/// Most factors of a `sobol` design: the Sobol' sequence has 2 dimensions per factor.
+const MAX_SOBOL_FACTORS: usize = sensitivity::sequence::MAX_DIMS / 2;
+
 /// Where a trajectory's unit number goes by default: the unit's manufacturing scatter.
 pub const DEFAULT_UNIT_PATH: &str = "scatter.seed";
 
@@ -119,16 +126,18 @@ impl Registry<'_, '_> {
 
 const MIXED: &str = "values must all be numbers, all strings or all booleans";
 
-/// Reads every `[[design]]` block.
+/// Reads every `[[design]]` block; `repeats` multiplies the case count.
 pub(crate) fn resolve(
     cx: &Cx<'_>,
     node: Option<&Node<'_>>,
     base: &serde_json::Value,
     fixed: &[Fixed],
     master_seed: u64,
+    repeats: u32,
 ) -> Result<Designs, SpecError> {
     let mut reg = Registry { cx, base, fixed, axes: Vec::new(), warnings: Vec::new() };
-    let mut blocks = Vec::new();
+    let mut blocks: Vec<(Design, Range<usize>)> = Vec::new();
+    let mut total = u64::from(repeats.max(1));
     let Some(node) = node else {
         return Ok(Designs { axes: reg.axes, blocks, warnings: reg.warnings });
     };
@@ -156,7 +165,20 @@ pub(crate) fn resolve(
             cx,
             t,
             &format!("design.{b}"),
-            &["kind", "axes", "cases", "n", "seed", "allow_duplicates", "units", "unit_path"],
+            &[
+                "kind",
+                "axes",
+                "cases",
+                "n",
+                "seed",
+                "allow_duplicates",
+                "units",
+                "unit_path",
+                "second_order",
+                "groups",
+                "r",
+                "levels",
+            ],
         )?;
         let (_, kind_node) = raw::get(t, "kind")
             .ok_or_else(|| cx.at(d, &f("kind"), format!("missing: one of {DESIGN_KINDS}")))?;
@@ -166,6 +188,8 @@ pub(crate) fn resolve(
             "list" => &["kind", "cases", "allow_duplicates"],
             "random" | "lhs" => &["kind", "axes", "n", "seed"],
             "trajectory" => &["kind", "units", "unit_path", "axes", "allow_duplicates"],
+            "sobol" => &["kind", "axes", "n", "seed", "second_order", "groups"],
+            "morris" => &["kind", "axes", "r", "levels", "seed", "groups"],
             other => {
                 return Err(cx.at(
                     kind_node,
@@ -187,15 +211,92 @@ pub(crate) fn resolve(
             Some((_, v)) => raw::boolean(cx, v, &f("allow_duplicates"))?,
             None => false,
         };
+        // Rows of a block of listed values are counted before a value is made.
+        let planned = planned_rows(cx, t, kind, b)?;
+        if let Some(rows) = planned {
+            count(cx, &mut total, rows, d)?;
+        }
         let design = match kind {
             "grid" | "zip" => grid_or_zip(&mut reg, d, t, b, kind == "zip", dups)?,
             "list" => list(&mut reg, d, t, b, dups)?,
             "trajectory" => trajectory(&mut reg, d, t, b, dups)?,
+            "sobol" | "morris" => sensitivity_design(&mut reg, d, t, b, kind, master_seed)?,
             _ => sampled(&mut reg, d, t, b, kind == "lhs", master_seed)?,
         };
+        if planned.is_none() {
+            count(cx, &mut total, design.len() as u64, d)?;
+        }
         blocks.push((design, d.span()));
     }
+    if let Some((design, span)) = blocks.iter().find(|(d, _)| d.study().is_some()) {
+        let kind = design.kind();
+        if blocks.len() > 1 {
+            return Err(cx.err(
+                Some(span.clone()),
+                "design",
+                format!(
+                    "a `{kind}` design is the spec's only [[design]] block: its indices need its rows as they are, and another block would repeat them for each of its rows; give the other axes to the `{kind}` block as factors, or fix them in `[base] set`"
+                ),
+            ));
+        }
+        if repeats > 1 {
+            return Err(cx.err(
+                Some(span.clone()),
+                "repeats",
+                format!(
+                    "repeats = {repeats} with a `{kind}` design: its indices need one output per row; noise enters each case through its seed already"
+                ),
+            ));
+        }
+    }
     Ok(Designs { axes: reg.axes, blocks, warnings: reg.warnings })
+}
+
+/// Multiplies the running case count by a block's rows, refusing a spec over [`MAX_CASES`].
+fn count(cx: &Cx<'_>, total: &mut u64, rows: u64, d: &Node<'_>) -> Result<(), SpecError> {
+    *total = total.checked_mul(rows).filter(|&t| t <= MAX_CASES).ok_or_else(|| {
+        cx.err(Some(d.span()), "design", format!("the spec expands to more than {MAX_CASES} cases"))
+    })?;
+    Ok(())
+}
+
+/// The rows of a `grid`, `zip`, `list` or `trajectory` block from the lengths the spec writes
+/// (a zip's first axis: unequal lengths are an error later); `None` for the kinds whose
+/// resolution makes nothing in proportion to their rows.
+fn planned_rows(
+    cx: &Cx<'_>,
+    t: &DeTable<'_>,
+    kind: &str,
+    b: usize,
+) -> Result<Option<u64>, SpecError> {
+    let len = |key: &str| -> Result<Option<u64>, SpecError> {
+        let Some((_, v)) = raw::get(t, key) else { return Ok(None) };
+        let f = format!("design.{b}.{key}");
+        Ok(Some(values::read_values(cx, v, &f)?.len() as u64))
+    };
+    let axes = || -> Result<Vec<u64>, SpecError> {
+        let Some((_, a)) = raw::get(t, "axes") else { return Ok(Vec::new()) };
+        let DeValue::Table(at) = a.get_ref() else { return Ok(Vec::new()) };
+        at.iter()
+            .map(|(name, v)| {
+                let f = format!("design.{b}.axes.{}", name.get_ref());
+                Ok(values::read_values(cx, v, &f)?.len() as u64)
+            })
+            .collect()
+    };
+    Ok(match kind {
+        "grid" => Some(axes()?.iter().fold(1u64, |p, &l| p.saturating_mul(l))),
+        "zip" => axes()?.first().copied(),
+        "list" => match raw::get(t, "cases").map(|(_, c)| c.get_ref()) {
+            Some(DeValue::Array(items)) => Some(items.len() as u64),
+            _ => None,
+        },
+        "trajectory" => match (len("units")?, axes()?.first()) {
+            (Some(u), Some(&s)) => Some(u.saturating_mul(s)),
+            _ => None,
+        },
+        _ => None,
+    })
 }
 
 /// A design's `axes` table: required and non-empty.
@@ -481,18 +582,8 @@ fn trajectory(
     })?;
     reg.add(UNIT_AXIS, unode.span(), uf, paths, ColumnType::Int64)?;
     reg.add(STEP_AXIS, d.span(), format!("design.{b}"), Vec::new(), ColumnType::Int64)?;
-    let n = steps[0].values.len();
-    let mut cases = Vec::with_capacity(units.len() * n);
-    for u in &units {
-        for k in 0..n {
-            let mut row = vec![Some(u.clone()), Some(Value::Int(k as i64))];
-            row.extend(steps.iter().map(|a| Some(a.values[k].clone())));
-            cases.push(row);
-        }
-    }
-    let mut axes = vec![UNIT_AXIS.to_string(), STEP_AXIS.to_string()];
-    axes.extend(steps.iter().map(|a| a.name.clone()));
-    Ok(Design::List { axes, cases })
+    // Rows are computed from (unit, step) on demand: nothing is made per case.
+    Ok(Design::Trajectory { units, steps })
 }
 
 /// Whether distribution `dist` fits an axis of type `ty`.
@@ -500,13 +591,18 @@ fn fits(dist: &Dist, ty: ColumnType) -> Result<ColumnType, String> {
     match (dist, ty) {
         (Dist::Choice(_), _)
         | (Dist::Int(_), ColumnType::Int64)
-        | (Dist::Uniform(_) | Dist::Loguniform(_) | Dist::Normal(_), ColumnType::Float64) => Ok(ty),
+        | (
+            Dist::Uniform(_) | Dist::Loguniform(_) | Dist::Normal(_) | Dist::Truncnormal(_),
+            ColumnType::Float64,
+        ) => Ok(ty),
         _ => Err(format!(
             "this distribution does not fit an axis of {}; use {}",
             ty.describe(),
             match ty {
                 ColumnType::Int64 => "`int` or `choice`",
-                ColumnType::Float64 => "`uniform`, `loguniform`, `normal` or `choice`",
+                ColumnType::Float64 => {
+                    "`uniform`, `loguniform`, `normal`, `truncnormal` or `choice`"
+                }
                 _ => "`choice`",
             }
         )),
@@ -532,6 +628,23 @@ fn sampled(
         None => block_seed(master_seed, b),
         Some((_, s)) => raw::int_in(cx, s, &format!("design.{b}.seed"), 0..=i64::MAX)? as u64,
     };
+    let list = dist_axes(reg, d, t, b, kind)?.into_iter().map(|(a, _)| a).collect();
+    Ok(if lhs {
+        Design::Lhs { n, seed, axes: list }
+    } else {
+        Design::Random { n, seed, axes: list }
+    })
+}
+
+/// A block's `axes` of distributions, registered and typed, each with its node.
+fn dist_axes<'a>(
+    reg: &mut Registry<'_, '_>,
+    d: &Node<'_>,
+    t: &'a DeTable<'a>,
+    b: usize,
+    kind: &str,
+) -> Result<Vec<(AxisDist, &'a Node<'a>)>, SpecError> {
+    let cx = reg.cx;
     let (entries, _) = required_axes(cx, d, t, b, kind)?;
     let mut list = Vec::new();
     for (name, v) in entries.iter() {
@@ -545,11 +658,306 @@ fn sampled(
                 *x = x.coerce(ty).map_err(|e| cx.at(v, &field, e))?;
             }
         }
-        list.push(AxisDist { name: name.get_ref().to_string(), dist });
+        list.push((AxisDist { name: name.get_ref().to_string(), dist }, v));
     }
-    Ok(if lhs {
-        Design::Lhs { n, seed, axes: list }
+    Ok(list)
+}
+
+/// A `sobol` or `morris` block: factors with distributions, their groups, the sample's size
+/// (`n` base points, a power of two, with `second_order`; or `r` trajectories on `levels`
+/// levels) and its seed.
+fn sensitivity_design(
+    reg: &mut Registry<'_, '_>,
+    d: &Node<'_>,
+    t: &DeTable<'_>,
+    b: usize,
+    kind: &str,
+    master_seed: u64,
+) -> Result<Design, SpecError> {
+    let cx = reg.cx;
+    let f = |k: &str| format!("design.{b}.{k}");
+    let seed = match raw::get(t, "seed") {
+        None => block_seed(master_seed, b),
+        Some((_, s)) => raw::int_in(cx, s, &f("seed"), 0..=i64::MAX)? as u64,
+    };
+    let (entries, anode) = required_axes(cx, d, t, b, kind)?;
+    if kind == "sobol" && entries.len() > MAX_SOBOL_FACTORS {
+        return Err(cx.at(
+            anode,
+            &f("axes"),
+            format!(
+                "{} factors: a `sobol` design takes at most {MAX_SOBOL_FACTORS} (its Sobol' sequence has 2 dimensions per factor); screen them with a `morris` design first",
+                entries.len()
+            ),
+        ));
+    }
+    let axes = dist_axes(reg, d, t, b, kind)?;
+    if kind == "morris"
+        && let Some((a, node)) = axes.iter().find(|(a, _)| !a.dist.is_bounded())
+    {
+        return Err(cx.at(
+            node,
+            &f(&format!("axes.{}", a.name)),
+            "a `morris` design needs bounded distributions (its grid runs from the 0 to the 1 quantile of each factor): `normal` is unbounded; use `truncnormal = [mean, sd, lo, hi]`",
+        ));
+    }
+    let axes: Vec<AxisDist> = axes.into_iter().map(|(a, _)| a).collect();
+    let groups = factor_groups(cx, t, b, &axes)?;
+    let design = if kind == "sobol" {
+        let nf = f("n");
+        let (_, n) = raw::get(t, "n").ok_or_else(|| {
+            cx.at(d, &nf, "a `sobol` design needs `n`, the number of base points (a power of two)")
+        })?;
+        let nv = raw::int_in(cx, n, &nf, 2..=1 << 32)? as u64;
+        if !nv.is_power_of_two() {
+            return Err(cx.at(
+                n,
+                &nf,
+                format!(
+                    "n = {nv} base points: give a power of two ({} or {}): the Sobol' sequence is balanced on 2^m points",
+                    nv.next_power_of_two() / 2,
+                    nv.next_power_of_two()
+                ),
+            ));
+        }
+        let second_order = match raw::get(t, "second_order") {
+            Some((_, v)) => raw::boolean(cx, v, &f("second_order"))?,
+            None => false,
+        };
+        Design::Sobol { n: nv, seed, second_order, axes, groups }
     } else {
-        Design::Random { n, seed, axes: list }
-    })
+        let rf = f("r");
+        let (_, r) = raw::get(t, "r").ok_or_else(|| {
+            cx.at(d, &rf, "a `morris` design needs `r`, the number of trajectories")
+        })?;
+        let r = raw::int_in(cx, r, &rf, 2..=MAX_CASES as i64)? as u64;
+        let levels = match raw::get(t, "levels") {
+            None => 4,
+            Some((_, v)) => {
+                let l = raw::int_in(cx, v, &f("levels"), 2..=1024)? as u32;
+                if l % 2 == 1 {
+                    return Err(cx.at(
+                        v,
+                        &f("levels"),
+                        format!("levels = {l}: give an even number (the step p / (2 (p - 1)) lands on the grid only then)"),
+                    ));
+                }
+                l
+            }
+        };
+        Design::Morris { r, levels, seed, axes, groups }
+    };
+    design.check().map_err(|e| cx.at(d, &format!("design.{b}"), e))?;
+    Ok(design)
+}
+
+/// The factor groups of a sensitivity block: `groups.NAME = [axis, ...]` puts axes into one
+/// factor; every other axis is a factor of its own, named by the axis. Factors are ordered by
+/// their first axis in the block.
+fn factor_groups(
+    cx: &Cx<'_>,
+    t: &DeTable<'_>,
+    b: usize,
+    axes: &[AxisDist],
+) -> Result<Vec<FactorGroup>, SpecError> {
+    let gf = format!("design.{b}.groups");
+    let mut named: Vec<(String, Vec<String>)> = Vec::new();
+    if let Some((_, g)) = raw::get(t, "groups") {
+        let gt = raw::table(cx, g, &gf, "a table of groups: groups.NAME = [axis, ...]")?;
+        let names: Vec<&str> = axes.iter().map(|a| a.name.as_str()).collect();
+        for (name, members) in gt.iter() {
+            let field = format!("{gf}.{}", name.get_ref());
+            let n = name.get_ref().to_string();
+            if names.contains(&n.as_str()) {
+                return Err(cx.at(
+                    members,
+                    &field,
+                    format!("group `{n}` has the name of an axis of this block: name it otherwise (factors are named by group or axis)"),
+                ));
+            }
+            let list = raw::strings(cx, members, &field)?;
+            if list.is_empty() {
+                return Err(cx.at(members, &field, "empty group: give at least one axis"));
+            }
+            for a in &list {
+                if !names.contains(&a.as_str()) {
+                    return Err(cx.at(
+                        members,
+                        &field,
+                        format!(
+                            "`{a}` is not an axis of this block; its axes are {}",
+                            names.join(", ")
+                        ),
+                    ));
+                }
+                if let Some((other, _)) = named.iter().find(|(_, m)| m.contains(a)) {
+                    return Err(cx.at(
+                        members,
+                        &field,
+                        format!(
+                            "axis `{a}` is already in group `{other}`: an axis belongs to one group"
+                        ),
+                    ));
+                }
+                if list.iter().filter(|x| *x == a).count() > 1 {
+                    return Err(cx.at(members, &field, format!("axis `{a}` is listed twice")));
+                }
+            }
+            named.push((n, list));
+        }
+    }
+    let mut groups: Vec<FactorGroup> = Vec::new();
+    for a in axes {
+        match named.iter().find(|(_, m)| m.contains(&a.name)) {
+            Some((g, _)) if groups.iter().any(|x| &x.name == g) => {}
+            Some((g, m)) => {
+                // Members in axis order, so that the canonical form does not depend on how the
+                // spec lists them.
+                let members = axes.iter().filter(|x| m.contains(&x.name)).map(|x| x.name.clone());
+                groups.push(FactorGroup { name: g.clone(), axes: members.collect() });
+            }
+            None => groups.push(FactorGroup { name: a.name.clone(), axes: vec![a.name.clone()] }),
+        }
+    }
+    Ok(groups)
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+    use std::time::Instant;
+
+    use crate::design::{Design, Study};
+    use crate::spec::Sweep;
+    use crate::value::Value;
+
+    const HEAD: &str = "master_seed = 3\n[base]\npreset = \"paper\"\n[sim]\nt_end_s = 0.02\nsteady_start_s = 0.01\noutput_rate_hz = 10000\n";
+
+    fn parse(text: &str) -> Result<Sweep, String> {
+        Sweep::parse(text, "t.toml", Path::new("."), "t").map_err(|e| e.to_string())
+    }
+
+    fn err(body: &str) -> String {
+        match parse(&format!("{HEAD}{body}")) {
+            Ok(_) => format!("accepted:\n{body}"),
+            Err(e) => e,
+        }
+    }
+
+    const SOBOL: &str = "[[design]]\nkind = \"sobol\"\nn = 8\nseed = 4\naxes.defect_size = { uniform = [0.0, 0.8] }\naxes.gap_m = { truncnormal = [5e-5, 1e-5, 3e-5, 7e-5] }\naxes.coast_gap_m = { uniform = [3e-5, 7e-5] }\naxes.defect_tooth = { int = [1, 30] }\ngroups.gaps = [\"coast_gap_m\", \"gap_m\"]\n";
+
+    #[test]
+    fn a_sobol_spec_expands_to_n_times_k_plus_2_cases_of_its_groups() {
+        let s = parse(&format!("{HEAD}{SOBOL}")).unwrap();
+        let Design::Sobol { groups, .. } = &s.spec.designs[0] else { panic!("sobol") };
+        let names: Vec<(&str, Vec<&str>)> = groups
+            .iter()
+            .map(|g| (g.name.as_str(), g.axes.iter().map(String::as_str).collect()))
+            .collect();
+        // Factors in the order of their first axis; a group's axes in block order.
+        assert_eq!(
+            names,
+            [
+                ("defect_size", vec!["defect_size"]),
+                ("gaps", vec!["gap_m", "coast_gap_m"]),
+                ("defect_tooth", vec!["defect_tooth"])
+            ]
+        );
+        assert_eq!(s.plan.len(), 8 * (3 + 2));
+        let Some(Ok(Study::Sobol(sample))) = s.spec.designs[0].study() else { panic!() };
+        assert_eq!(sample.layout.rows_per_point(), 5);
+        // Row 2 of a block is AB of the group `gaps`: A's values but both gaps from B.
+        let (a, ab, b) = (s.plan.case(0), s.plan.case(2), s.plan.case(4));
+        assert_eq!(ab.values[0], a.values[0]);
+        assert_eq!(ab.values[3], a.values[3]);
+        assert_eq!((&ab.values[1], &ab.values[2]), (&b.values[1], &b.values[2]));
+        let c = s.case(3).unwrap();
+        let gap = c.config.meshes[0].gap_m;
+        assert!((3e-5..=7e-5).contains(&gap) && matches!(c.params.values[3], Some(Value::Int(_))));
+        let back = Sweep::from_canonical_json(&s.canonical_json).unwrap();
+        assert_eq!(back.hash, s.hash);
+        assert_eq!(back.case(17).unwrap().id, s.case(17).unwrap().id);
+        let so =
+            parse(&format!("{HEAD}{}", SOBOL.replace("seed = 4", "second_order = true"))).unwrap();
+        assert_eq!(so.plan.len(), 8 * (2 * 3 + 2));
+    }
+
+    #[test]
+    fn a_morris_spec_expands_to_r_trajectories_of_k_plus_1_points() {
+        let s = parse(&format!(
+            "{HEAD}[[design]]\nkind = \"morris\"\nr = 6\nlevels = 6\naxes.defect_size = {{ uniform = [0.0, 0.5] }}\naxes.gap_m = {{ truncnormal = [5e-5, 1e-5, 3e-5, 7e-5] }}\naxes.restitution = {{ choice = [0.5, 0.7, 0.9] }}\n"
+        ))
+        .unwrap();
+        assert_eq!(s.plan.len(), 6 * 4);
+        let sizes: std::collections::BTreeSet<String> =
+            (0..24).map(|i| s.plan.case(i).values[0].as_ref().unwrap().to_string()).collect();
+        // Six levels of [0, 0.5]: 0, 0.1, ..., 0.5.
+        assert!(
+            sizes.len() <= 6
+                && sizes.iter().all(|v| {
+                    let x: f64 = v.parse().unwrap();
+                    ((x * 10.0) - (x * 10.0).round()).abs() < 1e-9
+                }),
+            "{sizes:?}"
+        );
+    }
+
+    #[test]
+    fn bad_sensitivity_designs_name_the_field_and_what_is_allowed() {
+        for (body, want) in [
+            (SOBOL.replace("n = 8", "n = 100"), "`design.0.n`: n = 100 base points: give a power of two (64 or 128)"),
+            (SOBOL.replace("n = 8\n", ""), "a `sobol` design needs `n`"),
+            (SOBOL.replace("[\"coast_gap_m\", \"gap_m\"]", "[\"gap_m\", \"load\"]"), "`load` is not an axis of this block; its axes are defect_size, gap_m, coast_gap_m, defect_tooth"),
+            (format!("{SOBOL}groups.more = [\"gap_m\"]\n"), "axis `gap_m` is already in group `gaps`"),
+            (SOBOL.replace("groups.gaps", "groups.gap_m"), "group `gap_m` has the name of an axis"),
+            (SOBOL.replace("[\"coast_gap_m\", \"gap_m\"]", "[]"), "empty group"),
+            (SOBOL.replace("int = [1, 30]", "int = [30, 1]"), "int = [30, 1]: needs lo <= hi"),
+            (SOBOL.replace("[5e-5, 1e-5, 3e-5, 7e-5]", "[5e-5, 1e-5, 7e-5, 3e-5]"), "needs [mean, sd, lo, hi], finite, sd > 0 and lo < hi"),
+            (SOBOL.replace("[5e-5, 1e-5, 3e-5, 7e-5]", "[0.0, 5e-7, 3e-5, 7e-5]"), "more than 37 sd from the mean"),
+            (SOBOL.replace("[5e-5, 1e-5, 3e-5, 7e-5]", "[5e-5, 1e-5, 3e-5]"), "`truncnormal` takes four numbers [mean, sd, lo, hi], got 3"),
+            (format!("{SOBOL}allow_duplicates = true\n"), "`allow_duplicates` does not apply to a `sobol` design"),
+            (format!("{SOBOL}[[design]]\nkind = \"grid\"\naxes.load_torque = [1.0, 2.0]\n"), "a `sobol` design is the spec's only [[design]] block"),
+            ("[[design]]\nkind = \"morris\"\nr = 4\naxes.gap_m = { normal = [5e-5, 1e-5] }\n".into(), "`design.0.axes.gap_m`: a `morris` design needs bounded distributions"),
+            ("[[design]]\nkind = \"morris\"\nr = 4\nlevels = 5\naxes.gap_m = { uniform = [3e-5, 6e-5] }\n".into(), "levels = 5: give an even number"),
+            ("[[design]]\nkind = \"morris\"\nr = 1\naxes.gap_m = { uniform = [3e-5, 6e-5] }\n".into(), "`design.0.r`: 1 is out of range: must be a whole number in 2..="),
+            ("[[design]]\nkind = \"morris\"\naxes.gap_m = { uniform = [3e-5, 6e-5] }\n".into(), "a `morris` design needs `r`"),
+        ] {
+            let e = err(&body);
+            assert!(e.contains(want), "`{want}` not in: {e}");
+        }
+        let e = parse(&format!("repeats = 2\n{HEAD}{SOBOL}")).map(|_| ()).unwrap_err();
+        assert!(e.contains("`repeats`: repeats = 2 with a `sobol` design"), "{e}");
+        let many: String = (0..129)
+            .map(|i| format!("axes.\"gears.0.teeth.{i}.x\" = {{ uniform = [0.0, 1.0] }}\n"))
+            .collect();
+        let e = err(&format!("[[design]]\nkind = \"sobol\"\nn = 8\n{many}"));
+        assert!(
+            e.contains("`design.0.axes`: 129 factors: a `sobol` design takes at most 128"),
+            "{e}"
+        );
+    }
+
+    /// A spec over the limit is refused from the counts it writes, before any value is made:
+    /// 1e14 cases of a grid, a trajectory or two random blocks answer at once.
+    #[test]
+    fn more_than_1e8_cases_are_refused_before_anything_is_made() {
+        let r = "{ range = [0, 9999999] }";
+        let l = "{ linspace = [0.0, 0.9, 10000000] }";
+        for body in [
+            format!(
+                "[[design]]\nkind = \"grid\"\naxes.defect_tooth = {r}\naxes.defect_size = {l}\n"
+            ),
+            format!(
+                "[[design]]\nkind = \"trajectory\"\nunits = {r}\nunit_path = \"load.random.seed\"\naxes.defect_size = {l}\n"
+            ),
+            format!(
+                "[[design]]\nkind = \"random\"\nn = 10000000\naxes.defect_size = {{ uniform = [0.0, 0.5] }}\n[[design]]\nkind = \"lhs\"\nn = 10000000\naxes.gap_m = {{ uniform = [3e-5, 6e-5] }}\n"
+            ),
+        ] {
+            let t0 = Instant::now();
+            let e = err(&body);
+            assert!(e.contains("`design`: the spec expands to more than 100000000 cases"), "{e}");
+            assert!(t0.elapsed().as_secs_f64() < 0.5, "{:?}", t0.elapsed());
+        }
+    }
 }

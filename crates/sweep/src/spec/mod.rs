@@ -230,19 +230,16 @@ impl Sweep {
             .transpose()?;
         let run = run::run(&cx, node("run"))?;
         let root = axis_root(&base.json, &sensor, &features);
-        let d = designs::resolve(&cx, node("design"), &root, &base.fixed, top.master_seed)?;
+        // Refuses more than MAX_CASES cases, counted before any block's values are made.
+        let d = designs::resolve(
+            &cx,
+            node("design"),
+            &root,
+            &base.fixed,
+            top.master_seed,
+            top.repeats,
+        )?;
         warnings.extend(d.warnings.iter().cloned());
-        let mut total: u64 = u64::from(top.repeats);
-        for (b, span) in &d.blocks {
-            total =
-                total.checked_mul(b.len() as u64).filter(|&t| t <= MAX_CASES).ok_or_else(|| {
-                    cx.err(
-                        Some(span.clone()),
-                        "design",
-                        format!("the spec expands to more than {MAX_CASES} cases"),
-                    )
-                })?;
-        }
         let axis_names: Vec<String> = d.axes.iter().map(|a| a.axis.name.clone()).collect();
         let split = node("split").map(|n| split::resolve(&cx, n, &axis_names)).transpose()?;
         let spec = Spec {
@@ -334,6 +331,7 @@ impl Sweep {
         if spec.format != FORMAT {
             return Err(format!("spec format `{}`, this gearsim reads `{FORMAT}`", spec.format));
         }
+        spec.designs.iter().try_for_each(Design::check)?;
         let (model, _) = Model::new(&spec.base).map_err(|e| format!("stored base model: {e}"))?;
         let schema = DatasetSchema::new(&model, &spec.features, spec.waveforms.as_ref())
             .map_err(|e| format!("stored feature settings: {e}"))?;

@@ -1,6 +1,7 @@
-//! Axis values as a spec writes them: lists, `linspace`, `logspace`, `range`, and the
-//! distributions of `random` and `lhs` designs. Every error names the field (and the item of a
-//! list), the value and what is allowed; NaN, infinities and counts that overflow are errors.
+//! Axis values as a spec writes them: lists, `linspace`, `logspace`, `range` (read into
+//! [`Values`], whose count is known before a value is made), and the distributions of
+//! `random`, `lhs`, `sobol` and `morris` designs. Every error names the field (and the item of
+//! a list), the value and what is allowed; NaN, infinities and counts that overflow are errors.
 
 use toml::de::DeValue;
 
@@ -62,19 +63,73 @@ fn numbers(cx: &Cx<'_>, node: &Node<'_>, field: &str) -> Result<Vec<f64>, SpecEr
         .collect()
 }
 
+/// Axis values as a spec writes them, read and checked but not expanded: a list's items, or a
+/// generator's parameters and count. What a block's row count is computed from before any
+/// value is made.
+pub(crate) enum Values<'a, 'i> {
+    /// A list's items.
+    List(&'a [Node<'i>]),
+    /// `count` values from `start` to `stop`, evenly or geometrically spaced.
+    Spaced { start: f64, stop: f64, count: usize, log: bool },
+    /// `start`, `start + step`, ...: `count` integers.
+    IntRange { start: i64, step: i64, count: usize },
+    /// `start`, `start + step`, ...: `count` floats.
+    FloatRange { start: f64, step: f64, count: usize },
+}
+
+impl Values<'_, '_> {
+    /// Number of values.
+    pub(crate) fn len(&self) -> usize {
+        match self {
+            Values::List(items) => items.len(),
+            Values::Spaced { count, .. }
+            | Values::IntRange { count, .. }
+            | Values::FloatRange { count, .. } => *count,
+        }
+    }
+
+    /// The values (`field` names the axis in errors of a list's items).
+    pub(crate) fn expand(&self, cx: &Cx<'_>, field: &str) -> Result<Vec<Value>, SpecError> {
+        Ok(match *self {
+            Values::List(items) => {
+                return items
+                    .iter()
+                    .enumerate()
+                    .map(|(i, x)| scalar(cx, x, &format!("{field}.{i}")))
+                    .collect();
+            }
+            Values::Spaced { start, stop, count, log } => {
+                let g = if log { crate::design::logspace } else { crate::design::linspace };
+                g(start, stop, count).into_iter().map(Value::Float).collect()
+            }
+            Values::IntRange { start, step, count } => {
+                (0..count as i64).map(|i| Value::Int(start + i * step)).collect()
+            }
+            Values::FloatRange { start, step, count } => {
+                (0..count as i64).map(|i| Value::Float(start + i as f64 * step)).collect()
+            }
+        })
+    }
+}
+
 /// Axis values from a list or generator table (`field` names the axis).
 pub(crate) fn axis_values(
     cx: &Cx<'_>,
     node: &Node<'_>,
     field: &str,
 ) -> Result<Vec<Value>, SpecError> {
+    read_values(cx, node, field)?.expand(cx, field)
+}
+
+/// A list or generator table, read and checked but not expanded.
+pub(crate) fn read_values<'a, 'i>(
+    cx: &Cx<'_>,
+    node: &'a Node<'i>,
+    field: &str,
+) -> Result<Values<'a, 'i>, SpecError> {
     const GENERATORS: &str = "`linspace`, `logspace`, `range`";
     if let DeValue::Array(items) = node.get_ref() {
-        return items
-            .iter()
-            .enumerate()
-            .map(|(i, x)| scalar(cx, x, &format!("{field}.{i}")))
-            .collect();
+        return Ok(Values::List(items));
     }
     if !matches!(node.get_ref(), DeValue::Table(_)) {
         return Err(cx.at(
@@ -99,7 +154,12 @@ pub(crate) fn axis_values(
     }
 }
 
-fn spaced(cx: &Cx<'_>, a: &Node<'_>, f: &str, log: bool) -> Result<Vec<Value>, SpecError> {
+fn spaced<'a, 'i>(
+    cx: &Cx<'_>,
+    a: &Node<'_>,
+    f: &str,
+    log: bool,
+) -> Result<Values<'a, 'i>, SpecError> {
     let k = if log { "logspace" } else { "linspace" };
     let p = numbers(cx, a, f)?;
     if p.len() != 3 || p[2] < 0.0 || p[2].fract() != 0.0 {
@@ -115,11 +175,10 @@ fn spaced(cx: &Cx<'_>, a: &Node<'_>, f: &str, log: bool) -> Result<Vec<Value>, S
             "`logspace`: start and stop must be > 0 (they are values, not exponents)",
         ));
     }
-    let g = if log { crate::design::logspace } else { crate::design::linspace };
-    Ok(g(p[0], p[1], p[2] as usize).into_iter().map(Value::Float).collect())
+    Ok(Values::Spaced { start: p[0], stop: p[1], count: p[2] as usize, log })
 }
 
-fn range(cx: &Cx<'_>, a: &Node<'_>, f: &str) -> Result<Vec<Value>, SpecError> {
+fn range<'a, 'i>(cx: &Cx<'_>, a: &Node<'_>, f: &str) -> Result<Values<'a, 'i>, SpecError> {
     let arr = raw::array(cx, a, f)?;
     if !(2..=3).contains(&arr.len()) {
         return Err(cx.at(a, f, "`range` = [start, end] or [start, end, step] (end inclusive)"));
@@ -154,7 +213,7 @@ fn range(cx: &Cx<'_>, a: &Node<'_>, f: &str) -> Result<Vec<Value>, SpecError> {
                 format!("`range` gives {n} values, more than {MAX_AXIS_VALUES}"),
             ));
         }
-        return Ok((0..n as i64).map(|i| Value::Int(p[0] + i * step)).collect());
+        return Ok(Values::IntRange { start: p[0], step, count: n as usize });
     }
     let p = numbers(cx, a, f)?;
     let step = p.get(2).copied().unwrap_or(1.0);
@@ -169,12 +228,12 @@ fn range(cx: &Cx<'_>, a: &Node<'_>, f: &str) -> Result<Vec<Value>, SpecError> {
             format!("`range` gives {n:e} values, more than {MAX_AXIS_VALUES}"),
         ));
     }
-    Ok((0..n as i64).map(|i| Value::Float(p[0] + i as f64 * step)).collect())
+    Ok(Values::FloatRange { start: p[0], step, count: n as usize })
 }
 
 /// A distribution from a table such as `{ uniform = [0.1, 0.9] }`.
 pub(crate) fn dist(cx: &Cx<'_>, node: &Node<'_>, field: &str) -> Result<Dist, SpecError> {
-    const ALLOWED: &str = "`uniform`, `loguniform`, `normal`, `int`, `choice`";
+    const ALLOWED: &str = "`uniform`, `loguniform`, `normal`, `truncnormal`, `int`, `choice`";
     if !matches!(node.get_ref(), DeValue::Table(_)) {
         return Err(cx.at(
             node,
@@ -186,17 +245,22 @@ pub(crate) fn dist(cx: &Cx<'_>, node: &Node<'_>, field: &str) -> Result<Dist, Sp
     }
     let (k, a) = one_entry(cx, node, field, ALLOWED)?;
     let f = format!("{field}.{k}");
-    let pair = || -> Result<[f64; 2], SpecError> {
+    let numbers_of = |n: usize, what: &str| -> Result<Vec<f64>, SpecError> {
         let p = numbers(cx, a, &f)?;
-        if p.len() != 2 {
-            return Err(cx.at(a, &f, format!("`{k}` takes two numbers, got {}", p.len())));
+        if p.len() != n {
+            return Err(cx.at(a, &f, format!("`{k}` takes {what}, got {} numbers", p.len())));
         }
-        Ok([p[0], p[1]])
+        Ok(p)
     };
+    let pair = || numbers_of(2, "two numbers").map(|p| [p[0], p[1]]);
     let d = match k {
         "uniform" => Dist::Uniform(pair()?),
         "loguniform" => Dist::Loguniform(pair()?),
         "normal" => Dist::Normal(pair()?),
+        "truncnormal" => {
+            let p = numbers_of(4, "four numbers [mean, sd, lo, hi]")?;
+            Dist::Truncnormal([p[0], p[1], p[2], p[3]])
+        }
         "int" => {
             let arr = raw::array(cx, a, &f)?;
             let p: Vec<i64> = arr
