@@ -27,6 +27,7 @@ mod plots;
 mod preset;
 mod report;
 mod reproduce;
+mod sensitivity_cmd;
 mod simulate;
 mod sweep_cmd;
 mod verify;
@@ -65,6 +66,8 @@ enum Command {
     /// Compute a dataset's features again from its stored waveforms, into a new dataset (no
     /// simulation).
     Features(features_cmd::FeaturesArgs),
+    /// Sobol' or Morris sensitivity indices, with intervals, of a `sobol` or `morris` dataset.
+    Sensitivity(sensitivity_cmd::SensitivityArgs),
     /// Reproduce the paper's study: four defect sizes, figures and a report.
     Reproduce(reproduce::ReproduceArgs),
     /// Print a built-in model as a commented TOML file.
@@ -138,6 +141,7 @@ fn run() -> Result<ExitCode> {
         Command::Verify(args) => verify::run(&args),
         Command::Report(args) => report::run(&args),
         Command::Features(args) => features_cmd::run(&args),
+        Command::Sensitivity(args) => sensitivity_cmd::run(&args),
         Command::Reproduce(args) => reproduce::run(&args),
         Command::Preset { name } => preset::run(&name),
     }

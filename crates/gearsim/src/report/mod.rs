@@ -9,6 +9,7 @@
 //! The data comes from `sweep::table::CaseTable` (the sweep crate is the one that reads
 //! Parquet); [`stats`] holds the statistics, [`svg`] the figures.
 
+mod sensitivity;
 mod stats;
 mod svg;
 
@@ -293,6 +294,7 @@ pub fn build(t: &CaseTable, dir: &Path, top: usize) -> (String, Vec<Figure>) {
         );
     }
     h.push_str("</table>\n");
+    sensitivity::section(t, &mut h, &mut figs);
     // --- detectability
     let dk = defect_axis(t);
     h.push_str("<h2 id=\"detectability\">Detectability</h2>\n");
@@ -365,8 +367,9 @@ pub fn build(t: &CaseTable, dir: &Path, top: usize) -> (String, Vec<Figure>) {
         }
     }
     // --- response per axis
-    h.push_str("<h2 id=\"response\">Response per axis</h2>\n<p>For each axis, the features that follow it most (share of their rank variance the axis explains, eta&sup2;): median over the ok cases at each value (line) and the interquartile range across the other axes (band).</p>\n");
-    for (k, a) in t.axes.iter().enumerate() {
+    let grid = !sensitivity::replaces_response(t);
+    h.push_str(if grid { "<h2 id=\"response\">Response per axis</h2>\n<p>For each axis, the features that follow it most (share of their rank variance the axis explains, eta&sup2;): median over the ok cases at each value (line) and the interquartile range across the other axes (band).</p>\n" } else { "" });
+    for (k, a) in t.axes.iter().enumerate().filter(|_| grid) {
         let (groups, of_row) = axis_groups(t, k);
         if groups.len() < 2 {
             let _ = writeln!(h, "<p><code>{}</code>: one value only.</p>", esc(&a.name));
