@@ -871,12 +871,12 @@ mod tests {
         assert_eq!(ab.values[0], a.values[0]);
         assert_eq!(ab.values[3], a.values[3]);
         assert_eq!((&ab.values[1], &ab.values[2]), (&b.values[1], &b.values[2]));
-        let c = s.case(3).unwrap();
+        let c = s.case_plan(3).unwrap();
         let gap = c.config.meshes[0].gap_m;
         assert!((3e-5..=7e-5).contains(&gap) && matches!(c.params.values[3], Some(Value::Int(_))));
         let back = Sweep::from_canonical_json(&s.canonical_json).unwrap();
         assert_eq!(back.hash, s.hash);
-        assert_eq!(back.case(17).unwrap().id, s.case(17).unwrap().id);
+        assert_eq!(back.case_plan(17).unwrap().id, s.case_plan(17).unwrap().id);
         let so =
             parse(&format!("{HEAD}{}", SOBOL.replace("seed = 4", "second_order = true"))).unwrap();
         assert_eq!(so.plan.len(), 8 * (2 * 3 + 2));
@@ -950,9 +950,8 @@ mod tests {
             format!(
                 "[[design]]\nkind = \"trajectory\"\nunits = {r}\nunit_path = \"load.random.seed\"\naxes.defect_size = {l}\n"
             ),
-            format!(
-                "[[design]]\nkind = \"random\"\nn = 10000000\naxes.defect_size = {{ uniform = [0.0, 0.5] }}\n[[design]]\nkind = \"lhs\"\nn = 10000000\naxes.gap_m = {{ uniform = [3e-5, 6e-5] }}\n"
-            ),
+            "[[design]]\nkind = \"random\"\nn = 10000000\naxes.defect_size = { uniform = [0.0, 0.5] }\n[[design]]\nkind = \"lhs\"\nn = 10000000\naxes.gap_m = { uniform = [3e-5, 6e-5] }\n"
+                .to_string(),
         ] {
             let t0 = Instant::now();
             let e = err(&body);
