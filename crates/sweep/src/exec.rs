@@ -32,15 +32,14 @@ pub fn select_signals(model: &Model, patterns: &[String]) -> Vec<usize> {
 /// trained on `*__*` columns does not learn it (it leaks the load and the run length).
 pub const QUALITY_PREFIX: &str = "quality__";
 
-/// Features of the core that are counts about the computation, not measurements of the signal:
-/// their dataset columns are `quality__<signal>__<name>`.
-pub const QUALITY_FEATURES: [&str; 1] = ["tsa_revolutions"];
-
 /// The dataset column of a core feature column (`<signal>__<feature>`): the name itself, or
-/// `quality__<signal>__<feature>` for the [`QUALITY_FEATURES`].
+/// `quality__<signal>__<feature>` for the core's bookkeeping features
+/// ([`gearsim_core::features::is_bookkeeping`]).
 pub fn dataset_column(name: &str) -> String {
     match name.rsplit_once("__") {
-        Some((_, f)) if QUALITY_FEATURES.contains(&f) => format!("{QUALITY_PREFIX}{name}"),
+        Some((_, f)) if gearsim_core::features::is_bookkeeping(f) => {
+            format!("{QUALITY_PREFIX}{name}")
+        }
         _ => name.to_string(),
     }
 }

@@ -149,7 +149,7 @@ const STARRED: [(&str, &str); 2] = [("na4", "tsa_residual_var"), ("fm4", "tsa_di
 /// Whether a column is an index or a count, not a measurement: no z-score (the worst tooth's
 /// number, the revolutions averaged).
 fn is_index(feature: &str) -> bool {
-    feature == "tsa_revolutions" || feature.ends_with("worst_tooth")
+    super::is_bookkeeping(feature) || feature.ends_with("worst_tooth")
 }
 
 impl BaselinePlan {

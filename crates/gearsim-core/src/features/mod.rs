@@ -247,10 +247,21 @@ impl TsaResult {
     const NAN: Self = Self { revolutions: f64::NAN, ci: ConditionIndicators::NAN };
 }
 
+/// The one feature that counts something about the computation rather than measuring the
+/// signal: the revolutions a TSA averaged (it leaks the speed and the run length).
+const TSA_REVOLUTIONS: &str = "tsa_revolutions";
+
+/// Whether `feature` (a column name's part after `<signal>__`) is bookkeeping of the feature
+/// computation, not a measurement: a dataset keeps such columns apart from the features, and
+/// no baseline normalises them.
+pub fn is_bookkeeping(feature: &str) -> bool {
+    feature == TSA_REVOLUTIONS
+}
+
 /// Condition-indicator features, in order. The two variances are what a healthy history
 /// normalises NA4 and FM4 by ([`baseline`]).
 const TSA_FEATURES: [Field<TsaResult, UnitOf>; 10] = [
-    ("tsa_revolutions", UnitOf::Rev, |r| r.revolutions),
+    (TSA_REVOLUTIONS, UnitOf::Rev, |r| r.revolutions),
     ("tsa_rms", UnitOf::Signal, |r| r.ci.tsa_rms),
     ("fm0", UnitOf::None, |r| r.ci.fm0),
     ("fm4", UnitOf::None, |r| r.ci.fm4),
