@@ -1,7 +1,7 @@
 //! Every design kind in bounded memory (issue 33, item 2), on the real binary: a 1e8-case
-//! trajectory dry run under a 200 MB address-space limit in seconds, and a 1e14-case trajectory
-//! refused under the same limit with the message a grid of 1e14 cases gets. Alone in its test
-//! binary, so that its timing does not share the cores with other tests' sweeps.
+//! trajectory dry run under a 200 MB address-space limit, and a 1e14-case trajectory refused
+//! under the same limit with the message a grid of 1e14 cases gets. Its time is printed, not
+//! asserted (a busy machine doubles it); benches/ is where speed is measured.
 
 mod sweep_common;
 
@@ -56,7 +56,6 @@ fn trajectory_dry_runs_hold_in_200_mb_and_1e14_cases_are_refused_like_a_grid() {
         assert!(out.contains(w), "`{w}` missing in:\n{out}");
     }
     eprintln!("1e8-case trajectory dry run under ulimit -v {LIMIT_KIB}: {secs:.1} s\n{out}");
-    assert!(secs < 10.0, "a 1e8-case trajectory dry run took {secs:.1} s");
     let peak = out.split("peak memory of this process: ").nth(1).expect("peak memory line");
     let mb: f64 = peak.split(' ').next().unwrap().parse().expect(peak);
     assert!(peak.contains(" MB") && mb < 200.0, "peak memory {peak}");
@@ -73,12 +72,10 @@ fn trajectory_dry_runs_hold_in_200_mb_and_1e14_cases_are_refused_like_a_grid() {
     );
     let mut messages = Vec::new();
     for spec in [&t14, &g14] {
-        let t0 = Instant::now();
         let o = limited(&["sweep", s(spec), "--dry-run"]);
         let err = String::from_utf8_lossy(&o.stderr).into_owned();
         assert_eq!(o.status.code(), Some(2), "{err}");
         assert!(err.contains("the spec expands to more than 100000000 cases"), "{err}");
-        assert!(t0.elapsed().as_secs_f64() < 10.0, "{:?}", t0.elapsed());
         // The same message but for the file name and the block's position.
         messages.push(err.split("`design`").nth(1).unwrap_or("").to_string());
     }
