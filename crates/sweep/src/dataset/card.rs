@@ -55,7 +55,31 @@ fn column_table(out: &mut String, schema: &Schema) {
     }
 }
 
-/// The card's text.
+/// `text` as a YAML double-quoted scalar: a JSON string is one (control characters, quotes and
+/// backslashes escaped), so a spec name cannot end the scalar or start a key of its own.
+fn yaml_string(text: &str) -> String {
+    serde_json::to_string(text).expect("a string serialises")
+}
+
+/// `text` as Markdown prose that renders as the text itself: HTML's `&`, `<` and `>` as
+/// entities (Markdown passes raw HTML through). `one_line` also folds line breaks into spaces
+/// (a heading ends at the line's end).
+fn markdown_text(text: &str, one_line: bool) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '\r' | '\n' if one_line => out.push(' '),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// The card's text. The spec's name and description are the user's: quoted for the YAML front
+/// matter and escaped for the Markdown, so neither can add front-matter keys or raw HTML.
 pub fn card_text(dir: &DatasetDir, sweep: &Sweep, layout: &Layout) -> String {
     let s = &sweep.spec;
     let mut out = String::new();
@@ -63,11 +87,11 @@ pub fn card_text(dir: &DatasetDir, sweep: &Sweep, layout: &Layout) -> String {
         out,
         "---\n{}pretty_name: {}\ntags:\n- gearsim\n- vibration\n- fault-diagnosis\n- simulation\n---",
         hf_configs(dir, sweep),
-        s.name
+        yaml_string(&s.name)
     );
-    let _ = writeln!(out, "# {}\n", s.name);
+    let _ = writeln!(out, "# {}\n", markdown_text(&s.name, true));
     if !s.description.is_empty() {
-        let _ = writeln!(out, "{}\n", s.description);
+        let _ = writeln!(out, "{}\n", markdown_text(&s.description, false));
     }
     let _ = writeln!(
         out,
@@ -151,4 +175,36 @@ pub fn write_card(dir: &DatasetDir, sweep: &Sweep) -> Result<(), SweepError> {
     let layout = Layout::new(sweep);
     write_atomic(&dir.card_path(), card_text(dir, sweep, &layout).as_bytes())?;
     write_atomic(&dir.hf_yaml_path(), hf_configs(dir, sweep).as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use super::*;
+
+    #[test]
+    fn a_hostile_spec_name_adds_no_front_matter_key_and_no_html() {
+        let name = "evil\nconfigs:\n- config_name: x\n  data_files: /etc/passwd\n\"<b>";
+        let text = format!(
+            "name = {}\ndescription = \"<script>alert(1)</script> & more\"\n[base]\npreset = \"paper\"\n\
+             [sim]\nt_end_s = 0.02\nsteady_start_s = 0.01\n[[design]]\nkind = \"grid\"\naxes.gap_m = [3e-5]\n",
+            serde_json::to_string(name).unwrap()
+        );
+        let sweep = Sweep::parse(&text, "t.toml", Path::new("."), "t").unwrap();
+        assert_eq!(sweep.spec.name, name);
+        let dir = DatasetDir::new("out");
+        let card = card_text(&dir, &sweep, &Layout::new(&sweep));
+        let front = card.strip_prefix("---\n").unwrap().split("\n---\n").next().unwrap();
+        // One `configs:` key, at the start of a line; the name is one quoted line.
+        assert_eq!(front.lines().filter(|l| l.starts_with("configs:")).count(), 1, "{front}");
+        let pretty = front.lines().find(|l| l.starts_with("pretty_name: ")).unwrap();
+        let quoted = pretty.strip_prefix("pretty_name: ").unwrap();
+        assert_eq!(serde_json::from_str::<String>(quoted).unwrap(), name);
+        assert!(!front.contains("/etc/passwd\n"), "{front}");
+        // No raw HTML from the name or the description in the Markdown.
+        assert!(!card.contains("<script>") && !card.contains("<b>"), "{card}");
+        assert!(card.contains("&lt;script&gt;alert(1)&lt;/script&gt; &amp; more"), "{card}");
+        assert!(card.contains("# evil configs: - config_name: x"), "{card}");
+    }
 }
