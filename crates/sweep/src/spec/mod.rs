@@ -209,8 +209,16 @@ impl Sweep {
         default_name: &str,
     ) -> Result<Sweep, SpecError> {
         let cx = Cx { file: file.to_string(), text };
-        let doc = DeTable::parse(text)
-            .map_err(|e| cx.err(e.span(), "", e.message().trim().to_string()))?;
+        let doc = DeTable::parse(text).map_err(|e| {
+            let message = e.message().trim();
+            // toml says only "duplicate key"; its span is the key, which the user needs.
+            let key = e.span().and_then(|s| text.get(s)).map(str::trim).unwrap_or("");
+            let message = match message {
+                "duplicate key" if !key.is_empty() => format!("duplicate key `{key}`"),
+                _ => message.to_string(),
+            };
+            cx.err(e.span(), "", message)
+        })?;
         let doc = doc.get_ref();
         let top = run::top(&cx, doc)?;
         let node = |k: &str| raw::get(doc, k).map(|(_, v)| v);

@@ -456,3 +456,9 @@ fn an_axis_that_changes_the_dataset_schema_is_refused_naming_it() {
     parse(&format!("{head}[[design]]\nkind = \"grid\"\naxes.\"features.peaks\" = [{peaks}]\n"))
         .unwrap();
 }
+
+#[test]
+fn a_duplicate_key_is_named() {
+    let e = parse(&format!("name = \"a\"\nname = \"b\"\n{HEAD}")).unwrap_err().to_string();
+    assert!(e.contains("t.toml:2:1") && e.contains("duplicate key `name`"), "{e}");
+}
