@@ -69,8 +69,9 @@ pub fn pdf(z: f64) -> f64 {
 }
 
 /// Acklam's rational approximation of the standard normal quantile (relative error below
-/// 1.2e-9 over (0, 1)).
-fn acklam(p: f64) -> f64 {
+/// 1.2e-9 over (0, 1)), unrefined: what `sweep`'s `normal` axis draws have always used, so
+/// that their values stay as they were; [`quantile`] refines it.
+pub fn acklam(p: f64) -> f64 {
     const A: [f64; 6] = [
         -3.969_683_028_665_376e1,
         2.209_460_984_245_205e2,
