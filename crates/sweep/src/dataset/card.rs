@@ -202,9 +202,11 @@ mod tests {
         let quoted = pretty.strip_prefix("pretty_name: ").unwrap();
         assert_eq!(serde_json::from_str::<String>(quoted).unwrap(), name);
         assert!(!front.contains("/etc/passwd\n"), "{front}");
-        // No raw HTML from the name or the description in the Markdown.
-        assert!(!card.contains("<script>") && !card.contains("<b>"), "{card}");
-        assert!(card.contains("&lt;script&gt;alert(1)&lt;/script&gt; &amp; more"), "{card}");
-        assert!(card.contains("# evil configs: - config_name: x"), "{card}");
+        // No raw HTML from the name or the description in the Markdown after the front matter
+        // (inside it, the name is a quoted YAML string, checked above).
+        let body = card.split_once("\n---\n").unwrap().1;
+        assert!(!body.contains("<script>") && !body.contains("<b>"), "{body}");
+        assert!(body.contains("&lt;script&gt;alert(1)&lt;/script&gt; &amp; more"), "{body}");
+        assert!(body.contains("# evil configs: - config_name: x"), "{body}");
     }
 }
