@@ -6,8 +6,6 @@
 
 mod sweep_common;
 
-use std::process::Command;
-
 use sweep_common::*;
 
 #[test]
@@ -32,25 +30,11 @@ fn pyarrow_and_duckdb_read_the_documented_dataset() {
     let m = merge(&out, &[]);
     assert!(m.complete && m.status_counts["diverged"] == 4 && m.status_counts["ok"] == 4, "{m:?}");
     let script = root().join("tests/python/check_dataset.py");
-    let require = std::env::var("GEARSIM_REQUIRE_PY").is_ok_and(|v| v == "1");
     for stage in ["sharded", "compacted"] {
         if stage == "compacted" {
             assert!(merge(&out, &["--compact"]).complete);
         }
-        let o = match Command::new("python3").arg(&script).arg(&out).output() {
-            Ok(o) => o,
-            Err(e) if !require => {
-                eprintln!("skipped: no python3 ({e})");
-                return;
-            }
-            Err(e) => panic!("python3: {e}"),
-        };
-        let text =
-            format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
-        if o.status.code() == Some(3) && !require {
-            eprintln!("skipped: {text}");
-            return;
-        }
+        let Some((o, text)) = python_check(&script, &[&out]) else { return };
         assert!(o.status.success(), "{stage}: {text}");
         assert!(text.contains(" passed, 0 failed"), "{text}");
     }

@@ -8,7 +8,6 @@
 mod sweep_common;
 
 use std::path::Path;
-use std::process::Command;
 
 use sweep_common::*;
 
@@ -38,22 +37,9 @@ fn salib_agrees(dir: &Path, indices: &serde_json::Value) {
     let file = dir.with_extension("indices.json");
     std::fs::write(&file, indices.to_string()).unwrap();
     let script = root().join("tests/python/crosscheck_salib.py");
-    let require = std::env::var("GEARSIM_REQUIRE_PY").is_ok_and(|v| v == "1");
-    let o = match Command::new("python3").arg(&script).arg("--dataset").arg(dir).arg(&file).output()
-    {
-        Ok(o) => o,
-        Err(e) if !require => {
-            eprintln!("skipped: no python3 ({e})");
-            return;
-        }
-        Err(e) => panic!("python3: {e}"),
-    };
-    let text =
-        format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
-    if o.status.code() == Some(3) && !require {
-        eprintln!("skipped: {text}");
+    let Some((o, text)) = python_check(&script, &[Path::new("--dataset"), dir, &file]) else {
         return;
-    }
+    };
     assert!(o.status.success() && text.contains(" passed, 0 failed"), "{text}");
 }
 

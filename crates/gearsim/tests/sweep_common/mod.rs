@@ -155,3 +155,25 @@ pub fn divergence_rows(dir: &Path) -> Vec<DivergenceRow> {
     out.sort_by_key(|r| r.0);
     out
 }
+
+/// Runs a Python cross-check `script` with `args`: `Some((output, text))` when it ran (the caller
+/// asserts on its status and text), `None` when python3 or the script's packages are missing
+/// (its exit status 3) and `GEARSIM_REQUIRE_PY=1` is not set, after saying it skipped.
+pub fn python_check(script: &Path, args: &[&Path]) -> Option<(Output, String)> {
+    let require = std::env::var("GEARSIM_REQUIRE_PY").is_ok_and(|v| v == "1");
+    let o = match Command::new("python3").arg(script).args(args).output() {
+        Ok(o) => o,
+        Err(e) if !require => {
+            eprintln!("skipped: no python3 ({e})");
+            return None;
+        }
+        Err(e) => panic!("python3: {e}"),
+    };
+    let text =
+        format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    if o.status.code() == Some(3) && !require {
+        eprintln!("skipped: {text}");
+        return None;
+    }
+    Some((o, text))
+}
