@@ -39,6 +39,7 @@ pub mod fe;
 pub mod features;
 pub mod housing;
 pub mod model;
+pub mod modes;
 pub mod presets;
 pub mod rng;
 pub mod signals;

@@ -132,6 +132,10 @@ pub fn paper() -> ModelConfig {
     }
 }
 
+/// Stiffness-proportional Rayleigh damping of the `rig` shafts \[s\]: fitted so the rig's
+/// shaft-dominated torsional mode is damped at 1 % of critical.
+pub const RIG_SHAFT_RAYLEIGH_BETA_S: f64 = 6.5e-6;
+
 /// Module of the `rig` gears, in m: 4.5 mm (ISO 54 series II) puts the 30-tooth gear's pitch
 /// diameter at 135 mm, next to the paper's 131 mm.
 pub const RIG_MODULE_M: f64 = 4.5e-3;
@@ -160,6 +164,14 @@ pub fn rig() -> ModelConfig {
     }
     c.rotors = vec![RotorConfig { name: "brake".into(), inertia_kg_m2: 0.1 }];
     c.shafts.push(shaft("gear4", "brake"));
+    // The paper's beta = 1e-3 s overdamps every torsional mode above 320 Hz (beta w / 2 > 1);
+    // steel shafts with keyed or shrunk hubs damp about 1 % (docs/model.md, "Damping by
+    // mode"). beta is fitted so the shaft-dominated mode (400 Hz, 97 % of its strain energy in
+    // the shafts) has zeta = 1 %; the meshes' own damper then sets the others (`gearsim modes`).
+    // alpha acts on the shafts' own inertia, 3 % of the train's: immaterial, kept.
+    for s in &mut c.shafts {
+        s.rayleigh_beta = RIG_SHAFT_RAYLEIGH_BETA_S;
+    }
     for m in &mut c.meshes {
         m.contact_ratio = None;
         m.impact_threshold_m_s = Some(0.2);

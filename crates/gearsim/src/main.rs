@@ -23,6 +23,7 @@ macro_rules! say {
 }
 
 mod features_cmd;
+mod modes_cmd;
 mod plots;
 mod preset;
 mod report;
@@ -68,6 +69,9 @@ enum Command {
     Features(features_cmd::FeaturesArgs),
     /// Sobol' or Morris sensitivity indices, with intervals, of a `sobol` or `morris` dataset.
     Sensitivity(sensitivity_cmd::SensitivityArgs),
+    /// The linearised torsional modes at the operating point: frequencies, damping ratios,
+    /// strain energy by mesh and shaft, shapes; a Campbell-style table over one value.
+    Modes(modes_cmd::ModesArgs),
     /// Reproduce the paper's study: four defect sizes, figures and a report.
     Reproduce(reproduce::ReproduceArgs),
     /// Print a built-in model as a commented TOML file.
@@ -142,6 +146,7 @@ fn run() -> Result<ExitCode> {
         Command::Report(args) => report::run(&args),
         Command::Features(args) => features_cmd::run(&args),
         Command::Sensitivity(args) => sensitivity_cmd::run(&args),
+        Command::Modes(args) => modes_cmd::run(&args),
         Command::Reproduce(args) => reproduce::run(&args),
         Command::Preset { name } => preset::run(&name),
     }

@@ -32,6 +32,20 @@ pub struct Chain {
     pub load_dof: Option<usize>,
     /// Initial angular velocity of every DOF of the chain \[rad/s\].
     pub initial_omega_rad_s: f64,
+    /// The shafts assembled into this chain, each with its DOFs end to end.
+    pub shafts: Vec<ShaftDofs>,
+}
+
+/// Where one shaft's elements sit in its chain: what a modal analysis needs to split the strain
+/// energy shaft by shaft.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShaftDofs {
+    /// Index into the configuration's `shafts`.
+    pub shaft: usize,
+    /// The chain DOFs of the shaft's nodes, from its `from` end to its `to` end.
+    pub dofs: Vec<usize>,
+    /// Stiffness of each of its elements `G Ip / Le` \[N m/rad\].
+    pub element_stiffness_n_m_rad: f64,
 }
 
 impl Chain {
@@ -49,6 +63,7 @@ impl Chain {
             motor_dof: None,
             load_dof: None,
             initial_omega_rad_s: 0.0,
+            shafts: Vec::new(),
         }
     }
 }
@@ -196,7 +211,7 @@ impl Topology {
         for &c in &self.node_chain {
             next_dof[c] += 1;
         }
-        for (s, &(a, b)) in shafts.iter().zip(ends) {
+        for (si, (s, &(a, b))) in shafts.iter().zip(ends).enumerate() {
             let c = self.node_chain[a];
             let n = s.elements as usize;
             let e = fe::element(
@@ -220,6 +235,8 @@ impl Topology {
             for w in dofs.windows(2) {
                 asm.add_element(w[0], w[1], &e, s.rayleigh_alpha, s.rayleigh_beta);
             }
+            let element_stiffness_n_m_rad = e.stiffness[0][0];
+            ch.shafts.push(ShaftDofs { shaft: si, dofs, element_stiffness_n_m_rad });
         }
     }
 }
