@@ -395,9 +395,12 @@ pub struct MeshConfig {
     /// `false`: the paper's one-sided law, no coast-flank contact.
     #[serde(default = "yes")]
     pub coast_flank: bool,
-    /// Only contacts that start with an approach speed of at least this much are impacts and
-    /// get the Lankarani-Nikravesh damping term \[m/s\]; slower (rolling) engagement is
-    /// damped by `mesh_damping_ratio` alone. Absent: every contact gets it (the paper's law).
+    /// Only contacts whose teeth approach each other at onset at least this fast are impacts
+    /// and get the Lankarani-Nikravesh damping term \[m/s\]; the approach a pair has by
+    /// geometry as it rolls into mesh (through the tip relief, the profile deviations and the
+    /// run-out) does not count, so normal engagement is damped by `mesh_damping_ratio` alone
+    /// and rattle and hard engagements by both. Absent: every contact gets it (the paper's
+    /// law).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub impact_threshold_m_s: Option<f64>,
     /// Damping ratio of the mesh \[-\]: a viscous damper on the line of action between the two

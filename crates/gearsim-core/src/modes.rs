@@ -26,10 +26,8 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::model::{Mesh, Model};
-
-/// Roll positions per base pitch in the quasi-static load sharing.
-const ROLL_POSITIONS: usize = 512;
+use crate::model::Model;
+use crate::model::statics::{self, ROLL_POSITIONS};
 
 /// Below this natural frequency a mode counts as a rigid-body rotation \[Hz\].
 pub const RIGID_BELOW_HZ: f64 = 0.5;
@@ -84,6 +82,10 @@ pub struct Modes {
     pub motor_omega_rad_s: f64,
     /// The motor characteristic's damping `-dM_s/domega` there \[N m s/rad\].
     pub motor_damping_n_m_s: f64,
+    /// The motor's steady torque there, the friction loss included \[N m\].
+    pub motor_torque_n_m: f64,
+    /// The flank friction's mean loss at the operating point, all meshes \[W\].
+    pub friction_loss_w: f64,
     /// The meshes, linearised.
     pub meshes: Vec<MeshLinear>,
     /// Names of the parts strain energy is split into: the meshes, then the shafts
@@ -100,91 +102,34 @@ pub struct Modes {
     pub eigenvalues: Vec<Eigenvalue>,
 }
 
-/// The torque on the driving gear of each mesh at the operating point \[N m\]: the mean load
-/// carried back through the speed ratios (power conserved), and the motor's torque.
-pub fn operating_torques(model: &Model) -> (Vec<f64>, f64) {
+/// The model's loaded operating point ([`statics::operating_point`]): the motor's torque
+/// with the friction loss, each mesh's mean load.
+pub fn operating_point(model: &Model) -> statics::OperatingPoint {
     let load_chain = model.chains.iter().position(|c| c.load_dof.is_some());
-    let load_ratio = load_chain.and_then(|c| model.chain_speed_ratio[c]).unwrap_or(0.0);
-    let motor_torque = model.config.load.torque_n_m * load_ratio;
-    let meshes = model
-        .meshes
-        .iter()
-        .map(|m| {
-            let r = model.chain_speed_ratio[model.gears[m.driving].chain].unwrap_or(0.0);
-            if r > 0.0 { motor_torque / r } else { 0.0 }
-        })
-        .collect();
-    (meshes, motor_torque)
-}
-
-/// Pair force \[N\] at combined deflection `y` \[m\] of a pair whose teeth have compliance
-/// `c_teeth` in all: `y = F c_teeth + (F / K)^(1/n)`, solved by bisection (monotone in F).
-fn pair_force(mesh: &Mesh, c_teeth: f64, y: f64) -> f64 {
-    if y <= 0.0 {
-        return 0.0;
-    }
-    let deflection = |f: f64| f * c_teeth + (f / mesh.hertz_k).powf(1.0 / mesh.exponent);
-    // The force of the stiffer of the two springs alone bounds it from above.
-    let (mut lo, mut hi) = (0.0, (y / c_teeth).min(mesh.hertz_k * y.powf(mesh.exponent)));
-    for _ in 0..100 {
-        let mid = 0.5 * (lo + hi);
-        if deflection(mid) < y {
-            lo = mid
-        } else {
-            hi = mid
-        }
-        if hi - lo <= 1e-13 * hi {
-            break;
-        }
-    }
-    0.5 * (lo + hi)
+    statics::operating_point(
+        model.config.load.torque_n_m,
+        load_chain,
+        &model.chain_speed_ratio,
+        &model.gears,
+        &model.meshes,
+    )
 }
 
 /// Mesh `mi` carrying `load_n` along its line of action, by quasi-static load sharing over one
 /// base pitch (see the module doc); teeth at their mean compliance over the gear.
 pub fn mesh_at_load(model: &Model, mi: usize, load_n: f64) -> MeshLinear {
     let mesh = &model.meshes[mi];
-    let mean_compliance = |g: usize| {
-        let k = &model.gears[g].tooth_stiffness_n_m;
-        k.iter().map(|k| 1.0 / k).sum::<f64>() / k.len() as f64
-    };
-    let c_teeth = mean_compliance(mesh.driving) + mean_compliance(mesh.driven);
-    let eps = mesh.contact_ratio;
-    let relief = |sigma: f64| mesh.relief.map_or(0.0, |r| r.at(sigma, eps).0);
+    let c_teeth = statics::teeth_compliance(mesh, &model.gears);
     let n = mesh.exponent;
-    // Pairs in the zone at roll position s: sigma = s + j in [0, eps).
-    let sigmas = |s: f64| (0..4).map(move |j| s + j as f64).filter(move |&sg| sg < eps);
-    let total =
-        |s: f64, x: f64| sigmas(s).map(|sg| pair_force(mesh, c_teeth, x - relief(sg))).sum::<f64>();
     let (mut k_sum, mut k_min, mut k_max) = (0.0, f64::INFINITY, 0.0f64);
     let (mut te_min, mut te_max, mut pairs, mut c_ln) = (f64::INFINITY, 0.0f64, 0.0, 0.0);
     let mut c_damper = 0.0;
     for i in 0..ROLL_POSITIONS {
         let s = (i as f64 + 0.5) / ROLL_POSITIONS as f64;
-        let x = if load_n > 0.0 {
-            let mut hi = 1e-6;
-            while total(s, hi) < load_n && hi < 1.0 {
-                hi *= 2.0;
-            }
-            let mut lo = 0.0;
-            for _ in 0..200 {
-                let mid = 0.5 * (lo + hi);
-                if total(s, mid) < load_n {
-                    lo = mid
-                } else {
-                    hi = mid
-                }
-                if hi - lo <= 1e-14 * hi {
-                    break;
-                }
-            }
-            0.5 * (lo + hi)
-        } else {
-            0.0
-        };
+        let st = statics::roll_state(mesh, c_teeth, load_n, s);
+        let x = st.approach_m;
         let mut k = 0.0;
-        for sg in sigmas(s) {
-            let f = pair_force(mesh, c_teeth, x - relief(sg));
+        for &(_, f) in st.pairs() {
             if f > 0.0 {
                 let kc = n * mesh.hertz_k.powf(1.0 / n) * f.powf(1.0 - 1.0 / n);
                 k += 1.0 / (c_teeth + 1.0 / kc);
@@ -248,13 +193,13 @@ pub fn modes(model: &Model) -> Modes {
         k.view_mut((o, o), (d, d)).copy_from(&ch.stiffness);
         c.view_mut((o, o), (d, d)).copy_from(&ch.damping);
     }
-    let (mesh_torques, motor_torque) = operating_torques(model);
+    let op = operating_point(model);
     // Each mesh's line-of-action coordinate R_a phi_a - R_b phi_b, as a row over the DOFs.
     let mut mesh_rows = Vec::new();
     let mut meshes = Vec::new();
     for (mi, mesh) in model.meshes.iter().enumerate() {
         let (ga, gb) = (&model.gears[mesh.driving], &model.gears[mesh.driven]);
-        let lin = mesh_at_load(model, mi, mesh_torques[mi] / ga.base_radius_m);
+        let lin = mesh_at_load(model, mi, op.mesh_loads_n[mi]);
         let mut row = DVector::zeros(n);
         row[offsets[ga.chain] + ga.dof] += ga.base_radius_m;
         row[offsets[gb.chain] + gb.dof] -= gb.base_radius_m;
@@ -265,7 +210,7 @@ pub fn modes(model: &Model) -> Modes {
     }
     let mo = &model.motor;
     let motor_dof = offsets[mo.chain] + model.chains[mo.chain].motor_dof.expect("motor DOF");
-    let motor_omega = mo.operating_speed_rad_s(motor_torque);
+    let motor_omega = mo.operating_speed_rad_s(op.motor_torque_n_m);
     let motor_damping = if mo.enabled {
         let h = 1e-6 * mo.w0_rad_s;
         -(mo.steady_torque_n_m(motor_omega + h) - mo.steady_torque_n_m(motor_omega - h)) / (2.0 * h)
@@ -332,6 +277,8 @@ pub fn modes(model: &Model) -> Modes {
     Modes {
         motor_omega_rad_s: motor_omega,
         motor_damping_n_m_s: motor_damping,
+        motor_torque_n_m: op.motor_torque_n_m,
+        friction_loss_w: op.friction_loss_n_m.iter().sum::<f64>() * motor_omega,
         meshes,
         parts,
         nodes,

@@ -76,6 +76,8 @@ fn modes_json(m: &Modes, below_hz: f64) -> serde_json::Value {
     json!({
         "motor_omega_rad_s": m.motor_omega_rad_s,
         "motor_damping_n_m_s": m.motor_damping_n_m_s,
+        "motor_torque_n_m": m.motor_torque_n_m,
+        "friction_loss_w": m.friction_loss_w,
         "rigid_modes": m.rigid,
         "below_hz": below_hz,
         "meshes": meshes,
@@ -86,8 +88,10 @@ fn modes_json(m: &Modes, below_hz: f64) -> serde_json::Value {
 
 fn print_modes(m: &Modes, below_hz: f64, shapes: bool) -> Result<()> {
     outln!(
-        "operating point: motor {:.3} rad/s, motor characteristic damping {:.4} N m s/rad (behind its lag)",
+        "operating point: motor {:.3} rad/s at {:.3} N m (flank friction loss {:.1} W), motor characteristic damping {:.4} N m s/rad (behind its lag)",
         m.motor_omega_rad_s,
+        m.motor_torque_n_m,
+        m.friction_loss_w,
         m.motor_damping_n_m_s
     )?;
     outln!("mesh    load N   k mean N/m  k range N/m  pairs  static TE p-p um  damping N s/m")?;

@@ -17,6 +17,15 @@
 //! robust z-score is Iglewicz and Hoaglin's (1993) modified z-score. `docs/features.md` has the
 //! formulas.
 
+/// The modified z-score above which a tooth's segment is an outlier: Iglewicz and Hoaglin's
+/// (1993) recommended cut.
+pub const OUTLIER_Z: f64 = 3.5;
+
+/// Weak segments a run of strong ones may hold and still be one run: a lightly damped train
+/// (modal damping 1 to 5 %) rings on after a faulty tooth with a beating envelope, whose dips
+/// last up to two pitches on the `rig` (docs/features.md).
+pub const RUN_GAP_TEETH: usize = 2;
+
 /// Scale of the median absolute deviation that makes it estimate the standard deviation of
 /// Gaussian data (`1 / Phi^-1(3/4)`).
 pub const MAD_TO_SIGMA: f64 = 1.482_602_218_505_602;
@@ -29,9 +38,11 @@ pub struct ToothStats {
     pub energy_ratio: f64,
     /// Robust z-score of the worst tooth, `(E_max - median E) / (1.4826 MAD(E))` \[-\].
     pub robust_z: f64,
-    /// The tooth where the worst run of segments begins: the first of the consecutive teeth,
-    /// ending at the strongest segment, whose energies are all at least `sqrt(median E x
-    /// E_max)` (half-way between the median and the maximum on a log scale). 1-based, as the
+    /// The tooth where the worst run of segments begins: going back from the strongest
+    /// segment, the earliest tooth whose energy is strong, `E >= max(sqrt(median E x E_max),
+    /// median E + 3.5 x 1.4826 MAD)` (half-way between the median and the maximum on a log
+    /// scale, and an outlier by the modified z-score), before more than [`RUN_GAP_TEETH`]
+    /// weak segments in a row. 1-based, as the
     /// configuration and the `fault_tooth` label count (tooth 1 is index 0, in mesh at angle
     /// 0); NaN when the angle reference does not fix which tooth is which.
     pub worst_tooth: f64,
@@ -100,14 +111,19 @@ pub fn tooth_stats(
         return ToothStats::NAN;
     }
     let spread = MAD_TO_SIGMA * mad;
-    let threshold = (median * e_max).sqrt();
-    let mut onset = worst;
+    let threshold = (median * e_max).sqrt().max(median + OUTLIER_Z * spread);
+    let (mut onset, mut at, mut weak) = (worst, worst, 0);
     for _ in 1..z {
-        let before = (onset + z - 1) % z;
-        if energies[before] < threshold {
-            break;
+        at = (at + z - 1) % z;
+        if energies[at] >= threshold {
+            onset = at;
+            weak = 0;
+        } else {
+            weak += 1;
+            if weak > RUN_GAP_TEETH {
+                break;
+            }
         }
-        onset = before;
     }
     ToothStats {
         energy_ratio: e_max / median,
@@ -215,17 +231,29 @@ mod tests {
         // Median 16; |E - 16| = 15, 12, 7, 0, 9, 20, 33, whose median is 12.
         assert_eq!(st.energy_ratio, 49.0 / 16.0);
         assert_eq!(st.robust_z, (49.0 - 16.0) / (MAD_TO_SIGMA * 12.0));
-        // The strongest is tooth 7 (49); tooth 6 (36) is above sqrt(16 x 49) = 28, tooth 5 (25)
-        // is not: the run begins at tooth 6.
-        assert_eq!(st.worst_tooth, 6.0);
+        // The strongest is tooth 7 (49); tooth 6 (36) is above sqrt(16 x 49) = 28 but no
+        // outlier (16 + 3.5 x 1.4826 x 12 = 78.3), nor is any other: the run is tooth 7 alone.
+        assert_eq!(st.worst_tooth, 7.0);
+        // Spread the others out so that 36 stands out: levels 1, 1, 1, 1, 1, 6, 7 give
+        // energies 1 x 5, 36, 49; median 1, MAD 0, threshold sqrt(49) = 7: the run is 6-7.
+        let r: Vec<f64> = (0..m)
+            .map(|j| match tooth_of_point(j, m, z as usize, 0.5) {
+                5 => 6.0,
+                6 => 7.0,
+                _ => 1.0,
+            })
+            .collect();
+        assert_eq!(stats(&r, z, 0.5, true).0.worst_tooth, 6.0);
     }
 
     #[test]
     fn features_tooth_the_index_is_where_a_ringing_run_begins() {
         // Tooth 17 (index 16) starts a response that rings on: levels 2, 3, 3, 1.5 over teeth
         // 17 to 20, every other tooth 0.1. The strongest segment is tooth 18's (energy 9, the
-        // first of the two maxima), the threshold sqrt(0.01 x 9) = 0.3: the run above it that
-        // ends at tooth 18 starts at tooth 17. Wrapping past tooth 30 works alike.
+        // first of the two maxima), the threshold sqrt(0.01 x 9) = 0.3 (the MAD is 0): the run
+        // above it that ends at tooth 18 starts at tooth 17. Wrapping past tooth 30 works
+        // alike. Then a run broken by a beat: levels 2, 0.2, 0.2, 3 from tooth 17 on, two weak
+        // segments inside, is still one run from tooth 17; three weak ones end it.
         let (m, z) = (900usize, 30u32);
         let levels = |first: usize| {
             move |t: usize| match (t + z as usize - first) % z as usize {
@@ -248,6 +276,23 @@ mod tests {
             assert_eq!(st.worst_tooth, (first + 1) as f64, "run from index {first}");
             assert_eq!(st.energy_ratio, 9.0 / 0.01f64.max(e[(first + 10) % 30]));
         }
+        let beat = |gap: usize| {
+            let r: Vec<f64> = (0..m)
+                .map(|j| {
+                    let t = tooth_of_point(j, m, z as usize, 0.5);
+                    let level = match t.wrapping_sub(16) {
+                        0 => 2.0,
+                        k if k <= gap => 0.2,
+                        k if k == gap + 1 => 3.0,
+                        _ => 0.1,
+                    };
+                    if j % 2 == 0 { level } else { -level }
+                })
+                .collect();
+            stats(&r, z, 0.5, true).0.worst_tooth
+        };
+        assert_eq!(beat(2), 17.0);
+        assert_eq!(beat(3), 21.0);
         // A run that covers every tooth (a uniform level) ends nowhere: the walk stops after
         // one turn, at the tooth after the strongest.
         let flat: Vec<f64> = (0..m).map(|j| if j % 2 == 0 { 1.0 } else { -1.0 }).collect();

@@ -17,6 +17,7 @@ pub mod meshes;
 pub mod operating;
 pub mod scatter;
 pub mod signal_list;
+pub mod statics;
 pub mod topology;
 
 use check::{finite_below, finite_in, non_negative, positive};
@@ -396,8 +397,10 @@ fn motor_and_initial_speeds(
                 "must be 0 (absent) when start_at_operating_point = true: the operating point sets it",
             ));
         }
-        let load_chain = topo.node_chain[load_node];
-        motor.operating_speed_rad_s(config.load.torque_n_m * ratios[load_chain].unwrap_or(0.0))
+        let load_chain = Some(topo.node_chain[load_node]);
+        let op =
+            statics::operating_point(config.load.torque_n_m, load_chain, &ratios, gears, meshes);
+        motor.operating_speed_rad_s(op.motor_torque_n_m)
     } else {
         m.initial_omega_rad_s
     };

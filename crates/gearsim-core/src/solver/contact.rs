@@ -96,6 +96,11 @@ pub struct FlankState {
     pub delta: f64,
     /// Approach rate `d delta / dt` \[m/s\].
     pub rate: f64,
+    /// The teeth's own approach `sign (v_a - v_b)` \[m/s\]: [`Self::rate`] without the
+    /// kinematic approach of the roll-dependent separation (relief, profile deviations) and of
+    /// the eccentricities, which a pair rolling into mesh at steady speed has by geometry. What
+    /// tells an impact from an engagement ([`ln_coefficient`]).
+    pub impact_rate: f64,
     /// Roll position of the pair in its zone, `s - m` \[base pitches\].
     pub sigma: f64,
     /// Slope of the pair's roll-dependent separation there, `de / dsigma` \[m per base
@@ -231,7 +236,8 @@ pub fn for_each_flank(
             } else if drive && separation != 0.0 {
                 delta -= separation;
             }
-            let mut rate = sign * (va - vb) - separation_slope_m * pos.s_rate;
+            let impact_rate = sign * (va - vb);
+            let mut rate = impact_rate - separation_slope_m * pos.s_rate;
             if offsets.is_some() {
                 rate += hub_lever_m[0] * pos.hubs[0].1 + hub_lever_m[1] * pos.hubs[1].1;
             }
@@ -244,6 +250,7 @@ pub fn for_each_flank(
                 sign,
                 delta,
                 rate,
+                impact_rate,
                 sigma,
                 separation_slope_m,
                 hub_lever_m,
@@ -382,11 +389,15 @@ pub fn mesh_damper(mesh: &Mesh, k_mesh_n_m: f64) -> f64 {
 
 /// The Lankarani-Nikravesh damping coefficient \[N s/m\] of a flank whose Hertz force is
 /// `hertz_n`, given the approach speed remembered from its onset: `chi F / v_minus`, or 0 for
-/// a contact that began too gently to be an impact.
+/// a contact that began too gently to be an impact: with an `impact_threshold_m_s`, the
+/// teeth's own approach at onset ([`FlankState::impact_rate`]) must reach it. The kinematic
+/// approach through a tip relief is left out of that test: at a mesh frequency of 2 kHz a
+/// 100 um relief per pitch alone approaches at 0.2 m/s, so every normal engagement would
+/// count as an impact and be damped as one.
 #[inline]
 pub fn ln_coefficient(mesh: &Mesh, hertz_n: f64, onset: Onset) -> f64 {
     match mesh.impact_threshold_m_s {
-        Some(th) if onset.approach_m_s < th => 0.0,
+        Some(th) if onset.impact_m_s < th => 0.0,
         _ => hertz_n * mesh.ln_factor / onset.approach_m_s.max(mesh.approach_velocity_floor_m_s),
     }
 }
@@ -396,6 +407,8 @@ pub fn ln_coefficient(mesh: &Mesh, hertz_n: f64, onset: Onset) -> f64 {
 pub struct Onset {
     /// Approach speed at onset \[m/s\].
     pub approach_m_s: f64,
+    /// The teeth's own approach speed at onset ([`FlankState::impact_rate`]) \[m/s\].
+    pub impact_m_s: f64,
     /// Whether the pair was in contact at its very first evaluation in the zone (it entered
     /// already loaded: a hard engagement).
     pub on_entry: bool,
@@ -523,6 +536,7 @@ mod tests {
             sign: 1.0,
             delta: 1e-6,
             rate: 0.0,
+            impact_rate: 0.0,
             sigma,
             separation_slope_m: 0.0,
             hub_lever_m: [0.0; 2],
@@ -636,6 +650,7 @@ impl PairMemory {
         flank: Flank,
         in_contact: bool,
         approach_m_s: f64,
+        impact_m_s: f64,
     ) -> Option<Onset> {
         let slot = &mut self.slots[m.rem_euclid(8) as usize];
         if slot.m != m {
@@ -649,7 +664,7 @@ impl PairMemory {
         match slot.onset[f] {
             Some(o) => Some(o),
             None => {
-                let o = Onset { approach_m_s, on_entry: !slot.seen, fresh: false };
+                let o = Onset { approach_m_s, impact_m_s, on_entry: !slot.seen, fresh: false };
                 slot.onset[f] = Some(o);
                 Some(Onset { fresh: true, ..o })
             }

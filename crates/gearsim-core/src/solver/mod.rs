@@ -13,6 +13,7 @@
 pub mod contact;
 pub mod exact;
 pub mod rk4;
+pub mod settle;
 
 use crate::config::IntegratorKind;
 use crate::error::SimError;
@@ -428,7 +429,8 @@ pub fn energy_j<V: StateView + ?Sized>(model: &Model, view: &V) -> f64 {
     e
 }
 
-/// Simulates `model` from t = 0 to `t_end_s`, delivering every output sample to `observer`.
+/// Simulates `model` from t = 0 to `t_end_s`, delivering every output sample to `observer`;
+/// a loaded start is settled first ([`settle`]).
 pub fn simulate(model: &Model, observer: &mut dyn Observer) -> Result<RunStats, SimError> {
     simulate_recording(model, observer, &Recording::everything(model))
 }
@@ -439,7 +441,8 @@ pub fn simulate_recording(
     observer: &mut dyn Observer,
     recording: &Recording,
 ) -> Result<RunStats, SimError> {
-    let mut integ = integrator(model);
+    let settled = settle::settled(model);
+    let mut integ = integrator(settled.as_ref().unwrap_or(model));
     run_recording(integ.as_mut(), observer, recording)
 }
 

@@ -192,7 +192,7 @@ impl<'m> Rk4<'m> {
         seen.clear();
         self.for_each_flank(&self.y, |mi, fl| seen.push((mi, fl)));
         for &(mi, fl) in &seen {
-            self.memory[mi].update(fl.m, fl.flank, fl.delta > 0.0, fl.rate);
+            self.memory[mi].update(fl.m, fl.flank, fl.delta > 0.0, fl.rate, fl.impact_rate);
             if fl.flank == contact::Flank::Coast || self.model.meshes[mi].coast_gap_m.is_none() {
                 self.memory[mi].seen(fl.m);
             }
@@ -222,6 +222,7 @@ impl<'m> Rk4<'m> {
             let mesh = &model.meshes[mi];
             let onset = self.memory[mi].onset(fl.m, fl.flank).unwrap_or(contact::Onset {
                 approach_m_s: fl.rate,
+                impact_m_s: fl.impact_rate,
                 on_entry: false,
                 fresh: false,
             });

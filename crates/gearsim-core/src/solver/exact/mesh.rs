@@ -197,7 +197,7 @@ impl MeshSys {
             #[inline(always)]
             |g, t| train.tooth_abs(g, t),
             |fl| {
-                let onset = memory.update(fl.m, fl.flank, fl.delta > 0.0, fl.rate);
+                let onset = memory.update(fl.m, fl.flank, fl.delta > 0.0, fl.rate, fl.impact_rate);
                 if fl.flank == contact::Flank::Coast || mesh.coast_gap_m.is_none() {
                     memory.seen(fl.m);
                 }

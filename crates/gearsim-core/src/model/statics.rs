@@ -1,0 +1,271 @@
+//! Quasi-static load sharing of a mesh, and the loaded operating point it gives: what the
+//! linear modes ([`crate::modes`]) and the operating-point start both need.
+//!
+//! At each roll position `s` of one base pitch the pairs in the zone (`sigma = s + j`, tip
+//! relief as the model has it) share the mesh's load along the line of action; a pair is the
+//! series of its two teeth (at their mean compliance over each gear) and its Hertz contact,
+//! `y = F c_teeth + (F / K)^(1/n)`. The common approach `x` that carries the load is found by
+//! bisection, as is each pair's force at its own `x - e(sigma)`.
+//!
+//! The operating point adds what the load alone leaves out: the Coulomb flank friction's
+//! mean loss. On the drive flank the friction `mu F` slides at `(omega_a + omega_b) |sigma -
+//! sigma_pitch| p_b`, so each mesh dissipates `mu (omega_a + omega_b) S` with `S` the mean of
+//! `sum_j F_j |sigma_j - sigma_pitch| p_b` over the pitch ([`MeshStatics::sliding_moment_n_m`]).
+//! That loss is proportional to speed, so as a torque at the motor it does not depend on the
+//! speed, and the balance `M_s(omega) = T_load r_load + sum mu (r_a + r_b) S` is solved once
+//! for omega on the motor's characteristic. Without it the train started at the lossless
+//! balance and relaxed with the motor's mechanical time constant (0.7 s on the `rig`) through
+//! the whole steady window.
+
+use super::{Gear, Mesh};
+
+/// Roll positions per base pitch.
+pub const ROLL_POSITIONS: usize = 512;
+
+/// Pair force \[N\] at combined deflection `y` \[m\] of a pair whose teeth have compliance
+/// `c_teeth` in all: `y = F c_teeth + (F / K)^(1/n)`, solved by bisection (monotone in F).
+pub fn pair_force(mesh: &Mesh, c_teeth: f64, y: f64) -> f64 {
+    if y <= 0.0 {
+        return 0.0;
+    }
+    let deflection = |f: f64| f * c_teeth + (f / mesh.hertz_k).powf(1.0 / mesh.exponent);
+    // The force of the stiffer of the two springs alone bounds it from above.
+    let (mut lo, mut hi) = (0.0, (y / c_teeth).min(mesh.hertz_k * y.powf(mesh.exponent)));
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if deflection(mid) < y {
+            lo = mid
+        } else {
+            hi = mid
+        }
+        if hi - lo <= 1e-13 * hi {
+            break;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The sum of both teeth's mean compliances over their gears \[m/N\].
+pub fn teeth_compliance(mesh: &Mesh, gears: &[Gear]) -> f64 {
+    let mean = |g: usize| {
+        let k = &gears[g].tooth_stiffness_n_m;
+        k.iter().map(|k| 1.0 / k).sum::<f64>() / k.len() as f64
+    };
+    mean(mesh.driving) + mean(mesh.driven)
+}
+
+/// One roll position of a mesh carrying its load quasi-statically.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RollState {
+    /// The common approach of the hubs along the line of action \[m\].
+    pub approach_m: f64,
+    /// The pairs in the zone: roll position `sigma` \[base pitches\] and force \[N\]; the
+    /// first `len` entries are used.
+    pub pairs: [(f64, f64); 4],
+    /// How many entries of `pairs` are in the zone.
+    pub len: usize,
+}
+
+impl RollState {
+    /// The pairs in the zone, `(sigma, force_n)`.
+    pub fn pairs(&self) -> &[(f64, f64)] {
+        &self.pairs[..self.len]
+    }
+}
+
+/// Mesh `mesh` carrying `load_n` at roll position `s` in `[0, 1)` \[base pitches\], its teeth
+/// of compliance `c_teeth` ([`teeth_compliance`]).
+pub fn roll_state(mesh: &Mesh, c_teeth: f64, load_n: f64, s: f64) -> RollState {
+    let eps = mesh.contact_ratio;
+    let relief = |sigma: f64| mesh.relief.map_or(0.0, |r| r.at(sigma, eps).0);
+    let mut st = RollState { approach_m: 0.0, pairs: [(0.0, 0.0); 4], len: 0 };
+    for j in 0..4 {
+        let sigma = s + j as f64;
+        if sigma < eps {
+            st.pairs[st.len] = (sigma, 0.0);
+            st.len += 1;
+        }
+    }
+    let total = |x: f64| -> f64 {
+        st.pairs[..st.len].iter().map(|&(sg, _)| pair_force(mesh, c_teeth, x - relief(sg))).sum()
+    };
+    if load_n > 0.0 {
+        let mut hi = 1e-6;
+        while total(hi) < load_n && hi < 1.0 {
+            hi *= 2.0;
+        }
+        let mut lo = 0.0;
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if total(mid) < load_n {
+                lo = mid
+            } else {
+                hi = mid
+            }
+            if hi - lo <= 1e-14 * hi {
+                break;
+            }
+        }
+        st.approach_m = 0.5 * (lo + hi);
+    }
+    let x = st.approach_m;
+    for p in &mut st.pairs[..st.len] {
+        p.1 = pair_force(mesh, c_teeth, x - relief(p.0));
+    }
+    st
+}
+
+/// Means over one base pitch of a mesh at a load.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeshStatics {
+    /// Mean of `sum_j F_j |sigma_j - sigma_pitch| p_b` \[N m\]: the friction loss is
+    /// `mu (omega_a + omega_b)` times it. 0 without a path of contact (no pitch point).
+    pub sliding_moment_n_m: f64,
+}
+
+/// [`MeshStatics`] of `mesh` carrying `load_n` \[N\] along its line of action.
+pub fn mesh_statics(mesh: &Mesh, gears: &[Gear], load_n: f64) -> MeshStatics {
+    let Some(path) = mesh.path else { return MeshStatics { sliding_moment_n_m: 0.0 } };
+    let c_teeth = teeth_compliance(mesh, gears);
+    let mut sum = 0.0;
+    for i in 0..ROLL_POSITIONS {
+        let s = (i as f64 + 0.5) / ROLL_POSITIONS as f64;
+        let st = roll_state(mesh, c_teeth, load_n, s);
+        for &(sigma, f) in st.pairs() {
+            sum += f * (sigma - path.pitch_point_pitches).abs() * mesh.base_pitch_m;
+        }
+    }
+    MeshStatics { sliding_moment_n_m: sum / ROLL_POSITIONS as f64 }
+}
+
+/// The loaded steady state of the train: torques and loads with the flank friction's loss.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OperatingPoint {
+    /// The motor's steady torque \[N m\]: the load's reflected torque plus every mesh's
+    /// friction loss over the motor speed.
+    pub motor_torque_n_m: f64,
+    /// Each mesh's mean normal load along its line of action \[N\] (0 for a mesh that carries
+    /// no part of the load).
+    pub mesh_loads_n: Vec<f64>,
+    /// Each mesh's friction loss per unit motor speed \[W s/rad = N m\].
+    pub friction_loss_n_m: Vec<f64>,
+}
+
+/// The operating point of a train whose load `load_torque_n_m` acts on chain `load_chain`,
+/// chains turning at `ratios` times the motor speed (`None`: not driven by it).
+///
+/// A mesh's load is the power through it over its driving gear's base speed: the load's
+/// power if the load lies downstream of it, plus the friction losses of the meshes
+/// downstream. Those depend on their loads, so the balance is iterated (a loss of a few per
+/// cent converges to 1e-12 in a few passes).
+pub fn operating_point(
+    load_torque_n_m: f64,
+    load_chain: Option<usize>,
+    ratios: &[Option<f64>],
+    gears: &[Gear],
+    meshes: &[Mesh],
+) -> OperatingPoint {
+    let chains = ratios.len();
+    // downstream[c][d]: chain d is reached from chain c through meshes, driving to driven.
+    let mut downstream = vec![vec![false; chains]; chains];
+    for (c, row) in downstream.iter_mut().enumerate() {
+        row[c] = true;
+        for _ in 0..chains {
+            for m in meshes {
+                let (a, b) = (gears[m.driving].chain, gears[m.driven].chain);
+                if row[a] {
+                    row[b] = true;
+                }
+            }
+        }
+    }
+    let speed = |g: usize| ratios[gears[g].chain].unwrap_or(0.0);
+    let load_power = load_chain.map_or(0.0, |c| load_torque_n_m * ratios[c].unwrap_or(0.0));
+    let mut loss = vec![0.0; meshes.len()];
+    let mut loads = vec![0.0; meshes.len()];
+    for _ in 0..8 {
+        let before = loss.clone();
+        for (mi, m) in meshes.iter().enumerate() {
+            let (wa, wb) = (speed(m.driving), speed(m.driven));
+            let reach = &downstream[gears[m.driven].chain];
+            let mut power = if load_chain.is_some_and(|c| reach[c]) { load_power } else { 0.0 };
+            for (k, mk) in meshes.iter().enumerate() {
+                if k != mi && reach[gears[mk.driving].chain] {
+                    power += before[k];
+                }
+            }
+            let base_speed = wa * gears[m.driving].base_radius_m;
+            loads[mi] = if base_speed > 0.0 { (power / base_speed).max(0.0) } else { 0.0 };
+            loss[mi] = if m.friction > 0.0 && loads[mi] > 0.0 {
+                m.friction * (wa + wb) * mesh_statics(m, gears, loads[mi]).sliding_moment_n_m
+            } else {
+                0.0
+            };
+        }
+        if loss.iter().zip(&before).all(|(a, b)| (a - b).abs() <= 1e-12 * a.abs()) {
+            break;
+        }
+    }
+    OperatingPoint {
+        motor_torque_n_m: load_power + loss.iter().sum::<f64>(),
+        mesh_loads_n: loads,
+        friction_loss_n_m: loss,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::PathOfContact;
+    use super::*;
+    use crate::{model::Model, presets};
+
+    #[test]
+    fn a_single_pair_slides_with_the_closed_form_moment() {
+        // Without relief and with a contact ratio below 1 only one pair is ever in the zone
+        // when it is in it (s < eps) and carries the whole load W, so over one pitch S = W p_b
+        // times the integral of |s - sigma_p| over [0, eps): (sigma_p^2 + (eps - sigma_p)^2) / 2.
+        // eps and sigma_p sit on the edges of the roll cells, where the integrand has its jump
+        // and its kink, so the midpoint rule is exact and only the bisection's error remains.
+        let mut c = presets::rig();
+        c.scatter = None;
+        let (model, _) = Model::new(&c).unwrap();
+        let mut mesh = model.meshes[0].clone();
+        mesh.relief = None;
+        let (e, p) = (448.0 / ROLL_POSITIONS as f64, 128.0 / ROLL_POSITIONS as f64);
+        mesh.contact_ratio = e;
+        let path = PathOfContact { contact_ratio: e, pitch_point_pitches: p, ..mesh.path.unwrap() };
+        mesh.path = Some(path);
+        let w = 1000.0;
+        let got = mesh_statics(&mesh, &model.gears, w).sliding_moment_n_m;
+        let want = w * mesh.base_pitch_m * (p * p + (e - p) * (e - p)) / 2.0;
+        assert!((got - want).abs() < 1e-6 * want, "{got} vs {want}");
+    }
+
+    #[test]
+    fn the_operating_point_adds_the_friction_loss_and_nothing_without_friction() {
+        let mut c = presets::rig();
+        c.scatter = None;
+        c.load.torque_n_m = 50.0;
+        let (with, _) = Model::new(&c).unwrap();
+        for m in &mut c.meshes {
+            m.friction_coefficient = 0.0;
+        }
+        let (without, _) = Model::new(&c).unwrap();
+        let op = |m: &Model| {
+            let load_chain = m.chains.iter().position(|c| c.load_dof.is_some());
+            operating_point(50.0, load_chain, &m.chain_speed_ratio, &m.gears, &m.meshes)
+        };
+        let (a, b) = (op(&with), op(&without));
+        let ratio = b.motor_torque_n_m / 50.0;
+        assert!(b.friction_loss_n_m.iter().all(|&l| l == 0.0));
+        // Lossless: the motor carries the load times the train's speed-up (30/20, twice).
+        assert!((ratio - 1.5 * 1.5).abs() < 1e-12, "{ratio}");
+        // With mu = 0.05 on both meshes the loss is about 1.3 % of the power (a spur mesh's
+        // sliding loss is some 0.5 to 1 % per stage: Niemann and Winter), and mesh 1 carries
+        // mesh 2's loss on top of the load.
+        let share = (a.motor_torque_n_m - b.motor_torque_n_m) / b.motor_torque_n_m;
+        assert!(share > 0.005 && share < 0.03, "{share}");
+        assert!(a.mesh_loads_n[0] > b.mesh_loads_n[0]);
+        assert_eq!(a.mesh_loads_n[1], b.mesh_loads_n[1]);
+    }
+}
