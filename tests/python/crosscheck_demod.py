@@ -68,12 +68,18 @@ def tooth_stats(r, teeth, offset):
     med = np.median(e)
     mad = np.median(np.abs(e - med)) * stats.norm.ppf(0.75) ** -1
     worst = int(np.argmax(e))
-    threshold = math.sqrt(med * e[worst])
-    onset = worst
+    # Strong: half-way to the maximum on a log scale and an outlier by the modified z-score
+    # (3.5, Iglewicz and Hoaglin); the run may hold up to 2 weak segments (docs/features.md).
+    threshold = max(math.sqrt(med * e[worst]), med + 3.5 * mad)
+    onset, at, weak = worst, worst, 0
     for _ in range(teeth - 1):
-        if e[(onset - 1) % teeth] < threshold:
-            break
-        onset = (onset - 1) % teeth
+        at = (at - 1) % teeth
+        if e[at] >= threshold:
+            onset, weak = at, 0
+        else:
+            weak += 1
+            if weak > 2:
+                break
     return e[worst] / med, (e[worst] - med) / mad, onset + 1
 
 

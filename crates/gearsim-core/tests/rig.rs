@@ -244,3 +244,67 @@ fn flank_friction_loses_its_closed_form_power() {
     println!("friction {got:.2} W, closed form {expected:.2} W");
     assert!((got / expected - 1.0).abs() < 0.02, "{got} vs {expected}");
 }
+
+/// The rig from rest (`motor.start_at_operating_point = false`), `t_end_s` long, under `load`
+/// N m output; `Err` is the run's error.
+fn from_rest(load: f64, t_end_s: f64) -> Result<SignalBuffer, SimError> {
+    let mut c = rig(load, "gear1", 0.0, 10e-6);
+    c.motor.start_at_operating_point = false;
+    c.sim.t_end_s = t_end_s;
+    c.sim.steady_start_s = t_end_s / 2.0;
+    let (model, _) = gearsim_core::validate(&c).unwrap();
+    let mut buf = SignalBuffer::default();
+    solver::simulate(&model, &mut buf).map(|_| buf)
+}
+
+/// Issue 34's stall cases. The Kloss curve's starting torque `M_s(1) = 2 M_v / (1 / s_k + s_k)`
+/// is 50 N m on the rig (M_v 130, s_k 0.2) and the output load reaches the motor times 2.25:
+/// 0, 10 and 20 N m (0, 22.5, 45 N m at the motor) start from rest and run up; 30 N m (67.5)
+/// is above the starting torque but below breakdown, so the motor cannot start, and 60 N m
+/// (135) is above breakdown. A start from rest rebounds through the backlash (the speed dips
+/// below zero for milliseconds); none of that is a stall. A load sine that holds the load past
+/// breakdown for 0.77 s of each 4 s period stalls the running motor; the same peaks at 20 Hz
+/// (25 ms past breakdown at a time) ride through on the train's inertia.
+#[test]
+fn stalls_are_sustained_and_name_the_torque_that_was_exceeded() {
+    for load in [0.0, 10.0, 20.0] {
+        let buf = from_rest(load, 1.0).unwrap_or_else(|e| panic!("{load} N m from rest: {e}"));
+        let w = buf.get("motor_omega").unwrap();
+        let dipped = w.iter().any(|&v| v < 0.0);
+        // Running up: the mean speed of the last tenth of a second above that of the fifth.
+        let tenth = w.len() / 10;
+        let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
+        let (mid, end) = (mean(&w[4 * tenth..5 * tenth]), mean(&w[w.len() - tenth..]));
+        println!(
+            "{load} N m from rest: motor at {mid:.2} rad/s at 0.4-0.5 s, {end:.2} at 0.9-1 s (speed dipped below 0: {dipped})"
+        );
+        assert!(end > mid && mid > 0.0, "{load} N m: {mid} then {end}");
+    }
+    let err = |load: f64| from_rest(load, 1.0).err().map(|e| e.to_string()).unwrap_or_default();
+    let e = err(30.0);
+    println!("30 N m from rest: {e}");
+    assert!(e.contains("starting torque") && !e.contains("above the motor's breakdown"), "{e}");
+    let e = err(60.0);
+    println!("60 N m from rest: {e}");
+    assert!(e.contains("breakdown torque M_v = 130"), "{e}");
+    let sine = |hz: f64| {
+        let mut c = rig(30.0, "gear1", 0.0, 10e-6);
+        c.load.amplitude_n_m = 60.0;
+        c.load.frequency_hz = hz;
+        c.sim.t_end_s = 3.0;
+        let (model, _) = gearsim_core::validate(&c).unwrap();
+        solver::simulate(&model, &mut SignalBuffer::default())
+    };
+    match sine(0.25).map(|_| ()) {
+        Err(SimError::Stalled { time_s, detail }) => {
+            println!("0.25 Hz overload: stalled at {time_s:.3} s: {detail}");
+            // Past breakdown (load above 57.8 N m) from 0.61 s on.
+            assert!(time_s > 0.61 && time_s < 2.0, "{time_s}");
+            assert!(detail.contains("peaks"), "{detail}");
+        }
+        other => panic!("a 0.77 s overload did not stall: {other:?}"),
+    }
+    if let Err(e) = sine(20.0) {
+        panic!("20 Hz peaks must ride through: {e}");
+    }
+}

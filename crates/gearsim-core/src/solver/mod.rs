@@ -14,6 +14,7 @@ pub mod contact;
 pub mod exact;
 pub mod rk4;
 pub mod settle;
+pub mod stall;
 
 use crate::config::IntegratorKind;
 use crate::error::SimError;
@@ -267,30 +268,6 @@ pub fn tooth_contact_force<V: StateView + ?Sized>(model: &Model, view: &V, tooth
     f
 }
 
-/// A stall: the motor turning backwards (driven by a load it cannot carry).
-pub fn check_stall<V: StateView + ?Sized>(model: &Model, view: &V) -> Result<(), SimError> {
-    let mo = &model.motor;
-    let c = mo.chain;
-    let omega = view.dof(c, model.chains[c].motor_dof.expect("motor chain has the motor DOF")).1;
-    if mo.enabled && omega < 0.0 && view.time_s() > 0.0 {
-        let law = match mo.law {
-            crate::config::MotorLaw::Kloss => format!(
-                "the Kloss characteristic gives at most its breakdown torque M_v = {} N m (at slip {})",
-                mo.breakdown_torque_n_m, mo.critical_slip
-            ),
-            crate::config::MotorLaw::Linear => "the linear characteristic".into(),
-        };
-        return Err(SimError::Stalled {
-            time_s: view.time_s(),
-            detail: format!(
-                "the motor speed fell to {omega:.3} rad/s: the load (load.torque_n_m = {} N m, reflected through the gears) is more than the motor can carry; {law}",
-                model.config.load.torque_n_m
-            ),
-        });
-    }
-    Ok(())
-}
-
 /// One value of a signal from the state.
 fn signal_value<V: StateView + ?Sized>(model: &Model, view: &V, source: Source) -> f64 {
     let gear_dof = |g: usize| view.dof(model.gears[g].chain, model.gears[g].dof);
@@ -529,6 +506,7 @@ pub fn run_recording(
     observer.sample(integ.time_s(), &row);
     let mut steps = 0u64;
     let mut next_check = CHECK_EVERY_STEPS;
+    let mut stall = stall::StallWatch::new();
     // The ledger starts at the first step at or after the steady-state start.
     let ledger_step = (model.config.sim.steady_start_s / model.dt_s()).round() as u64;
     let mut energy_start = None;
@@ -548,6 +526,7 @@ pub fn run_recording(
         }
         if steps >= next_check {
             integ.check_state()?;
+            stall.check(integ.model(), &*integ)?;
             next_check = steps + CHECK_EVERY_STEPS;
         }
         integ.write_sample(which, &mut row)?;

@@ -443,7 +443,7 @@ impl Integrator for Rk4<'_> {
                 location: format!("rk4 state {i}"),
                 detail: format!("value {}", self.y[i]),
             }),
-            None => super::check_stall(self.model, self),
+            None => Ok(()),
         }
     }
 

@@ -234,8 +234,7 @@ impl Integrator for ExactSplit<'_> {
     }
 
     fn check_state(&self) -> Result<(), SimError> {
-        self.train.check(self.model, &self.clock)?;
-        super::check_stall(self.model, self)
+        self.train.check(self.model, &self.clock)
     }
 
     fn set_tooth(&mut self, gear: usize, tooth: usize, deflection_m: f64, rate_m_s: f64) {
