@@ -105,10 +105,9 @@ pub struct Modes {
 /// The model's loaded operating point ([`statics::operating_point`]): the motor's torque
 /// with the friction loss, each mesh's mean load.
 pub fn operating_point(model: &Model) -> statics::OperatingPoint {
-    let load_chain = model.chains.iter().position(|c| c.load_dof.is_some());
     statics::operating_point(
         model.config.load.torque_n_m,
-        load_chain,
+        model.load_chain(),
         &model.chain_speed_ratio,
         &model.gears,
         &model.meshes,

@@ -259,6 +259,17 @@ impl Model {
         Ok((model, warnings))
     }
 
+    /// The chain that carries the load, if any.
+    pub fn load_chain(&self) -> Option<usize> {
+        self.chains.iter().position(|c| c.load_dof.is_some())
+    }
+
+    /// The load's speed over the motor's \[-\]: what the load torque is multiplied by at the
+    /// motor. `None` without a load or a kinematic path to the motor.
+    pub fn load_speed_ratio(&self) -> Option<f64> {
+        self.load_chain().and_then(|c| self.chain_speed_ratio[c])
+    }
+
     /// Time step \[s\].
     pub fn dt_s(&self) -> f64 {
         self.config.sim.dt_s

@@ -30,15 +30,28 @@ pub fn pair_force(mesh: &Mesh, c_teeth: f64, y: f64) -> f64 {
     }
     let deflection = |f: f64| f * c_teeth + (f / mesh.hertz_k).powf(1.0 / mesh.exponent);
     // The force of the stiffer of the two springs alone bounds it from above.
-    let (mut lo, mut hi) = (0.0, (y / c_teeth).min(mesh.hertz_k * y.powf(mesh.exponent)));
-    for _ in 0..100 {
+    let hi = (y / c_teeth).min(mesh.hertz_k * y.powf(mesh.exponent));
+    bisect_increasing(deflection, y, hi, 100, 1e-13)
+}
+
+/// The `x` in `[0, hi]` where the increasing `f` reaches `target`, by bisection: at most
+/// `iterations` halvings, stopped once the bracket is within `rel_tol` of its upper end.
+fn bisect_increasing(
+    f: impl Fn(f64) -> f64,
+    target: f64,
+    hi: f64,
+    iterations: usize,
+    rel_tol: f64,
+) -> f64 {
+    let (mut lo, mut hi) = (0.0, hi);
+    for _ in 0..iterations {
         let mid = 0.5 * (lo + hi);
-        if deflection(mid) < y {
+        if f(mid) < target {
             lo = mid
         } else {
             hi = mid
         }
-        if hi - lo <= 1e-13 * hi {
+        if hi - lo <= rel_tol * hi {
             break;
         }
     }
@@ -94,19 +107,7 @@ pub fn roll_state(mesh: &Mesh, c_teeth: f64, load_n: f64, s: f64) -> RollState {
         while total(hi) < load_n && hi < 1.0 {
             hi *= 2.0;
         }
-        let mut lo = 0.0;
-        for _ in 0..200 {
-            let mid = 0.5 * (lo + hi);
-            if total(mid) < load_n {
-                lo = mid
-            } else {
-                hi = mid
-            }
-            if hi - lo <= 1e-14 * hi {
-                break;
-            }
-        }
-        st.approach_m = 0.5 * (lo + hi);
+        st.approach_m = bisect_increasing(total, load_n, hi, 200, 1e-14);
     }
     let x = st.approach_m;
     for p in &mut st.pairs[..st.len] {
@@ -252,8 +253,7 @@ mod tests {
         }
         let (without, _) = Model::new(&c).unwrap();
         let op = |m: &Model| {
-            let load_chain = m.chains.iter().position(|c| c.load_dof.is_some());
-            operating_point(50.0, load_chain, &m.chain_speed_ratio, &m.gears, &m.meshes)
+            operating_point(50.0, m.load_chain(), &m.chain_speed_ratio, &m.gears, &m.meshes)
         };
         let (a, b) = (op(&with), op(&without));
         let ratio = b.motor_torque_n_m / 50.0;

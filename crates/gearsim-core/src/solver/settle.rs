@@ -64,10 +64,8 @@ pub fn settled(model: &Model) -> Option<Model> {
     if !(omega_estimate > 0.0) || !loss_w.is_finite() {
         return None;
     }
-    let load_chain = model.chains.iter().position(|c| c.load_dof.is_some());
-    let reflected_load_n_m = load_chain
-        .and_then(|c| model.chain_speed_ratio[c])
-        .map_or(0.0, |r| r * model.config.load.torque_n_m);
+    let reflected_load_n_m =
+        model.load_speed_ratio().map_or(0.0, |r| r * model.config.load.torque_n_m);
     let omega = motor.operating_speed_rad_s(reflected_load_n_m + loss_w / omega_estimate);
     let mut out = model.clone();
     for (c, r) in out.chains.iter_mut().zip(&model.chain_speed_ratio) {

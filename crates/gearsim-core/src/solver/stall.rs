@@ -106,12 +106,7 @@ impl StallWatch {
 fn stalled(model: &Model, t: f64, mean_rad_s: f64, ran: bool, what: &str) -> SimError {
     let mo = &model.motor;
     let load = &model.config.load;
-    let ratio = model
-        .chains
-        .iter()
-        .position(|c| c.load_dof.is_some())
-        .and_then(|c| model.chain_speed_ratio[c])
-        .unwrap_or(1.0);
+    let ratio = model.load_speed_ratio().unwrap_or(1.0);
     let reflected = load.torque_n_m * ratio;
     let why = match mo.law {
         MotorLaw::Linear => format!(
