@@ -129,6 +129,9 @@ pub fn sweep_error(py: Python<'_>, e: &SweepError) -> PyErr {
         SweepError::Locked { .. } => "locked",
         SweepError::Memory(_) => "memory",
         SweepError::Refeature { .. } => "refeature",
+        SweepError::Link { .. } => "link",
+        SweepError::NotRegular { .. } => "not_regular",
+        SweepError::Damaged { .. } => "damaged",
         SweepError::Case { .. } => "case",
     };
     raise(py, "SweepError", e.to_string(), |k| k.set_item("kind", kind))

@@ -29,6 +29,14 @@ pub struct FeaturesArgs {
     /// simulations). Default: the dataset's own settings, which reproduce its table.
     #[arg(long)]
     pub spec: Option<PathBuf>,
+    /// Leave out the source's part files that fail their check (named in the output and in
+    /// the new dataset's shard manifest; their cases are missing) instead of refusing it.
+    #[arg(long)]
+    pub skip_damaged: bool,
+    /// Compute again the rows of `--out` that are not ok (for example after the source's
+    /// waveform parts were restored).
+    #[arg(long)]
+    pub retry_failed: bool,
     /// Worker threads (default: SLURM_CPUS_PER_TASK, else all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -58,12 +66,28 @@ pub fn run(args: &FeaturesArgs) -> Result<ExitCode> {
     let threads = args.threads.unwrap_or_else(default_threads).max(1);
     let stop = stop_flag()?;
     let mut progress = progress_display(args.progress);
-    let opts =
-        RefeatureOptions { source: args.dir.clone(), out: args.out.clone(), features, threads };
+    let opts = RefeatureOptions {
+        source: args.dir.clone(),
+        out: args.out.clone(),
+        features,
+        threads,
+        skip_damaged: args.skip_damaged,
+        retry_failed: args.retry_failed,
+    };
     let s = refeature(&opts, progress.as_mut(), &stop)
         .with_context(|| format!("gearsim features {}", args.dir.display()))?;
     for n in &s.run.notes {
         say!("features: {n}");
+    }
+    if !s.damaged_skipped.is_empty() {
+        say!(
+            "features: {} damaged part(s) of the source left out (--skip-damaged; recorded in \
+             the new dataset's shard manifest), their cases are missing:",
+            s.damaged_skipped.len()
+        );
+        for (p, why) in &s.damaged_skipped {
+            say!("  {p}: {why}");
+        }
     }
     let counts: Vec<String> = s.run.counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
     say!(

@@ -185,7 +185,15 @@ fn main() -> ExitCode {
         Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::from(2)
+            // A damaged dataset exits 1 from every command that reads one, as `verify` and
+            // `merge` do; anything else that stops a command exits 2.
+            let damaged = e.chain().any(|c| {
+                matches!(
+                    c.downcast_ref::<sweep::SweepError>(),
+                    Some(sweep::SweepError::Damaged { .. })
+                )
+            });
+            ExitCode::from(if damaged { 1 } else { 2 })
         }
     }
 }

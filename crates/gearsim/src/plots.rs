@@ -175,12 +175,14 @@ pub fn write(fig: &Figure, stem: &Path, width: u32, height: u32) -> Result<Vec<P
     for ext in ["png", "svg"] {
         let path = stem.with_extension(ext);
         let tmp = stem.with_file_name(format!(".{name}.tmp.{ext}"));
+        // Whatever is at the temporary name goes first: the encoder never writes through a link.
+        drop(sweep::safe_io::create_tmp(&tmp)?);
         if ext == "png" {
             draw(BitMapBackend::new(&tmp, (width, height)).into_drawing_area(), fig)?;
         } else {
             draw(SVGBackend::new(&tmp, (width, height)).into_drawing_area(), fig)?;
         }
-        std::fs::rename(&tmp, &path).with_context(|| format!("renaming {}", tmp.display()))?;
+        sweep::safe_io::sync_and_publish(&tmp, &path)?;
         written.push(path);
     }
     Ok(written)

@@ -147,9 +147,7 @@ pub fn run_study(args: &ReproduceArgs) -> Result<(PathBuf, Vec<CaseResult>)> {
     let figures = plots::paper_figures(&cases, steady, &args.out.join("plots"))?;
     let report = report(&results, steady, &figures, &args.out)?;
     let path = args.out.join("report.md");
-    let tmp = args.out.join(".report.md.tmp");
-    std::fs::write(&tmp, report).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, &path)?;
+    sweep::safe_io::write_atomic(&path, report.as_bytes())?;
     Ok((path, results))
 }
 

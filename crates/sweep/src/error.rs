@@ -218,6 +218,45 @@ pub enum SweepError {
         /// Why, and what would make it possible.
         message: String,
     },
+    /// A symbolic link where gearsim writes, moves or reads a file or folder of its own.
+    #[error(
+        "{} is a symbolic link{}: gearsim never writes, moves or reads through one; remove the link or choose another path",
+        path.display(),
+        target.as_ref().map(|t| format!(" (to {})", t.display())).unwrap_or_default()
+    )]
+    Link {
+        /// The link.
+        path: PathBuf,
+        /// Where it points, if readable.
+        target: Option<PathBuf>,
+    },
+    /// Something other than a regular file (a FIFO, a device, a folder) where a file is expected.
+    #[error("{} is {kind}, not {expected}: refused without opening it", path.display())]
+    NotRegular {
+        /// The path.
+        path: PathBuf,
+        /// What it is.
+        kind: &'static str,
+        /// What was expected.
+        expected: &'static str,
+    },
+    /// A dataset whose parts or manifests fail their check (named, with why), read by a command
+    /// that would otherwise give output computed from changed data.
+    #[error(
+        "{} is damaged: {}{}; `gearsim verify` lists the damage, `gearsim sweep --resume` reruns the cases{}",
+        dir.display(),
+        parts.iter().take(5).map(|(p, why)| format!("{}: {why}", p.display())).collect::<Vec<_>>().join("; "),
+        if parts.len() > 5 { format!("; ... {} more", parts.len() - 5) } else { String::new() },
+        advice
+    )]
+    Damaged {
+        /// The dataset.
+        dir: PathBuf,
+        /// The damaged files and why.
+        parts: Vec<(PathBuf, String)>,
+        /// What else the command offers (`, or pass --skip-damaged ...`).
+        advice: String,
+    },
     /// A case could not be resolved from the spec (cannot happen after validation).
     #[error("case {index}: {message}")]
     Case {

@@ -30,3 +30,19 @@ pub fn point(name: &str) {
         std::process::abort();
     }
 }
+
+/// Waits here for `ms` milliseconds if `GEARSIM_PAUSE=<point>:<ms>` names this point: tests use
+/// it to change a file while a command is between two reads of it.
+pub fn pause(name: &str) {
+    static WANTED: OnceLock<Option<(String, u64)>> = OnceLock::new();
+    let w = WANTED.get_or_init(|| {
+        let v = std::env::var("GEARSIM_PAUSE").ok()?;
+        let (p, ms) = v.split_once(':')?;
+        Some((p.to_string(), ms.parse().ok()?))
+    });
+    if let Some((p, ms)) = w
+        && p == name
+    {
+        std::thread::sleep(std::time::Duration::from_millis(*ms));
+    }
+}

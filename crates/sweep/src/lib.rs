@@ -36,6 +36,7 @@ pub mod memory;
 pub mod merge;
 pub mod plan;
 pub mod runner;
+pub mod safe_io;
 mod sorted;
 pub mod spec;
 pub mod table;

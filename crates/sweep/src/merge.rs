@@ -207,6 +207,7 @@ fn wave_census(
 /// Checks, digests and optionally compacts the dataset in `dir`.
 pub fn merge(dir: &Path, opts: &MergeOptions) -> Result<MergeReport, SweepError> {
     let dir = DatasetDir::new(dir);
+    dir.refuse_links()?;
     let sweep = dir.load_sweep()?;
     let layout = Layout::new(&sweep);
     let (_lock, taken) = dir.lock("merge", "merge", opts.break_lock)?;

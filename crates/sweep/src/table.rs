@@ -63,6 +63,8 @@ pub struct CaseTable {
     pub runs: Vec<(String, RunRecord)>,
     /// Part files read.
     pub parts: usize,
+    /// Parts left out because they failed their check (`--skip-damaged`): path and why.
+    pub skipped: Vec<(std::path::PathBuf, String)>,
 }
 
 fn f64s(a: &ArrayRef) -> Vec<Option<f64>> {
@@ -87,12 +89,20 @@ fn labels(a: &ArrayRef) -> Vec<Option<String>> {
 }
 
 impl CaseTable {
-    /// Reads the dataset at `dir`.
+    /// Reads the dataset at `dir`, refusing it if a part fails its check
+    /// ([`SweepError::Damaged`]).
     pub fn load(dir: &Path) -> Result<CaseTable, SweepError> {
+        Self::load_with(dir, false)
+    }
+
+    /// Reads the dataset at `dir` through the one read path: its spec checked against its
+    /// hash, every part against its recorded digest ([`DatasetDir::check_source`]), only
+    /// regular files opened. With `skip_damaged`, damaged parts are left out and listed in
+    /// [`CaseTable::skipped`]; otherwise a damaged part refuses the dataset.
+    pub fn load_with(dir: &Path, skip_damaged: bool) -> Result<CaseTable, SweepError> {
         let d = DatasetDir::new(dir);
-        let stored = d.read_spec_file()?;
-        let sweep =
-            Sweep::from_spec(stored.spec).map_err(|e| SweepError::data(d.spec_path(), e))?;
+        let sweep = d.load_sweep()?;
+        let damaged = d.check_source(skip_damaged, "--skip-damaged")?;
         let axis_names: Vec<String> = sweep.spec.axes.iter().map(|a| a.name.clone()).collect();
         let mut t = CaseTable {
             sweep,
@@ -108,10 +118,12 @@ impl CaseTable {
             features: Vec::new(),
             runs: Vec::new(),
             parts: 0,
+            skipped: damaged.iter().map(|x| (x.path.clone(), x.reason.clone())).collect(),
         };
+        let skip: Vec<std::path::PathBuf> = damaged.into_iter().map(|x| x.path).collect();
         let mut rows: Vec<(u64, usize, usize)> = Vec::new(); // (case index, batch, row)
         let mut batches = Vec::new();
-        for p in d.parts(Table::Cases)? {
+        for p in d.parts(Table::Cases)?.into_iter().filter(|p| !skip.contains(&p.path)) {
             let reader = open_part(&p.path)?
                 .with_batch_size(8192)
                 .build()

@@ -32,6 +32,10 @@ pub struct ReportArgs {
     /// Also write every figure as an SVG file into this directory.
     #[arg(long)]
     pub svg_dir: Option<PathBuf>,
+    /// Leave out the part files that fail their check (listed at the top of the report)
+    /// instead of refusing the dataset.
+    #[arg(long)]
+    pub skip_damaged: bool,
     /// Features shown per axis.
     #[arg(long, default_value_t = 4)]
     pub top: usize,
@@ -237,6 +241,23 @@ pub fn build(t: &CaseTable, dir: &Path, top: usize) -> (String, Vec<Figure>) {
     );
     if !s.description.is_empty() {
         let _ = writeln!(h, "<p>{}</p>", esc(&s.description));
+    }
+    // --- damaged parts left out (`--skip-damaged`)
+    if !t.skipped.is_empty() {
+        let _ = writeln!(
+            h,
+            "<div class=\"warn\" id=\"damaged\"><p><b>Damaged dataset:</b> {} part file(s) failed their check and were left out (<code>--skip-damaged</code>); their cases are counted as missing below. `gearsim verify` lists the damage, `gearsim sweep --resume` reruns the cases.</p><ul>",
+            t.skipped.len()
+        );
+        for (p, why) in &t.skipped {
+            let _ = writeln!(
+                h,
+                "<li><code>{}</code>: {}</li>",
+                esc(&p.display().to_string()),
+                esc(why)
+            );
+        }
+        h.push_str("</ul></div>\n");
     }
     // --- completeness
     let missing = total.saturating_sub(t.len());
@@ -502,16 +523,20 @@ fn sanitize(s: &str) -> String {
 
 /// `gearsim report`.
 pub fn run(args: &ReportArgs) -> Result<ExitCode> {
-    let t = CaseTable::load(&args.dir)
+    let t = CaseTable::load_with(&args.dir, args.skip_damaged)
         .with_context(|| format!("reading the dataset {}", args.dir.display()))?;
     let (html, figs) = build(&t, &args.dir, args.top.max(1));
     let out = args.out.clone().unwrap_or_else(|| args.dir.join("_report.html"));
-    std::fs::write(&out, html).with_context(|| format!("writing {}", out.display()))?;
+    // Every file through the one write path: a temporary file, fsync, rename; a link at the
+    // output name is refused, so a dataset cannot make the report overwrite a file outside it.
+    sweep::safe_io::write_atomic(&out, html.as_bytes())
+        .with_context(|| format!("writing the report {}", out.display()))?;
     if let Some(d) = &args.svg_dir {
         std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
         for f in &figs {
             let p = d.join(format!("{}.svg", f.name));
-            std::fs::write(&p, &f.svg).with_context(|| format!("writing {}", p.display()))?;
+            sweep::safe_io::write_atomic(&p, f.svg.as_bytes())
+                .with_context(|| format!("writing the figure {}", p.display()))?;
         }
     }
     let total = t.sweep.plan.len() as usize;
@@ -522,5 +547,14 @@ pub fn run(args: &ReportArgs) -> Result<ExitCode> {
         if t.len() < total { ", partial" } else { "" },
         figs.len()
     )?;
+    if !t.skipped.is_empty() {
+        outln!(
+            "report: {} damaged part(s) left out (--skip-damaged), listed at the top of the report:",
+            t.skipped.len()
+        )?;
+        for (p, why) in &t.skipped {
+            outln!("  {}: {why}", p.display())?;
+        }
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -320,11 +320,39 @@ impl DatasetDir {
         Ok(seq)
     }
 
+    /// Refuses the dataset if any of its own files or folders (spec, manifests, card, locks,
+    /// `_damaged`, tables, each shard manifest) is a symbolic link: checked before a command
+    /// changes anything, so a dataset someone hands you cannot redirect a write or a move.
+    pub fn refuse_links(&self) -> Result<(), SweepError> {
+        let mut paths: Vec<PathBuf> = OWN_ENTRIES.iter().map(|n| self.root.join(n)).collect();
+        paths.extend([
+            self.spec_path(),
+            self.hf_yaml_path(),
+            self.root.join("_report.html"),
+            self.waves.clone(),
+            self.damaged_dir().join(Table::Cases.name()),
+            self.damaged_dir().join(Table::Waveforms.name()),
+        ]);
+        for dir in [self.shards_dir(), self.root.join("_locks")] {
+            if !fs::symlink_metadata(&dir).is_ok_and(|m| m.is_dir()) {
+                continue;
+            }
+            if let Ok(rd) = fs::read_dir(&dir) {
+                paths.extend(rd.flatten().map(|e| e.path()));
+            }
+        }
+        for p in paths {
+            crate::safe_io::refuse_link(&p)?;
+        }
+        Ok(())
+    }
+
     /// Prepares the directory for `sweep`, safely when many writers start at once: refuses a
     /// directory of another spec or one that is not a dataset, creates the layout (idempotent)
     /// and publishes `_spec.json` with a hard link, which fails if another writer published
     /// first; that writer's spec must then be this one.
     pub fn prepare(&self, sweep: &Sweep) -> Result<(), SweepError> {
+        self.refuse_links()?;
         if !self.spec_path().exists() && self.root.exists() {
             let rd = fs::read_dir(&self.root).map_err(|e| SweepError::io(&self.root, e))?;
             for e in rd.flatten() {
@@ -352,8 +380,9 @@ impl DatasetDir {
         if sweep.spec.waveforms.is_some() {
             dirs.push(self.table_dir(Table::Waveforms));
         }
+        crate::safe_io::ensure_dir(&self.root)?;
         for d in dirs {
-            fs::create_dir_all(&d).map_err(|e| SweepError::io(&d, e))?;
+            crate::safe_io::ensure_dir(&d)?;
         }
         if !self.spec_path().exists() {
             self.publish_spec(sweep)?;
@@ -382,11 +411,12 @@ impl DatasetDir {
             gearsim_version: GEARSIM_VERSION.into(),
             git_commit: GIT_COMMIT.into(),
         };
+        crate::safe_io::refuse_link(&path)?;
         let tmp = unique_tmp(&path);
         let text = serde_json::to_string_pretty(&doc).expect("json");
         {
             use std::io::Write;
-            let mut f = fs::File::create(&tmp).map_err(|e| SweepError::io(&tmp, e))?;
+            let mut f = crate::safe_io::create_tmp(&tmp)?;
             f.write_all(text.as_bytes())
                 .and_then(|_| f.sync_all())
                 .map_err(|e| SweepError::io(&tmp, e))?;
@@ -532,8 +562,7 @@ impl DatasetDir {
         let wpath = self.part_path(Table::Waveforms, &j.label, j.seq);
         let row_group = sweep.run.row_group_cases;
         if layout.waves.is_some() && !waves.is_empty() && !wpath.exists() {
-            let d = self.table_dir(Table::Waveforms);
-            fs::create_dir_all(&d).map_err(|e| SweepError::io(&d, e))?;
+            crate::safe_io::ensure_dir(&self.table_dir(Table::Waveforms))?;
             written.push((
                 Table::Waveforms,
                 parts::write_wave_part(&wpath, layout, &mut waves, &shard, row_group)?,
@@ -638,13 +667,42 @@ impl DatasetDir {
         Ok(checked.into_iter().flatten().collect())
     }
 
+    /// The one check of a dataset a command reads as its source (`report`, `features`): every
+    /// part against its recorded digest (what `verify` and `merge` check, with the same
+    /// reasons). A damaged part refuses the source ([`SweepError::Damaged`], naming each part
+    /// and why) unless `skip_damaged`; then the damaged parts are returned, for the caller to
+    /// leave out and to say so in its output.
+    pub fn check_source(&self, skip_damaged: bool, flag: &str) -> Result<Vec<Damage>, SweepError> {
+        let damaged = self.check_parts(&|_| true)?;
+        if !damaged.is_empty() && !skip_damaged {
+            return Err(SweepError::Damaged {
+                dir: self.root.clone(),
+                parts: damaged.iter().map(|d| (d.path.clone(), d.reason.clone())).collect(),
+                advice: format!(
+                    ", or pass {flag} to leave the cases of the damaged parts out (the output then says which)"
+                ),
+            });
+        }
+        Ok(damaged)
+    }
+
     /// Moves a damaged part out of its table into `_damaged/` and forgets its manifest entry:
     /// its cases are then missing and run again.
+    ///
+    /// Nothing is moved through a symbolic link: `_damaged/`, its table folder and the part's
+    /// own folder must be real folders of the dataset, and the destination must not exist.
     pub fn quarantine(&self, d: &Damage) -> Result<PathBuf, SweepError> {
         let dir = self.damaged_dir().join(d.table.name());
-        fs::create_dir_all(&dir).map_err(|e| SweepError::io(&dir, e))?;
+        crate::safe_io::ensure_dir(&self.damaged_dir())?;
+        crate::safe_io::ensure_dir(&dir)?;
+        if let Some(parent) = d.path.parent() {
+            crate::safe_io::refuse_link(parent)?;
+        }
         let name = d.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         let to = dir.join(format!("{name}.{}", (now_unix() * 1e3) as u64));
+        if fs::symlink_metadata(&to).is_ok() {
+            return Err(SweepError::data(&to, "already exists: not replaced"));
+        }
         fs::rename(&d.path, &to).map_err(|e| SweepError::io(&d.path, e))?;
         self.forget_parts(&d.label, &[self.rel(&d.path)])?;
         Ok(to)
@@ -757,8 +815,7 @@ impl DatasetDir {
 
     /// Writes the manifest of writer `label`.
     pub fn write_shard_manifest(&self, label: &str, m: &ShardManifest) -> Result<(), SweepError> {
-        let d = self.shards_dir();
-        fs::create_dir_all(&d).map_err(|e| SweepError::io(&d, e))?;
+        crate::safe_io::ensure_dir(&self.shards_dir())?;
         write_json(&self.shard_manifest_path(label), m)
     }
 
@@ -811,8 +868,8 @@ pub fn is_merged(label: &str) -> bool {
 
 /// Reads a JSON file into `T`; a file that does not parse is named with the reason.
 pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, SweepError> {
-    let text = fs::read_to_string(path).map_err(|e| SweepError::io(path, e))?;
-    serde_json::from_str(&text)
+    let bytes = crate::safe_io::read_regular(path)?;
+    serde_json::from_slice(&bytes)
         .map_err(|e| SweepError::data(path, format!("not a valid gearsim file: {e}")))
 }
 

@@ -11,7 +11,7 @@
 //! missing and runs again) and reading resumes at the next record that checks; a record cut
 //! short at the end of the file is the torn write of a killed run.
 
-use std::fs::{self, File};
+use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -250,6 +250,8 @@ pub struct Journal {
 impl Journal {
     /// Creates (truncates) a journal.
     pub fn create(path: &Path) -> Result<Journal, SweepError> {
+        // A fresh name (`DatasetDir::next_seq`): whatever is there is not ours to write through.
+        crate::safe_io::refuse_link(path)?;
         let file = File::create(path).map_err(|e| SweepError::io(path, e))?;
         Ok(Journal { path: path.to_path_buf(), file, last_sync: Instant::now(), buf: Vec::new() })
     }
@@ -313,7 +315,7 @@ fn torn_at(bytes: &[u8], pos: usize) -> bool {
 /// Reads a journal: every record that checks, in order; damaged stretches are skipped to the
 /// next record that checks.
 pub fn read_journal(path: &Path) -> Result<JournalRead, SweepError> {
-    let bytes = fs::read(path).map_err(|e| SweepError::io(path, e))?;
+    let bytes = crate::safe_io::read_regular(path)?;
     let mut out = JournalRead::default();
     let mut pos = 0;
     while pos < bytes.len() {
@@ -348,6 +350,7 @@ mod tests {
     use super::*;
     use crate::dataset::Divergence;
     use gearsim_core::model::faults::FaultLabels;
+    use std::fs;
 
     #[test]
     fn journal_round_trip_and_torn_tail() {

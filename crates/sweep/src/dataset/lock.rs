@@ -104,7 +104,7 @@ impl Lock {
     /// Takes the lock at `path` for `what`; `break_lock` takes over a live lock too.
     pub fn acquire(path: &Path, what: &str, break_lock: bool) -> Result<(Lock, Taken), SweepError> {
         if let Some(d) = path.parent() {
-            fs::create_dir_all(d).map_err(|e| SweepError::io(d, e))?;
+            crate::safe_io::ensure_dir(d)?;
         }
         let me = LockHolder {
             host: host_name(),

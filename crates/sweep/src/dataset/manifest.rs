@@ -74,6 +74,10 @@ pub struct RunRecord {
     pub gearsim_version: String,
     /// Git commit.
     pub git_commit: String,
+    /// Parts of the source dataset this run left out because they failed their check
+    /// (`gearsim features --skip-damaged`): their cases are not in this dataset.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub skipped_damaged: Vec<DamagedPart>,
 }
 
 /// `_shards/<I>of<N>.json`: what one shard holds, rewritten by every run of it

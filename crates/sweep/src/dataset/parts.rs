@@ -4,7 +4,6 @@
 use std::collections::HashMap;
 use std::fs::{self, File};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use arrow_array::cast::AsArray;
 use arrow_array::types::UInt64Type;
@@ -75,48 +74,7 @@ pub fn list_files(
     Ok(out)
 }
 
-/// Fsyncs a directory so a rename in it is durable.
-pub fn sync_dir(dir: &Path) -> Result<(), SweepError> {
-    File::open(dir).and_then(|f| f.sync_all()).map_err(|e| SweepError::io(dir, e))
-}
-
-/// This machine's host name (for temporary file names and lock holders).
-pub fn host_name() -> String {
-    fs::read_to_string("/proc/sys/kernel/hostname")
-        .ok()
-        .map(|s| s.trim().to_string())
-        .filter(|s| !s.is_empty())
-        .or_else(|| std::env::var("HOSTNAME").ok())
-        .unwrap_or_else(|| "localhost".into())
-}
-
-/// A temporary name beside `path` that no other process (on any host) uses.
-pub fn unique_tmp(path: &Path) -> PathBuf {
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    dir.join(format!(
-        ".{}.{}.{}.{n}.tmp",
-        path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
-        host_name(),
-        std::process::id()
-    ))
-}
-
-/// Writes `bytes` to `path` atomically (unique temporary file, fsync, rename).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SweepError> {
-    let tmp = unique_tmp(path);
-    {
-        use std::io::Write;
-        let mut f = File::create(&tmp).map_err(|e| SweepError::io(&tmp, e))?;
-        f.write_all(bytes).and_then(|_| f.sync_all()).map_err(|e| SweepError::io(&tmp, e))?;
-    }
-    fs::rename(&tmp, path).map_err(|e| {
-        let _ = fs::remove_file(&tmp);
-        SweepError::io(path, e)
-    })?;
-    sync_dir(path.parent().unwrap_or(Path::new(".")))
-}
+pub use crate::safe_io::{host_name, sync_dir, unique_tmp, write_atomic};
 
 /// Compression of the parts a running sweep writes (see [`PartWriter::create_with`]).
 pub const RUN_COMPRESSION: Compression = Compression::SNAPPY;
@@ -170,8 +128,7 @@ pub struct Written {
 impl Written {
     /// Renames it into place and fsyncs the directory.
     pub fn publish(self) -> Result<(), SweepError> {
-        fs::rename(&self.tmp, &self.path).map_err(|e| SweepError::io(&self.path, e))?;
-        sync_dir(self.path.parent().unwrap_or(Path::new(".")))
+        crate::safe_io::publish(&self.tmp, &self.path)
     }
 }
 
@@ -200,7 +157,8 @@ impl PartWriter {
         let dir = path.parent().unwrap_or(Path::new("."));
         let tmp =
             dir.join(format!(".{}.tmp", path.file_name().expect("file name").to_string_lossy()));
-        let file = File::create(&tmp).map_err(|e| SweepError::io(&tmp, e))?;
+        crate::safe_io::refuse_link(path)?;
+        let file = crate::safe_io::create_tmp(&tmp)?;
         let props = WriterProperties::builder()
             .set_compression(compression)
             // Feature values rarely repeat: dictionary pages would cost time and save nothing.
@@ -250,7 +208,7 @@ impl PartWriter {
 pub fn file_sha256(path: &Path) -> Result<String, SweepError> {
     use sha2::Digest;
     use std::io::Read;
-    let mut f = File::open(path).map_err(|e| SweepError::io(path, e))?;
+    let mut f = crate::safe_io::open_regular(path)?;
     let mut h = sha2::Sha256::default();
     let mut buf = vec![0u8; 1 << 20];
     loop {
@@ -357,7 +315,7 @@ pub fn filter_part(
 
 /// Opens a Parquet file for reading.
 pub fn open_part(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, SweepError> {
-    let f = File::open(path).map_err(|e| SweepError::io(path, e))?;
+    let f = crate::safe_io::open_regular(path)?;
     ParquetRecordBatchReaderBuilder::try_new(f).map_err(|e| SweepError::data(path, e))
 }
 

@@ -193,6 +193,9 @@ pub struct RunSummary {
     /// What recovery and the checks found and did (locks taken over, damaged journal
     /// records or parts, waveform rows dropped), in words.
     pub notes: Vec<String>,
+    /// Parts of the source left out because they failed their check (`gearsim features
+    /// --skip-damaged`): path and why; recorded in the run's record of the shard manifest.
+    pub damaged_skipped: Vec<(String, String)>,
 }
 
 impl RunSummary {
@@ -264,6 +267,7 @@ pub fn run(
         threads,
         parts_written: writer.parts,
         notes: ready.notes,
+        damaged_skipped: Vec::new(),
     };
     write_shard_manifest(&dir, sweep, opts.shard, &summary, started_unix)?;
     drop(ready.lock);
@@ -557,6 +561,14 @@ pub(crate) fn write_shard_manifest(
         peak_rss_bytes: dataset::peak_rss_bytes(),
         gearsim_version: dataset::GEARSIM_VERSION.into(),
         git_commit: dataset::GIT_COMMIT.into(),
+        skipped_damaged: s
+            .damaged_skipped
+            .iter()
+            .map(|(path, reason)| crate::dataset::manifest::DamagedPart {
+                path: path.clone(),
+                reason: reason.clone(),
+            })
+            .collect(),
     });
     m = ShardManifest {
         shard: shard.to_string(),

@@ -13,7 +13,7 @@
 //! is written through the same journal and parts as a sweep, so an interrupted run resumes.
 
 use std::collections::{HashMap, HashSet};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
@@ -47,6 +47,12 @@ pub struct RefeatureOptions {
     pub features: Option<FeatureConfig>,
     /// Worker threads.
     pub threads: usize,
+    /// Leave out the source's parts that fail their check (recorded in the new dataset's shard
+    /// manifest) instead of refusing the source.
+    pub skip_damaged: bool,
+    /// Compute again the rows of the new dataset that are not ok (a source whose waveform
+    /// parts were missing and are restored), as `gearsim sweep --retry-failed`.
+    pub retry_failed: bool,
 }
 
 /// What a run of `gearsim features` did.
@@ -64,10 +70,99 @@ pub struct RefeatureSummary {
     /// Whether the recomputed features equal what a simulation gives bit for bit (the record
     /// was stored at the precision it was computed in, `[sensor] precision = "f32"`).
     pub bit_exact: bool,
+    /// Source parts left out because they failed their check (`skip_damaged`): path and why.
+    pub damaged_skipped: Vec<(String, String)>,
 }
 
 fn refused(dir: &std::path::Path, message: impl Into<String>) -> SweepError {
     SweepError::Refeature { dir: dir.to_path_buf(), message: message.into() }
+}
+
+/// `p` made absolute with its links resolved; a path that does not exist yet is resolved
+/// through its nearest existing ancestor.
+fn resolved(p: &Path) -> PathBuf {
+    let abs = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    let mut rest = Vec::new();
+    let mut cur = abs.as_path();
+    loop {
+        if let Ok(c) = std::fs::canonicalize(cur) {
+            return rest.iter().rev().fold(c, |acc: PathBuf, n| acc.join(n));
+        }
+        match (cur.parent(), cur.file_name()) {
+            (Some(parent), Some(name)) => {
+                rest.push(name.to_os_string());
+                cur = parent;
+            }
+            _ => return abs,
+        }
+    }
+}
+
+/// Refuses an `--out` that is the source, inside it (or its waveforms folder), or holds it.
+fn check_out(source: &Path, out: &Path) -> Result<(), SweepError> {
+    let (src, dst) = (resolved(source), resolved(out));
+    let waves = resolved(&crate::dataset::dir::waveforms_sibling(source));
+    let why = if dst == src {
+        Some("--out is the source dataset".to_string())
+    } else if dst.starts_with(&src) || dst.starts_with(&waves) {
+        Some(format!(
+            "--out {} is inside the source dataset ({}): its parts would be read as the source's",
+            dst.display(),
+            src.display()
+        ))
+    } else if src.starts_with(&dst) {
+        Some(format!("the source dataset {} is inside --out {}", src.display(), dst.display()))
+    } else {
+        None
+    };
+    match why {
+        Some(w) => Err(refused(source, format!("{w}: give a directory outside it"))),
+        None => Ok(()),
+    }
+}
+
+/// What identifies the source's files on disk (path, size, modification time): taken before
+/// and after a run, a difference means the source changed while it was read.
+type Fingerprint = Vec<(PathBuf, u64, Option<std::time::SystemTime>)>;
+
+fn fingerprint(dir: &DatasetDir) -> Result<Fingerprint, SweepError> {
+    let mut paths = vec![dir.spec_path()];
+    for t in Table::ALL {
+        paths.extend(dir.parts(t)?.into_iter().map(|p| p.path));
+    }
+    if let Ok(rd) = std::fs::read_dir(dir.shards_dir()) {
+        paths.extend(rd.flatten().map(|e| e.path()));
+    }
+    paths.sort();
+    Ok(paths
+        .into_iter()
+        .map(|p| {
+            let m = std::fs::symlink_metadata(&p).ok();
+            let (len, mtime) = m.map_or((0, None), |m| (m.len(), m.modified().ok()));
+            (p, len, mtime)
+        })
+        .collect())
+}
+
+/// The first difference between two fingerprints, in words.
+fn changed(before: &Fingerprint, after: &Fingerprint) -> Option<String> {
+    for (p, len, t) in before {
+        match after.iter().find(|a| &a.0 == p) {
+            None => return Some(format!("{} was removed", p.display())),
+            Some(a) if (a.1, a.2) != (*len, *t) => {
+                return Some(format!(
+                    "{} changed ({len} bytes before, {} after, or a new modification time)",
+                    p.display(),
+                    a.1
+                ));
+            }
+            Some(_) => {}
+        }
+    }
+    after
+        .iter()
+        .find(|a| !before.iter().any(|b| b.0 == a.0))
+        .map(|a| format!("{} appeared", a.0.display()))
 }
 
 /// The spec of the recomputed dataset: `source`'s, with `features` if given, no waveforms.
@@ -231,6 +326,7 @@ pub fn refeature(
     if !src_dir.spec_path().is_file() {
         return Err(refused(&opts.source, "it is not a gearsim dataset (it has no _spec.json)"));
     }
+    check_out(&opts.source, &opts.out)?;
     let source = src_dir.load_sweep()?;
     let wave = source.spec.waveforms.clone().ok_or_else(|| {
         refused(&opts.source, "it stores no waveforms (its spec has no `[waveforms]` table)")
@@ -238,9 +334,14 @@ pub fn refeature(
     let sweep = Sweep::from_spec(derived_spec(&source, opts.features.clone()))
         .map_err(|e| refused(&opts.source, e))?;
     check_source(&opts.source, &sweep, &wave)?;
-    if std::fs::canonicalize(&opts.source).ok() == std::fs::canonicalize(&opts.out).ok() {
-        return Err(refused(&opts.source, "--out is the source dataset: give a new directory"));
-    }
+    // The one read path: every part of the source against its recorded digest, before
+    // anything is written; a damaged source is refused unless its damaged parts are skipped.
+    let before = fingerprint(&src_dir)?;
+    let damaged = src_dir.check_source(opts.skip_damaged, "--skip-damaged")?;
+    let skip: Vec<PathBuf> = damaged.iter().map(|d| d.path.clone()).collect();
+    let damaged_skipped: Vec<(String, String)> =
+        damaged.iter().map(|d| (src_dir.rel(&d.path), d.reason.clone())).collect();
+    let waves_skipped = damaged.iter().any(|d| d.table == Table::Waveforms);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads)
         .build()
@@ -252,7 +353,7 @@ pub fn refeature(
         threads: opts.threads,
         shard,
         resume: true,
-        retry_failed: false,
+        retry_failed: opts.retry_failed,
         break_lock: false,
     };
     let dir = DatasetDir::new(&opts.out);
@@ -261,7 +362,7 @@ pub fn refeature(
     crate::dataset::card::write_card(&dir, &sweep)?;
     let ready = resume::ready(&dir, &sweep, &layout, &run_opts)?;
     let status: HashMap<u64, Status> =
-        src_dir.index(&source.hash, &[])?.cases.into_iter().map(|(i, e)| (i, e.status)).collect();
+        src_dir.index(&source.hash, &skip)?.cases.into_iter().map(|(i, e)| (i, e.status)).collect();
     let todo: HashSet<u64> = ready.todo.iter().copied().collect();
     progress.start(todo.len() as u64, ready.selected);
     let label = shard.label();
@@ -273,6 +374,7 @@ pub fn refeature(
         copied: 0,
         missing: 0,
         bit_exact: sweep.spec.sensor.precision == Precision::F32,
+        damaged_skipped: damaged_skipped.clone(),
     };
     let mut done: HashSet<u64> = HashSet::new();
     let mut push = |writer: &mut Writer<'_>,
@@ -292,7 +394,9 @@ pub fn refeature(
         writer.tick()
     };
     let batch_size = 4 * opts.threads.max(1);
-    'parts: for part in src_dir.parts(Table::Waveforms)? {
+    'parts: for part in
+        src_dir.parts(Table::Waveforms)?.into_iter().filter(|p| !skip.contains(&p.path))
+    {
         let reader = open_part(&part.path)?
             .with_batch_size(batch_size)
             .build()
@@ -302,6 +406,7 @@ pub fn refeature(
                 break 'parts;
             }
             let batch = batch.map_err(|e| SweepError::data(&part.path, e))?;
+            crate::fault::pause("refeature.batch");
             let mut wanted =
                 |i: u64| todo.contains(&i) && status.get(&i) == Some(&Status::Ok) && done.insert(i);
             let rows = wave_rows(&batch, &wave, &part.path, &mut wanted)?;
@@ -328,6 +433,11 @@ pub fn refeature(
         for i in rest {
             let (st, message) = match status.get(&i) {
                 None => {
+                    summary.missing += 1;
+                    continue;
+                }
+                // Its waveform row may be in a damaged part left out: left out too.
+                Some(Status::Ok) if waves_skipped => {
                     summary.missing += 1;
                     continue;
                 }
@@ -360,8 +470,20 @@ pub fn refeature(
     summary.run.writer_s = writer.busy.as_secs_f64();
     summary.run.parts_written = writer.parts;
     summary.run.notes = ready.notes;
+    summary.run.damaged_skipped = damaged_skipped;
     write_shard_manifest(&dir, &sweep, shard, &summary.run, started_unix)?;
     drop(ready.lock);
+    if let Some(what) = changed(&before, &fingerprint(&src_dir)?) {
+        return Err(refused(
+            &opts.source,
+            format!(
+                "the source changed while it was read: {what}; rows of {} may have been computed \
+                 from the changed files: delete it and run again once the source is still \
+                 (`gearsim verify` it first)",
+                opts.out.display()
+            ),
+        ));
+    }
     Ok(summary)
 }
 

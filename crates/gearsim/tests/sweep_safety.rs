@@ -1,0 +1,181 @@
+//! Issue 33 on the real binary: every command as safe as `sweep`. Outputs never follow a
+//! symbolic link (at any output name, at `_damaged`); the datasets that `report`, `features`,
+//! `merge`, `verify` and `--resume` read are regular files checked against their digests (a
+//! FIFO or a link refused by name, never a hang; a flipped byte refused, or skipped and said);
+//! `features` refuses an `--out` inside its source, retries failed rows and notices a source
+//! that changes; `verify` checks every manifest; a bad spec is refused at the field at fault
+//! and leaves nothing behind. Cases are tiny (hundredths of a second of simulated time).
+
+mod sweep_common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use sweep_common::*;
+
+/// 4 cases of 0.02 s with waveforms.
+fn tiny_spec() -> String {
+    format!(
+        "{}[sensor]\nrate_hz = 10000\n[waveforms]\nsignals = [\"defect_tooth_accel\"]\nstart_s = 0.01\nduration_s = 0.005\n\
+         [[design]]\nkind = \"grid\"\naxes.defect_size = [0.0, 0.2, 0.4, 0.6]\n",
+        head(0.02)
+    )
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Runs `gearsim ARGS`, killed after `secs` (a hang is a failure): (exit code, stdout + stderr).
+fn run_for(args: &[&str], secs: u64) -> (i32, String) {
+    let mut child = Command::new(bin())
+        .args(args)
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .env_remove("GEARSIM_FAULT")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        if t0.elapsed() > Duration::from_secs(secs) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("gearsim {args:?} hung for {secs} s");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let o = child.wait_with_output().unwrap();
+    let text =
+        format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    (o.status.code().unwrap_or(-1), text)
+}
+
+fn run(args: &[&str]) -> (i32, String) {
+    run_for(args, 120)
+}
+
+fn flip(path: &Path, at: usize) {
+    let mut b = std::fs::read(path).unwrap();
+    b[at] ^= 0x20;
+    std::fs::write(path, b).unwrap();
+}
+
+fn parts(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            let n = p.file_name().unwrap().to_string_lossy();
+            n.starts_with("part-") && n.ends_with(".parquet")
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[cfg(unix)]
+fn link(target: &Path, at: &Path) {
+    let _ = std::fs::remove_file(at);
+    std::os::unix::fs::symlink(target, at).unwrap();
+}
+
+/// A symbolic link at every name a command writes (the report, the figures, the card, the
+/// manifests, a table folder, `_damaged`) is refused, naming it; the file it points to is
+/// never written, and nothing is moved through it.
+#[cfg(unix)]
+#[test]
+fn no_command_writes_or_moves_through_a_symbolic_link() {
+    let d = scratch("links");
+    let spec = write_spec(&d, "s.toml", &tiny_spec());
+    let ds = d.join("ds");
+    let (c, e) = sweep(&spec, &ds, &[]);
+    assert_eq!(c, 0, "{e}");
+    let victim = d.join("victim.txt");
+    std::fs::write(&victim, "precious").unwrap();
+    let intact = || assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious");
+
+    // report: the default output in the dataset, an explicit --out, a figure of --svg-dir.
+    link(&victim, &ds.join("_report.html"));
+    let (c, e) = run(&["report", s(&ds)]);
+    assert_eq!(c, 2, "{e}");
+    assert!(e.contains("_report.html") && e.contains("symbolic link"), "{e}");
+    intact();
+    std::fs::remove_file(ds.join("_report.html")).unwrap();
+    let out = d.join("r.html");
+    link(&victim, &out);
+    let (c, e) = run(&["report", s(&ds), "--out", s(&out)]);
+    assert!(c == 2 && e.contains("r.html"), "{e}");
+    intact();
+    std::fs::remove_file(&out).unwrap();
+    let (c, e) = run(&["report", s(&ds), "--out", s(&out), "--svg-dir", s(&d.join("svg"))]);
+    assert_eq!(c, 0, "{e}");
+    let svg = std::fs::read_dir(d.join("svg")).unwrap().next().unwrap().unwrap().path();
+    link(&victim, &svg);
+    let (c, e) = run(&["report", s(&ds), "--out", s(&out), "--svg-dir", s(&d.join("svg"))]);
+    assert!(c == 2 && e.contains(svg.file_name().unwrap().to_str().unwrap()), "{e}");
+    intact();
+
+    // The files `sweep --resume` and `merge` rewrite.
+    for (name, merge_writes) in [
+        ("_manifest.json", true),
+        ("_README.md", false),
+        (".huggingface.yaml", false),
+        ("_shards/0of1.json", true),
+    ] {
+        let p = ds.join(name);
+        let saved = std::fs::read(&p).unwrap();
+        link(&victim, &p);
+        let mut commands = vec![vec!["sweep", s(&spec), "--out", s(&ds), "--resume"]];
+        if merge_writes {
+            commands.push(vec!["merge", s(&ds)]);
+        }
+        for args in commands {
+            let (c, e) = run(&args);
+            assert_ne!(c, 0, "{name}: {args:?} accepted a link: {e}");
+            assert!(e.contains(name) && e.contains("symbolic link"), "{name}: {e}");
+            intact();
+        }
+        std::fs::remove_file(&p).unwrap();
+        std::fs::write(&p, saved).unwrap();
+    }
+    // A table folder that is a link to a folder outside.
+    let elsewhere = d.join("elsewhere");
+    std::fs::rename(ds.join("cases"), &elsewhere).unwrap();
+    link(&elsewhere, &ds.join("cases"));
+    let (c, e) = run(&["sweep", s(&spec), "--out", s(&ds), "--resume"]);
+    assert!(c == 2 && e.contains("cases") && e.contains("symbolic link"), "{e}");
+    std::fs::remove_file(ds.join("cases")).unwrap();
+    std::fs::rename(&elsewhere, ds.join("cases")).unwrap();
+
+    // `_damaged` (or its table folder) a link: a damaged part is not moved out of the dataset.
+    let part = parts(&ds.join("cases")).remove(0);
+    flip(&part, 100);
+    let outside = d.join("outside");
+    std::fs::create_dir_all(&outside).unwrap();
+    link(&outside, &ds.join("_damaged"));
+    let (c, e) = run(&["sweep", s(&spec), "--out", s(&ds), "--resume"]);
+    assert!(c == 2 && e.contains("_damaged") && e.contains("symbolic link"), "{e}");
+    assert!(part.exists(), "the damaged part was moved");
+    assert_eq!(std::fs::read_dir(&outside).unwrap().count(), 0, "moved through the link");
+    std::fs::remove_file(ds.join("_damaged")).unwrap();
+    std::fs::create_dir_all(ds.join("_damaged")).unwrap();
+    link(&outside, &ds.join("_damaged/cases"));
+    let (c, e) = run(&["sweep", s(&spec), "--out", s(&ds), "--resume"]);
+    assert!(c == 2 && e.contains("_damaged/cases"), "{e}");
+    assert!(part.exists() && std::fs::read_dir(&outside).unwrap().count() == 0);
+    // A real `_damaged`: the part is moved aside and its cases run again.
+    std::fs::remove_file(ds.join("_damaged/cases")).unwrap();
+    let (c, e) = run(&["sweep", s(&spec), "--out", s(&ds), "--resume"]);
+    assert_eq!(c, 0, "{e}");
+    assert!(e.contains("is damaged"), "{e}");
+    let (c, e) = run(&["verify", s(&ds)]);
+    assert_eq!(c, 0, "{e}");
+    intact();
+    let _ = std::fs::remove_dir_all(&d);
+}
