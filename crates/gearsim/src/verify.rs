@@ -44,7 +44,8 @@ pub fn run(args: &VerifyArgs) -> Result<ExitCode> {
             "pending compaction (state {state}): the next `gearsim merge` finishes or rolls it back"
         )?;
     }
-    list("unreadable manifests", &r.bad_manifests)?;
+    list("manifest problems (unreadable, or not matching the spec or the data)", &r.bad_manifests)?;
+    list("not checked", &r.notes)?;
     list(
         "damaged parts",
         &c.damaged.iter().map(|(p, why)| format!("{}: {why}", p.display())).collect::<Vec<_>>(),

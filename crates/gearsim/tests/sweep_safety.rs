@@ -14,10 +14,10 @@ use std::time::{Duration, Instant};
 
 use sweep_common::*;
 
-/// 4 cases of 0.02 s with waveforms.
+/// 4 cases of 0.02 s with waveforms, 2 cases per part.
 fn tiny_spec() -> String {
     format!(
-        "{}[sensor]\nrate_hz = 10000\n[waveforms]\nsignals = [\"defect_tooth_accel\"]\nstart_s = 0.01\nduration_s = 0.005\n\
+        "{}[run]\nrows_per_part = 2\n[sensor]\nrate_hz = 10000\n[waveforms]\nsignals = [\"defect_tooth_accel\"]\nstart_s = 0.01\nduration_s = 0.005\n\
          [[design]]\nkind = \"grid\"\naxes.defect_size = [0.0, 0.2, 0.4, 0.6]\n",
         head(0.02)
     )
@@ -177,5 +177,110 @@ fn no_command_writes_or_moves_through_a_symbolic_link() {
     let (c, e) = run(&["verify", s(&ds)]);
     assert_eq!(c, 0, "{e}");
     intact();
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()
+}
+
+fn name_of(p: &Path) -> &str {
+    p.file_name().unwrap().to_str().unwrap()
+}
+
+/// Sets `field` (a `/`-separated JSON pointer) of the JSON file `p` to `v`.
+fn set_json(p: &Path, field: &str, v: serde_json::Value) {
+    let mut j = json(p);
+    *j.pointer_mut(field).unwrap_or_else(|| panic!("{field} in {}", p.display())) = v;
+    std::fs::write(p, serde_json::to_string_pretty(&j).unwrap()).unwrap();
+}
+
+/// `verify` checks every manifest: `_manifest.json` (garbage, a wrong `values_digest`,
+/// `case_id_digest` or `spec_hash`) and each shard manifest's `spec_hash`, `case_id_digest`
+/// and `rows` against the spec and the data; each problem names the file and the field, and
+/// the restored file passes again. A compacted dataset passes with its new manifests.
+#[test]
+fn verify_checks_every_manifest_against_the_spec_and_the_data() {
+    let d = scratch("verify-manifests");
+    let spec = write_spec(&d, "s.toml", &tiny_spec());
+    let ds = d.join("ds");
+    let (c, e) = sweep(&spec, &ds, &[]);
+    assert_eq!(c, 0, "{e}");
+    assert_eq!(merge(&ds, &[]).exit, 0);
+    let (c, e) = run(&["verify", s(&ds)]);
+    assert_eq!(c, 0, "{e}");
+    let other = "0".repeat(64);
+    let top = ds.join("_manifest.json");
+    let shard = ds.join("_shards/0of1.json");
+    let cases: Vec<(&Path, &str, serde_json::Value, &str)> = vec![
+        (&top, "/merge/values_digest", other.clone().into(), "`merge.values_digest`"),
+        (&top, "/merge/waveforms_digest", other.clone().into(), "`merge.waveforms_digest`"),
+        (&top, "/merge/case_id_digest", other.clone().into(), "`merge.case_id_digest`"),
+        (&top, "/merge/cases_present", 3.into(), "`merge.cases_present`"),
+        (&top, "/spec_hash", other.clone().into(), "`spec_hash`"),
+        (&top, "/total_cases", 5.into(), "`total_cases`"),
+        (&top, "/format", "gearsim-dataset/1".into(), "`format`"),
+        (&shard, "/spec_hash", other.clone().into(), "`spec_hash`"),
+        (&shard, "/case_id_digest", other.clone().into(), "`case_id_digest`"),
+        (&shard, "/rows", 5.into(), "`rows`"),
+        (&shard, "/shard", "1/2".into(), "`shard`"),
+    ];
+    for (file, field, value, named) in cases {
+        let saved = std::fs::read(file).unwrap();
+        set_json(file, field, value);
+        let (c, e) = run(&["verify", s(&ds)]);
+        assert_eq!(c, 1, "{field} of {}: {e}", file.display());
+        let line =
+            e.lines().find(|l| l.contains(name_of(file)) && l.contains(named)).unwrap_or_else(
+                || panic!("{field}: no line names {} and {named}: {e}", file.display()),
+            );
+        assert!(line.contains("field"), "{line}");
+        std::fs::write(file, saved).unwrap();
+        let (c, e) = run(&["verify", s(&ds)]);
+        assert_eq!(c, 0, "restored {field}: {e}");
+    }
+    // Garbage, and a link, in place of the dataset manifest.
+    let saved = std::fs::read(&top).unwrap();
+    std::fs::write(&top, "{ not json").unwrap();
+    let (c, e) = run(&["verify", s(&ds)]);
+    assert_eq!(c, 1, "{e}");
+    assert!(e.contains("_manifest.json: not a valid gearsim file"), "{e}");
+    std::fs::write(&top, &saved).unwrap();
+    // Compacted: the manifest of the compacted parts records their digest too, and passes.
+    assert_eq!(merge(&ds, &["--compact"]).exit, 0);
+    let merged = json(&ds.join("_shards/merged.json"));
+    assert_eq!(merged["case_id_digest"], json(&top)["merge"]["case_id_digest"]);
+    let (c, e) = run(&["verify", s(&ds)]);
+    assert_eq!(c, 0, "{e}");
+    set_json(&ds.join("_shards/merged.json"), "/case_id_digest", other.into());
+    let (c, e) = run(&["verify", s(&ds)]);
+    assert!(c == 1 && e.contains("merged.json: field `case_id_digest`"), "{e}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A merge record older than the data is not held against it: a `--retry-failed` run killed
+/// after it rewrote parts leaves `_manifest.json` from the merge before; `verify` says the
+/// record was not compared (and finds the dataset unfinished), not that a manifest is wrong.
+#[test]
+fn verify_does_not_hold_an_old_merge_record_against_newer_data() {
+    let d = scratch("old-merge");
+    let text = tiny_spec().replace("[run]\n", "[run]\ncase_timeout_s = 0.0005\n");
+    let spec = write_spec(&d, "s.toml", &text);
+    let ds = d.join("ds");
+    let (c, e) = sweep(&spec, &ds, &[]);
+    assert_eq!(c, 1, "every case times out: {e}");
+    let m = merge(&ds, &[]);
+    assert!(m.values_digest.is_some() && m.status_counts["timeout"] == 4, "{m:?}");
+    let o = Command::new(bin())
+        .args(["sweep", s(&spec), "--out", s(&ds), "--resume", "--retry-failed"])
+        .env("GEARSIM_FAULT", "writer.before-journal-removal")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), None, "killed: {}", String::from_utf8_lossy(&o.stderr));
+    let (c, e) = run(&["verify", s(&ds)]);
+    assert_eq!(c, 1, "a journal is left to recover: {e}");
+    assert!(!e.contains("manifest problems"), "{e}");
+    assert!(e.contains("merge record predates the last change"), "{e}");
+    assert!(e.contains("verdict: intact, incomplete"), "{e}");
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -195,6 +195,16 @@ fn roll_forward(
     merged.rows = merged.files.iter().map(|e| e.rows).sum();
     merged.selected_cases = sweep.plan.len();
     merged.complete = merged.rows == merged.selected_cases;
+    // The ids and statuses of the new parts, as the end of a run records them for a shard.
+    let mut ids = Vec::new();
+    for e in &merged.files {
+        for r in crate::dataset::read_index(&dir.resolve(&e.path))?.0 {
+            let status = r.status.map_or("?", crate::dataset::Status::as_str).to_string();
+            *merged.status_counts.entry(status).or_default() += 1;
+            ids.push(r.id);
+        }
+    }
+    merged.case_id_digest = crate::dataset::case_id_digest(ids.iter().map(String::as_str));
     dir.write_shard_manifest(MERGED_LABEL, &merged)?;
     let gone: Vec<String> = intent
         .old

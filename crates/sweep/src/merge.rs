@@ -265,7 +265,7 @@ pub fn merge(dir: &Path, opts: &MergeOptions) -> Result<MergeReport, SweepError>
 }
 
 /// The values and waveforms digests of the parts (those in `skip` left out).
-fn digest(
+pub(crate) fn digest(
     dir: &DatasetDir,
     layout: &Layout,
     skip: &[PathBuf],

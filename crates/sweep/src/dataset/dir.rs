@@ -606,6 +606,10 @@ impl DatasetDir {
             list.push(entry);
             list.sort_by(|a, b| a.path.cmp(&b.path));
         }
+        // `case_id_digest` describes the files at the end of the last run: until the next end
+        // it is unknown (empty), never the digest of other files (`verify` checks a non-empty
+        // one against the files).
+        m.case_id_digest.clear();
         self.write_shard_manifest(label, &m)?;
         for (_, w) in written {
             w.publish()?;
@@ -616,8 +620,12 @@ impl DatasetDir {
     /// Removes the entries of `paths` (relative) from writer `label`'s manifest.
     pub fn forget_parts(&self, label: &str, paths: &[String]) -> Result<(), SweepError> {
         let Ok(Some(mut m)) = self.read_shard_manifest(label) else { return Ok(()) };
+        let before = m.files.len();
         m.files.retain(|e| !paths.contains(&e.path));
         m.waveform_files.retain(|e| !paths.contains(&e.path));
+        if m.files.len() != before {
+            m.case_id_digest.clear();
+        }
         self.write_shard_manifest(label, &m)
     }
 
