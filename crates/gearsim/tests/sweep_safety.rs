@@ -79,6 +79,10 @@ fn parts(dir: &Path) -> Vec<PathBuf> {
     v
 }
 
+fn waves_dir(ds: &Path) -> PathBuf {
+    ds.with_file_name(format!("{}.waveforms", ds.file_name().unwrap().to_str().unwrap()))
+}
+
 #[cfg(unix)]
 fn link(target: &Path, at: &Path) {
     let _ = std::fs::remove_file(at);
@@ -255,6 +259,47 @@ fn verify_checks_every_manifest_against_the_spec_and_the_data() {
     set_json(&ds.join("_shards/merged.json"), "/case_id_digest", other.into());
     let (c, e) = run(&["verify", s(&ds)]);
     assert!(c == 1 && e.contains("merged.json: field `case_id_digest`"), "{e}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A directory whose `_spec.json` is corrupt is refused naming the file, and nothing is made
+/// in it (no `_shards/`, `cases/`, lock or card); a spec refused at validation (a bad
+/// `unit_path`, a duplicate key) is refused at the field or key at fault and creates nothing.
+#[test]
+fn a_corrupt_or_refused_spec_leaves_nothing_behind() {
+    let d = scratch("corrupt-spec");
+    let spec = write_spec(&d, "s.toml", &tiny_spec());
+    let ds = d.join("ds");
+    std::fs::create_dir_all(&ds).unwrap();
+    std::fs::write(ds.join("_spec.json"), "{\"spec_hash\": 1").unwrap();
+    for extra in [&[][..], &["--resume"][..]] {
+        let (c, e) = sweep(&spec, &ds, extra);
+        assert_eq!(c, 2, "{e}");
+        assert!(e.contains("_spec.json") && e.contains("not a valid gearsim file"), "{e}");
+        assert_eq!(files(&ds, ""), ["_spec.json"], "{extra:?} made something in the directory");
+        assert!(!waves_dir(&ds).exists());
+    }
+    let bad = [
+        ("unit_path = \"no.such.field\"\n", "design.0.unit_path"),
+        ("unit_path = 3\n", "design.0.unit_path"),
+    ];
+    for (line, named) in bad {
+        let text = format!(
+            "{}[[design]]\nkind = \"trajectory\"\nunits = [1, 2]\n{line}axes.defect_size = [0.1, 0.2]\n",
+            head(0.02)
+        );
+        let spec = write_spec(&d, "t.toml", &text);
+        let out = d.join("t");
+        let (c, e) = sweep(&spec, &out, &[]);
+        assert_eq!(c, 2, "{e}");
+        assert!(e.contains(named), "{line}: {e}");
+        assert!(!out.exists() && !waves_dir(&out).exists(), "{line}: made {}", out.display());
+    }
+    let spec = write_spec(&d, "u.toml", &format!("name = \"a\"\nname = \"b\"\n{}", head(0.02)));
+    let (c, e) = sweep(&spec, &d.join("u"), &[]);
+    assert_eq!(c, 2, "{e}");
+    assert!(e.contains("duplicate key `name`"), "{e}");
+    assert!(!d.join("u").exists());
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -353,6 +353,11 @@ impl DatasetDir {
     /// first; that writer's spec must then be this one.
     pub fn prepare(&self, sweep: &Sweep) -> Result<(), SweepError> {
         self.refuse_links()?;
+        // A directory that holds a spec already: its spec is checked before anything is made
+        // in it, so a corrupt `_spec.json` or another spec's dataset is refused untouched.
+        if fs::symlink_metadata(self.spec_path()).is_ok() {
+            self.check_stored_spec(sweep)?;
+        }
         if !self.spec_path().exists() && self.root.exists() {
             let rd = fs::read_dir(&self.root).map_err(|e| SweepError::io(&self.root, e))?;
             for e in rd.flatten() {
@@ -384,9 +389,15 @@ impl DatasetDir {
         for d in dirs {
             crate::safe_io::ensure_dir(&d)?;
         }
-        if !self.spec_path().exists() {
+        if fs::symlink_metadata(self.spec_path()).is_err() {
             self.publish_spec(sweep)?;
         }
+        // Published by us or by a writer that started at the same time: it must be this spec.
+        self.check_stored_spec(sweep)
+    }
+
+    /// Refuses the directory unless its `_spec.json` is readable and of `sweep`'s spec.
+    fn check_stored_spec(&self, sweep: &Sweep) -> Result<(), SweepError> {
         let stored = self.read_spec_file()?;
         if stored.spec_hash != sweep.hash {
             return Err(SweepError::OtherSpec {
