@@ -101,7 +101,13 @@ pub fn run(args: &FeaturesArgs) -> Result<ExitCode> {
     if s.copied > 0 {
         say!("features: {} cases not ok in the source are copied with their status", s.copied);
     }
-    if s.missing > 0 {
+    if s.missing > 0 && !s.damaged_skipped.is_empty() {
+        say!(
+            "features: {} cases are missing: in the damaged parts left out, or not in the source \
+             dataset yet (repair it with `gearsim sweep --resume`, then run this again)",
+            s.missing
+        );
+    } else if s.missing > 0 {
         say!(
             "features: {} cases are not in the source dataset yet (finish it, then run this again)",
             s.missing

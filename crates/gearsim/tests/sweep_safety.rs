@@ -23,6 +23,18 @@ fn tiny_spec() -> String {
     )
 }
 
+/// A dataset whose features `gearsim features` can compute again from its waveforms (the rig,
+/// with tachometers, f32 record): 2 cases, one per part.
+fn refeature_spec() -> String {
+    "master_seed = 5\n[run]\nrows_per_part = 1\n[base]\npreset = \"rig\"\nset = { load_torque = 50.0 }\n\
+     [sim]\nt_end_s = 0.2\nsteady_start_s = 0.1\noutput_rate_hz = 50000\n\
+     [sensor]\nrate_hz = 10000\nprecision = \"f32\"\n\
+     [features]\nsignals = [\"housing_accel_top\"]\n\
+     [waveforms]\nsignals = [\"housing_accel_top\", \"tacho_*\"]\n\
+     [[design]]\nkind = \"grid\"\naxes.defect_size = [0.0, 0.5]\n"
+        .to_string()
+}
+
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
@@ -87,6 +99,12 @@ fn waves_dir(ds: &Path) -> PathBuf {
 fn link(target: &Path, at: &Path) {
     let _ = std::fs::remove_file(at);
     std::os::unix::fs::symlink(target, at).unwrap();
+}
+
+#[cfg(unix)]
+fn mkfifo(at: &Path) {
+    let _ = std::fs::remove_file(at);
+    assert!(Command::new("mkfifo").arg(at).status().unwrap().success());
 }
 
 /// A symbolic link at every name a command writes (the report, the figures, the card, the
@@ -184,12 +202,134 @@ fn no_command_writes_or_moves_through_a_symbolic_link() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// Copies the dataset `ds` and its waveforms folder to `to` (and `to.waveforms`).
+fn copy_dataset(ds: &Path, to: &Path) {
+    fn copy_dir(from: &Path, to: &Path) {
+        std::fs::create_dir_all(to).unwrap();
+        for e in std::fs::read_dir(from).unwrap().flatten() {
+            let p = e.path();
+            if e.file_type().unwrap().is_dir() {
+                copy_dir(&p, &to.join(e.file_name()));
+            } else {
+                std::fs::copy(&p, to.join(e.file_name())).unwrap();
+            }
+        }
+    }
+    copy_dir(ds, to);
+    if waves_dir(ds).exists() {
+        copy_dir(&waves_dir(ds), &waves_dir(to));
+    }
+}
+
+/// The refeature dataset, made once per test in `d/src`.
+fn refeature_source(d: &Path) -> PathBuf {
+    let spec = write_spec(d, "r.toml", &refeature_spec());
+    let src = d.join("src");
+    let (c, e) = sweep(&spec, &src, &[]);
+    assert_eq!(c, 0, "{e}");
+    assert_eq!(parts(&src.join("cases")).len(), 2, "one case per part");
+    assert_eq!(parts(&waves_dir(&src)).len(), 2, "one waveform row per part");
+    src
+}
+
 fn json(p: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()
 }
 
 fn name_of(p: &Path) -> &str {
     p.file_name().unwrap().to_str().unwrap()
+}
+
+/// A FIFO named like a part file (beside the parts, or in place of one) is refused by
+/// `report`, `features` and `verify` by name, as a FIFO, without opening it: each answers in
+/// seconds (a command that opened it would wait forever for a writer). With `--skip-damaged`
+/// `report` and `features` leave it out and say so, `features` in the new dataset's manifest.
+#[cfg(unix)]
+#[test]
+fn a_fifo_named_like_a_part_is_refused_by_name_and_never_hangs() {
+    let d = scratch("fifo");
+    let src = refeature_source(&d);
+    let fifo = src.join("cases/part-0of1-00042.parquet");
+    mkfifo(&fifo);
+    let out = d.join("f");
+    for args in [
+        vec!["report", s(&src)],
+        vec!["features", s(&src), "--out", s(&out)],
+        vec!["verify", s(&src)],
+    ] {
+        let (c, e) = run_for(&args, 20);
+        assert_eq!(c, 1, "{args:?}: {e}");
+        assert!(e.contains("part-0of1-00042.parquet") && e.contains("FIFO"), "{args:?}: {e}");
+    }
+    assert!(!out.exists(), "a refused features run made {}", out.display());
+    assert!(!src.join("_report.html").exists());
+
+    let (c, e) = run_for(&["report", s(&src), "--skip-damaged"], 20);
+    assert_eq!(c, 0, "{e}");
+    assert!(e.contains("1 damaged part(s) left out") && e.contains("00042"), "{e}");
+    assert!(e.contains("(2 of 2 cases;"), "the FIFO holds no case: {e}");
+    let html = std::fs::read_to_string(src.join("_report.html")).unwrap();
+    assert!(html.contains("id=\"damaged\"") && html.contains("part-0of1-00042.parquet"));
+    std::fs::remove_file(src.join("_report.html")).unwrap();
+
+    // In place of the first waveform part: its case cannot be recomputed and is left out.
+    let wave = parts(&waves_dir(&src)).remove(0);
+    let saved = std::fs::read(&wave).unwrap();
+    mkfifo(&wave);
+    let (c, e) = run_for(&["features", s(&src), "--out", s(&out), "--skip-damaged"], 20);
+    assert_eq!(c, 1, "a case is missing: {e}");
+    assert!(e.contains("2 damaged part(s) of the source left out"), "{e}");
+    assert!(e.contains("1 cases are missing"), "{e}");
+    let m = json(&out.join("_shards/0of1.json"));
+    let skipped: Vec<&str> = m["runs"][0]["skipped_damaged"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x["path"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        skipped,
+        ["cases/part-0of1-00042.parquet", &format!("waveforms/{}", name_of(&wave))],
+        "{m}"
+    );
+    assert_eq!(rows(&out).len(), 1, "the case of the FIFO'd waveform part is missing");
+    std::fs::remove_file(&wave).unwrap();
+    std::fs::write(&wave, saved).unwrap();
+    std::fs::remove_file(&fifo).unwrap();
+    let (c, e) = run_for(&["verify", s(&src)], 20);
+    assert_eq!(c, 0, "{e}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// `report` on a dataset with a flipped byte in a part: refused (exit 1) naming the part, no
+/// report written; with `--skip-damaged` the report leaves the part's cases out and lists it
+/// at its top and on the terminal.
+#[test]
+fn report_refuses_a_flipped_part_or_leaves_it_out_and_says_so() {
+    let d = scratch("report-flip");
+    let spec = write_spec(&d, "s.toml", &tiny_spec());
+    let ds = d.join("ds");
+    let (c, e) = sweep(&spec, &ds, &[]);
+    assert_eq!(c, 0, "{e}");
+    let (c, e) = run(&["report", s(&ds)]);
+    assert_eq!(c, 0, "{e}");
+    assert!(e.contains("(4 of 4 cases;"), "{e}");
+    std::fs::remove_file(ds.join("_report.html")).unwrap();
+    let part = parts(&ds.join("cases")).remove(1);
+    flip(&part, 200);
+    let (c, e) = run(&["report", s(&ds)]);
+    assert_eq!(c, 1, "{e}");
+    assert!(e.contains(name_of(&part)) && e.contains("is damaged"), "{e}");
+    assert!(e.contains("--skip-damaged"), "the way out is named: {e}");
+    assert!(!ds.join("_report.html").exists(), "a refused report was written");
+    let (c, e) = run(&["report", s(&ds), "--skip-damaged"]);
+    assert_eq!(c, 0, "{e}");
+    assert!(e.contains("(2 of 4 cases, partial;"), "{e}");
+    assert!(e.contains("1 damaged part(s) left out") && e.contains(name_of(&part)), "{e}");
+    let html = std::fs::read_to_string(ds.join("_report.html")).unwrap();
+    let at = html.find("id=\"damaged\"").expect("the damaged parts are listed");
+    assert!(html[at..].contains(name_of(&part)));
+    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// Sets `field` (a `/`-separated JSON pointer) of the JSON file `p` to `v`.
@@ -300,6 +440,183 @@ fn a_corrupt_or_refused_spec_leaves_nothing_behind() {
     assert_eq!(c, 2, "{e}");
     assert!(e.contains("duplicate key `name`"), "{e}");
     assert!(!d.join("u").exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// `features` reads its source through the one read path: a flipped byte in a waveform part
+/// is refused naming the part (nothing made), or left out with `--skip-damaged` and recorded;
+/// an `--out` inside the source (or its waveforms folder, or holding the source) is refused;
+/// failed rows from missing waveform parts are computed again by `--retry-failed` once the
+/// parts are back, to the values of a fresh run; a source that changes while it is read is
+/// refused and the rows of that run removed, so a rerun computes them anew.
+#[test]
+fn features_checks_its_source_retries_failed_rows_and_notices_a_change() {
+    let d = scratch("features");
+    let src = refeature_source(&d);
+    let fresh = d.join("fresh");
+    let (c, e) = run(&["features", s(&src), "--out", s(&fresh)]);
+    assert_eq!(c, 0, "{e}");
+    let want = merge(&fresh, &[]).values_digest.expect("a digest");
+
+    // A flipped byte in a waveform part.
+    let wave = parts(&waves_dir(&src)).remove(1);
+    let saved = std::fs::read(&wave).unwrap();
+    let lost = sweep::dataset::read_index(&wave).unwrap().0[0].index;
+    flip(&wave, saved.len() / 2);
+    let out = d.join("f1");
+    let (c, e) = run(&["features", s(&src), "--out", s(&out)]);
+    assert_eq!(c, 1, "{e}");
+    assert!(e.contains(name_of(&wave)) && e.contains("is damaged"), "{e}");
+    assert!(!out.exists(), "a refused run made {}", out.display());
+    let (c, e) = run(&["features", s(&src), "--out", s(&out), "--skip-damaged"]);
+    assert_eq!(c, 1, "{e}");
+    assert!(e.contains("1 damaged part(s) of the source left out") && e.contains(name_of(&wave)));
+    let m = json(&out.join("_shards/0of1.json"));
+    assert_eq!(
+        m["runs"][0]["skipped_damaged"][0]["path"].as_str(),
+        Some(format!("waveforms/{}", name_of(&wave)).as_str()),
+        "{m}"
+    );
+    assert_eq!(rows(&out), [(1 - lost, "ok".to_string())], "only the intact case");
+    std::fs::write(&wave, &saved).unwrap();
+    let _ = std::fs::remove_dir_all(&out);
+
+    // --out inside the source, inside its waveforms folder, or holding it.
+    for (o, says) in [
+        (src.join("sub"), "inside the source"),
+        (src.clone(), "is the source"),
+        (waves_dir(&src).join("x"), "inside the source"),
+        (d.clone(), "is inside --out"),
+    ] {
+        let (c, e) = run(&["features", s(&src), "--out", s(&o)]);
+        assert_eq!(c, 2, "{}: {e}", o.display());
+        assert!(e.contains(says), "{}: {e}", o.display());
+    }
+    assert!(!src.join("sub").exists() && !waves_dir(&src).join("x").exists());
+    let (c, e) = run(&["verify", s(&src)]);
+    assert!(c == 0 && e.contains("2 of 2 cases present"), "{e}");
+
+    // The waveforms folder missing, then restored: --retry-failed computes the failed rows.
+    let away = d.join("away");
+    std::fs::rename(waves_dir(&src), &away).unwrap();
+    let out = d.join("f2");
+    let (c, e) = run(&["features", s(&src), "--out", s(&out)]);
+    assert_eq!(c, 1, "{e}");
+    assert_eq!(rows(&out), [(0, "failed".into()), (1, "failed".into())]);
+    std::fs::rename(&away, waves_dir(&src)).unwrap();
+    let (c, e) = run(&["features", s(&src), "--out", s(&out)]);
+    assert!(c == 1 && e.contains("2 already done"), "without the flag: {e}");
+    let (c, e) = run(&["features", s(&src), "--out", s(&out), "--retry-failed"]);
+    assert_eq!(c, 0, "{e}");
+    assert_eq!(rows(&out), [(0, "ok".into()), (1, "ok".into())]);
+    assert_eq!(merge(&out, &[]).values_digest.as_deref(), Some(want.as_str()));
+
+    // The source changes while it is read (the run waits after reading a waveform batch).
+    let out = d.join("f3");
+    let child = Command::new(bin())
+        .args(["features", s(&src), "--out", s(&out)])
+        .env("GEARSIM_PAUSE", "refeature.batch:700")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while !out.join("_spec.json").exists() {
+        assert!(t0.elapsed() < Duration::from_secs(20), "features never started writing");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let part = parts(&src.join("cases")).remove(0);
+    flip(&part, 300);
+    let o = child.wait_with_output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("the source changed while it was read") && e.contains(name_of(&part)));
+    assert!(parts(&out.join("cases")).is_empty(), "the rows of the changed source stay");
+    flip(&part, 300); // the same bytes again, a new modification time
+    let (c, e) = run(&["features", s(&src), "--out", s(&out)]);
+    assert_eq!(c, 0, "{e}");
+    assert!(!e.contains("already done"), "{e}");
+    assert_eq!(merge(&out, &[]).values_digest.as_deref(), Some(want.as_str()));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A small xorshift generator: the campaign's positions are the same on every run.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+}
+
+/// 50 byte flips at seeded random positions across every part of a dataset (its cases and its
+/// waveform parts), each in a fresh copy: every flip is found by `verify` (exit 1, naming the
+/// part) and refused by `report` and `features` (exit 1, naming the part, no output written);
+/// `report --skip-damaged` leaves the part out and names it. No flip needs to be excused:
+/// each part's SHA-256 covers every byte of the file, so any flip, even in bytes Parquet
+/// itself never reads, changes the digest recorded when the part was written.
+#[test]
+fn fifty_random_byte_flips_in_parts_are_each_refused_by_verify_report_and_features() {
+    let d = scratch("campaign");
+    let src = refeature_source(&d);
+    let mut all = parts(&src.join("cases"));
+    all.extend(parts(&waves_dir(&src)));
+    let sizes: Vec<u64> = all.iter().map(|p| std::fs::metadata(p).unwrap().len()).collect();
+    let total: u64 = sizes.iter().sum();
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let t0 = Instant::now();
+    let mut by_part = vec![0usize; all.len()];
+    for k in 0..50 {
+        let mut at = rng.next() % total;
+        let mask = (rng.next() % 255 + 1) as u8;
+        let i = sizes
+            .iter()
+            .position(|&n| {
+                let here = at < n;
+                if !here {
+                    at -= n;
+                }
+                here
+            })
+            .unwrap();
+        by_part[i] += 1;
+        let ds = d.join(format!("c{k}"));
+        copy_dataset(&src, &ds);
+        let table = if i < 2 { ds.join("cases") } else { waves_dir(&ds) };
+        let part = table.join(name_of(&all[i]));
+        let mut b = std::fs::read(&part).unwrap();
+        b[at as usize] ^= mask;
+        std::fs::write(&part, b).unwrap();
+        let what = format!("flip {k}: byte {at} of {} ^ {mask:#04x}", name_of(&part));
+        let out = d.join(format!("f{k}"));
+        for args in [
+            vec!["verify", s(&ds)],
+            vec!["report", s(&ds)],
+            vec!["features", s(&ds), "--out", s(&out)],
+        ] {
+            let (c, e) = run_for(&args, 30);
+            assert_eq!(c, 1, "{what}: {} gave exit {c}: {e}", args[0]);
+            let line = e.lines().find(|l| l.contains(name_of(&part))).unwrap_or("");
+            assert!(
+                line.contains("recorded when it was written") || line.contains("cannot be"),
+                "{what}: {} does not name the part as damaged: {e}",
+                args[0]
+            );
+        }
+        assert!(!ds.join("_report.html").exists() && !out.exists(), "{what}: output written");
+        if k % 10 == 0 {
+            let (c, e) = run_for(&["report", s(&ds), "--skip-damaged"], 30);
+            assert!(c == 0 && e.contains("1 damaged part(s) left out"), "{what}: {e}");
+            assert!(e.contains("(1 of 2 cases, partial;") || i >= 2, "{what}: {e}");
+        }
+        let _ = std::fs::remove_dir_all(&ds);
+        let _ = std::fs::remove_dir_all(waves_dir(&ds));
+    }
+    assert!(by_part.iter().all(|&n| n > 0), "every part got a flip: {by_part:?}");
+    eprintln!("50 flips, by part {by_part:?}, in {:.1} s", t0.elapsed().as_secs_f64());
     let _ = std::fs::remove_dir_all(&d);
 }
 

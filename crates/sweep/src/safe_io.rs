@@ -156,9 +156,22 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SweepError> {
     publish(&tmp, path)
 }
 
-/// Opens a file of a dataset for reading: refused, by name and without opening it, unless it
-/// is a regular file (not a link, FIFO, device, socket or folder).
-pub fn open_regular(path: &Path) -> Result<File, SweepError> {
+/// Why `path` is not a file a dataset may hold, in words without the path (`None`: a regular
+/// file, or absent), looked at without opening it.
+pub fn irregular(path: &Path) -> Option<String> {
+    let m = fs::symlink_metadata(path).ok()?;
+    if m.file_type().is_symlink() {
+        let to = fs::read_link(path).map(|t| format!(" (to {})", t.display())).unwrap_or_default();
+        return Some(format!("a symbolic link{to}, not a regular file: never followed"));
+    }
+    (!m.is_file()).then(|| {
+        format!("{}, not a regular file: refused without opening it", kind_of(m.file_type()))
+    })
+}
+
+/// Refuses `path`, by name and without opening it, unless it is a regular file (not a link,
+/// FIFO, device, socket or folder; an absent path is an I/O error naming it).
+pub fn check_regular(path: &Path) -> Result<(), SweepError> {
     let m = fs::symlink_metadata(path).map_err(|e| SweepError::io(path, e))?;
     if m.file_type().is_symlink() {
         return Err(SweepError::Link {
@@ -173,6 +186,13 @@ pub fn open_regular(path: &Path) -> Result<File, SweepError> {
             expected: "a regular file",
         });
     }
+    Ok(())
+}
+
+/// Opens a file of a dataset for reading: refused, by name and without opening it, unless it
+/// is a regular file ([`check_regular`]).
+pub fn open_regular(path: &Path) -> Result<File, SweepError> {
+    check_regular(path)?;
     let f = File::open(path).map_err(|e| SweepError::io(path, e))?;
     // Swapped between the look and the open: refuse what was opened.
     let m = f.metadata().map_err(|e| SweepError::io(path, e))?;

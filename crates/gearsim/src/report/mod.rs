@@ -246,7 +246,7 @@ pub fn build(t: &CaseTable, dir: &Path, top: usize) -> (String, Vec<Figure>) {
     if !t.skipped.is_empty() {
         let _ = writeln!(
             h,
-            "<div class=\"warn\" id=\"damaged\"><p><b>Damaged dataset:</b> {} part file(s) failed their check and were left out (<code>--skip-damaged</code>); their cases are counted as missing below. `gearsim verify` lists the damage, `gearsim sweep --resume` reruns the cases.</p><ul>",
+            "<div class=\"warn\" id=\"damaged\"><p><b>Damaged dataset:</b> {} part file(s) failed their check and were left out (<code>--skip-damaged</code>); their cases are counted as missing below. <code>gearsim verify</code> lists the damage, <code>gearsim sweep --resume</code> reruns the cases.</p><ul>",
             t.skipped.len()
         );
         for (p, why) in &t.skipped {

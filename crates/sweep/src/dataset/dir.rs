@@ -665,16 +665,18 @@ impl DatasetDir {
             .par_iter()
             .map(|(t, p)| {
                 let rel = self.rel(&p.path);
-                let reason = match &manifests[&p.label] {
-                    Err(e) => Some(format!("cannot be checked: {e}")),
-                    Ok(m) => match m.entry(&rel) {
+                // A FIFO, device or link named like a part is refused by what it is, unopened.
+                let reason = match (crate::safe_io::irregular(&p.path), &manifests[&p.label]) {
+                    (Some(why), _) => Some(why),
+                    (None, Err(e)) => Some(format!("cannot be checked: {e}")),
+                    (None, Ok(m)) => match m.entry(&rel) {
                         None => Some(format!("not recorded in {}: cannot be checked", self.rel(&self.shard_manifest_path(&p.label)))),
                         Some(e) => match file_sha256(&p.path) {
                             Err(err) => Some(err.to_string()),
                             Ok(got) if got != e.sha256 => Some(format!(
                                 "its content digest {} is not the {} recorded when it was written: the file changed on disk",
                                 &got[..12],
-                                &e.sha256[..e.sha256.len().min(12)]
+                                e.sha256.chars().take(12).collect::<String>()
                             )),
                             Ok(_) => None,
                         },
@@ -692,6 +694,8 @@ impl DatasetDir {
     /// and why) unless `skip_damaged`; then the damaged parts are returned, for the caller to
     /// leave out and to say so in its output.
     pub fn check_source(&self, skip_damaged: bool, flag: &str) -> Result<Vec<Damage>, SweepError> {
+        // A folder or file of the dataset that is a link may lead out of it: refused by name.
+        self.refuse_links()?;
         let damaged = self.check_parts(&|_| true)?;
         if !damaged.is_empty() && !skip_damaged {
             return Err(SweepError::Damaged {

@@ -367,7 +367,7 @@ pub fn refeature(
     progress.start(todo.len() as u64, ready.selected);
     let label = shard.label();
     let seq = dir.next_seq(&label)?;
-    let mut writer = Writer::new(&sweep, &layout, &dir, label, shard.to_string(), seq);
+    let mut writer = Writer::new(&sweep, &layout, &dir, label.clone(), shard.to_string(), seq);
     let mut summary = RefeatureSummary {
         run: RunSummary { selected: ready.selected, threads: opts.threads, ..Default::default() },
         recomputed: 0,
@@ -471,19 +471,37 @@ pub fn refeature(
     summary.run.parts_written = writer.parts;
     summary.run.notes = ready.notes;
     summary.run.damaged_skipped = damaged_skipped;
-    write_shard_manifest(&dir, &sweep, shard, &summary.run, started_unix)?;
-    drop(ready.lock);
+    // A source that changed while it was read may have given rows from the changed files:
+    // the parts this run wrote go again (with their manifest entries), so a later run
+    // computes those cases anew instead of taking them as done.
     if let Some(what) = changed(&before, &fingerprint(&src_dir)?) {
+        let mine: Vec<PathBuf> = Table::ALL
+            .into_iter()
+            .map(|t| dir.parts(t))
+            .collect::<Result<Vec<_>, _>>()?
+            .into_iter()
+            .flatten()
+            .filter(|p| p.label == label && p.seq >= seq)
+            .map(|p| p.path)
+            .collect();
+        let rel: Vec<String> = mine.iter().map(|p| dir.rel(p)).collect();
+        dir.forget_parts(&label, &rel)?;
+        for p in &mine {
+            std::fs::remove_file(p).map_err(|e| SweepError::io(p, e))?;
+        }
         return Err(refused(
             &opts.source,
             format!(
-                "the source changed while it was read: {what}; rows of {} may have been computed \
-                 from the changed files: delete it and run again once the source is still \
-                 (`gearsim verify` it first)",
+                "the source changed while it was read: {what}; the {} part(s) this run wrote \
+                 into {} were removed again: run again once the source is still (`gearsim \
+                 verify` it first)",
+                mine.len(),
                 opts.out.display()
             ),
         ));
     }
+    write_shard_manifest(&dir, &sweep, shard, &summary.run, started_unix)?;
+    drop(ready.lock);
     Ok(summary)
 }
 
