@@ -250,9 +250,9 @@ pub struct Journal {
 impl Journal {
     /// Creates (truncates) a journal.
     pub fn create(path: &Path) -> Result<Journal, SweepError> {
-        // A fresh name (`DatasetDir::next_seq`): whatever is there is not ours to write through.
-        crate::safe_io::refuse_link(path)?;
-        let file = File::create(path).map_err(|e| SweepError::io(path, e))?;
+        // A fresh name (`DatasetDir::next_seq`): whatever is there (a link someone planted) is
+        // removed and the journal created new, never written through.
+        let file = crate::safe_io::create_tmp(path)?;
         Ok(Journal { path: path.to_path_buf(), file, last_sync: Instant::now(), buf: Vec::new() })
     }
 
