@@ -332,9 +332,12 @@ fn report_refuses_a_flipped_part_or_leaves_it_out_and_says_so() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
-/// Sets `field` (a `/`-separated JSON pointer) of the JSON file `p` to `v`.
+/// Sets `field` (a `/`-separated JSON pointer) of the JSON file `p` to `v`, and drops the
+/// file's seal: a manifest of consistent bytes but wrong values, as an older gearsim (which
+/// did not seal its files) or a buggy writer would leave, so that the field checks are reached.
 fn set_json(p: &Path, field: &str, v: serde_json::Value) {
     let mut j = json(p);
+    j.as_object_mut().unwrap().remove("file_sha256").expect("a sealed manifest");
     *j.pointer_mut(field).unwrap_or_else(|| panic!("{field} in {}", p.display())) = v;
     std::fs::write(p, serde_json::to_string_pretty(&j).unwrap()).unwrap();
 }
@@ -552,71 +555,92 @@ impl Rng {
     }
 }
 
-/// 50 byte flips at seeded random positions across every part of a dataset (its cases and its
-/// waveform parts), each in a fresh copy: every flip is found by `verify` (exit 1, naming the
-/// part) and refused by `report` and `features` (exit 1, naming the part, no output written);
-/// `report --skip-damaged` leaves the part out and names it. No flip needs to be excused:
-/// each part's SHA-256 covers every byte of the file, so any flip, even in bytes Parquet
-/// itself never reads, changes the digest recorded when the part was written.
+/// 50 byte flips at seeded random positions across every file of a dataset that holds data or
+/// a record of it: its case and waveform parts, `_spec.json`, `_manifest.json`, the shard
+/// manifest, and the journal of a run killed before it closed its part. Files are taken in
+/// turn (each gets 6 or 7 flips whatever its size), the byte and the mask at random, each flip
+/// in a fresh copy. Every flip is found by `verify` (nonzero exit, naming the file as damaged
+/// or unreadable; a journal's damaged bytes or torn record listed), and `report` and `features`
+/// refuse every flipped finished dataset (nonzero exit, naming the file, no output written);
+/// `report --skip-damaged` leaves a flipped part out and names it. No flip is excused: a
+/// part's SHA-256 and a manifest's own seal cover every byte of the file, a journal record's
+/// check its length and payload.
 #[test]
-fn fifty_random_byte_flips_in_parts_are_each_refused_by_verify_report_and_features() {
+fn fifty_random_byte_flips_across_parts_manifests_and_journals_are_each_found() {
     let d = scratch("campaign");
     let src = refeature_source(&d);
+    // A run of the same spec killed before it turned its journal into a part.
+    let crashed = d.join("crashed");
+    let o = Command::new(bin())
+        .args(["sweep", s(&d.join("r.toml")), "--out", s(&crashed), "--threads", "1"])
+        .env("GEARSIM_FAULT", "writer.before-commit")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), None, "killed: {}", String::from_utf8_lossy(&o.stderr));
+    let journal = std::fs::read_dir(crashed.join("cases"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| name_of(p).starts_with(".journal-"))
+        .expect("the killed run left its journal");
     let mut all = parts(&src.join("cases"));
     all.extend(parts(&waves_dir(&src)));
-    let sizes: Vec<u64> = all.iter().map(|p| std::fs::metadata(p).unwrap().len()).collect();
-    let total: u64 = sizes.iter().sum();
+    all.extend(["_spec.json", "_manifest.json", "_shards/0of1.json"].map(|f| src.join(f)));
+    all.push(journal.clone());
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
     let t0 = Instant::now();
-    let mut by_part = vec![0usize; all.len()];
+    let mut by_file = vec![0usize; all.len()];
     for k in 0..50 {
-        let mut at = rng.next() % total;
+        let i = k % all.len();
+        let len = std::fs::metadata(&all[i]).unwrap().len();
+        let at = (rng.next() % len) as usize;
         let mask = (rng.next() % 255 + 1) as u8;
-        let i = sizes
-            .iter()
-            .position(|&n| {
-                let here = at < n;
-                if !here {
-                    at -= n;
-                }
-                here
-            })
-            .unwrap();
-        by_part[i] += 1;
-        let ds = d.join(format!("c{k}"));
-        copy_dataset(&src, &ds);
-        let table = if i < 2 { ds.join("cases") } else { waves_dir(&ds) };
-        let part = table.join(name_of(&all[i]));
-        let mut b = std::fs::read(&part).unwrap();
-        b[at as usize] ^= mask;
-        std::fs::write(&part, b).unwrap();
-        let what = format!("flip {k}: byte {at} of {} ^ {mask:#04x}", name_of(&part));
-        let out = d.join(format!("f{k}"));
-        for args in [
-            vec!["verify", s(&ds)],
-            vec!["report", s(&ds)],
-            vec!["features", s(&ds), "--out", s(&out)],
-        ] {
-            let (c, e) = run_for(&args, 30);
-            assert_eq!(c, 1, "{what}: {} gave exit {c}: {e}", args[0]);
-            let line = e.lines().find(|l| l.contains(name_of(&part))).unwrap_or("");
+        by_file[i] += 1;
+        let in_journal = all[i] == journal;
+        let (from, ds) = (if in_journal { &crashed } else { &src }, d.join(format!("c{k}")));
+        copy_dataset(from, &ds);
+        let target = if all[i].starts_with(waves_dir(from)) {
+            waves_dir(&ds).join(name_of(&all[i]))
+        } else {
+            ds.join(all[i].strip_prefix(from).unwrap())
+        };
+        let mut b = std::fs::read(&target).unwrap();
+        b[at] ^= mask;
+        std::fs::write(&target, b).unwrap();
+        let name = name_of(&target);
+        let what = format!("flip {k}: byte {at} of {name} ^ {mask:#04x}");
+        let damaged = |e: &str| {
+            let line = e.lines().find(|l| l.contains(name)).unwrap_or("");
+            ["recorded when it was written", "cannot be", "not a valid gearsim file"]
+                .iter()
+                .any(|w| line.contains(w))
+        };
+        let (c, e) = run_for(&["verify", s(&ds)], 30);
+        if in_journal {
+            let line = e.lines().find(|l| l.contains(name)).unwrap_or("");
             assert!(
-                line.contains("recorded when it was written") || line.contains("cannot be"),
-                "{what}: {} does not name the part as damaged: {e}",
-                args[0]
+                c == 1 && (line.contains("damaged bytes") || line.contains("torn")),
+                "{what}: verify does not list the journal's damage: {e}"
             );
-        }
-        assert!(!ds.join("_report.html").exists() && !out.exists(), "{what}: output written");
-        if k % 10 == 0 {
-            let (c, e) = run_for(&["report", s(&ds), "--skip-damaged"], 30);
-            assert!(c == 0 && e.contains("1 damaged part(s) left out"), "{what}: {e}");
-            assert!(e.contains("(1 of 2 cases, partial;") || i >= 2, "{what}: {e}");
+        } else {
+            assert!(c != 0 && damaged(&e), "{what}: verify gave exit {c}: {e}");
+            let out = d.join(format!("f{k}"));
+            for args in [vec!["report", s(&ds)], vec!["features", s(&ds), "--out", s(&out)]] {
+                let (c, e) = run_for(&args, 30);
+                assert!(c != 0 && damaged(&e), "{what}: {} gave exit {c}: {e}", args[0]);
+            }
+            assert!(!ds.join("_report.html").exists() && !out.exists(), "{what}: output written");
+            if i < 2 {
+                let (c, e) = run_for(&["report", s(&ds), "--skip-damaged"], 30);
+                assert!(c == 0 && e.contains("1 damaged part(s) left out"), "{what}: {e}");
+                assert!(e.contains("(1 of 2 cases, partial;"), "{what}: {e}");
+            }
         }
         let _ = std::fs::remove_dir_all(&ds);
         let _ = std::fs::remove_dir_all(waves_dir(&ds));
     }
-    assert!(by_part.iter().all(|&n| n > 0), "every part got a flip: {by_part:?}");
-    eprintln!("50 flips, by part {by_part:?}, in {:.1} s", t0.elapsed().as_secs_f64());
+    assert!(by_file.iter().all(|&n| n >= 6), "every file got its flips: {by_file:?}");
+    eprintln!("50 flips, by file {by_file:?}, in {:.1} s", t0.elapsed().as_secs_f64());
     let _ = std::fs::remove_dir_all(&d);
 }
 

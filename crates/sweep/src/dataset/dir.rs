@@ -424,7 +424,7 @@ impl DatasetDir {
         };
         crate::safe_io::refuse_link(&path)?;
         let tmp = unique_tmp(&path);
-        let text = serde_json::to_string_pretty(&doc).expect("json");
+        let text = seal(&serde_json::to_string_pretty(&doc).expect("json"));
         {
             use std::io::Write;
             let mut f = crate::safe_io::create_tmp(&tmp)?;
@@ -696,6 +696,19 @@ impl DatasetDir {
     pub fn check_source(&self, skip_damaged: bool, flag: &str) -> Result<Vec<Damage>, SweepError> {
         // A folder or file of the dataset that is a link may lead out of it: refused by name.
         self.refuse_links()?;
+        // The merge record is no input of these commands, but a record changed on disk means
+        // the dataset was: refused, with or without the flag (merge writes it again).
+        if let Err(e) = self.read_manifest() {
+            let why = match e {
+                SweepError::Data { message, .. } => message,
+                other => other.to_string(),
+            };
+            return Err(SweepError::Damaged {
+                dir: self.root.clone(),
+                parts: vec![(self.manifest_path(), why)],
+                advice: ", or `gearsim merge` writes the record again from the data".into(),
+            });
+        }
         let damaged = self.check_parts(&|_| true)?;
         if !damaged.is_empty() && !skip_damaged {
             return Err(SweepError::Damaged {
@@ -889,14 +902,124 @@ pub fn is_merged(label: &str) -> bool {
     label == MERGED_LABEL
 }
 
-/// Reads a JSON file into `T`; a file that does not parse is named with the reason.
+/// The member every JSON file of a dataset ends with: the SHA-256 of the file's own bytes with
+/// this value written as zeros. The parts' digests in the manifests cover the data; this covers
+/// the manifests themselves, so a changed byte in a field nothing else checks (a timing, a
+/// version, a path of a run) is found too. Inside the file, not beside it, so a file and its
+/// digest are replaced by one rename.
+pub const SEAL_KEY: &str = "file_sha256";
+
+/// `text`, a pretty-printed JSON object, with its [`SEAL_KEY`] member appended.
+pub fn seal(text: &str) -> String {
+    let open = text.trim_end().strip_suffix('}').expect("a JSON object").trim_end();
+    let comma = if open.ends_with('{') { "" } else { "," };
+    let zeros = "0".repeat(64);
+    let sealed = format!("{open}{comma}\n  \"{SEAL_KEY}\": \"{zeros}\"\n}}\n");
+    let digest = crate::hash::sha256_hex(sealed.as_bytes());
+    let at = sealed.rfind(&zeros).expect("the seal just written");
+    format!("{}{digest}{}", &sealed[..at], &sealed[at + zeros.len()..])
+}
+
+/// The JSON object in `bytes` (read from `path`) with its seal checked and removed. A file
+/// without a seal (written before datasets sealed their manifests) is taken as it is; a seal that
+/// is not 64 hex digits or does not match is damage, named like a damaged part's.
+pub fn unseal(path: &Path, bytes: &[u8]) -> Result<serde_json::Value, SweepError> {
+    let mut v: serde_json::Value = serde_json::from_slice(bytes)
+        .map_err(|e| SweepError::data(path, format!("not a valid gearsim file: {e}")))?;
+    let Some(recorded) = v.as_object_mut().and_then(|o| o.remove(SEAL_KEY)) else {
+        return Ok(v);
+    };
+    let recorded = recorded.as_str().unwrap_or_default().to_string();
+    let quoted = format!("\"{recorded}\"");
+    let at = (recorded.len() == 64 && recorded.bytes().all(|b| b.is_ascii_hexdigit()))
+        .then(|| bytes.windows(quoted.len()).rposition(|w| w == quoted.as_bytes()))
+        .flatten();
+    let actual = at.map(|at| {
+        let mut zeroed = bytes.to_vec();
+        zeroed[at + 1..at + 65].fill(b'0');
+        crate::hash::sha256_hex(&zeroed)
+    });
+    if actual.as_deref() != Some(recorded.as_str()) {
+        return Err(SweepError::data(
+            path,
+            format!(
+                "its bytes do not match the digest recorded when it was written (`{SEAL_KEY}` \
+                 {}, the file digests to {})",
+                short(&recorded),
+                actual.as_deref().map_or("nothing: the seal is not a SHA-256", short)
+            ),
+        ));
+    }
+    Ok(v)
+}
+
+fn short(hex: &str) -> &str {
+    hex.get(..12).unwrap_or(hex)
+}
+
+/// Reads a sealed JSON file ([`unseal`]) into `T`; a file that does not parse is named with
+/// the reason.
 pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, SweepError> {
     let bytes = crate::safe_io::read_regular(path)?;
-    serde_json::from_slice(&bytes)
+    serde_json::from_value(unseal(path, &bytes)?)
         .map_err(|e| SweepError::data(path, format!("not a valid gearsim file: {e}")))
 }
 
-/// Writes `v` as pretty JSON, atomically.
+/// Writes `v` as pretty JSON with its seal ([`seal`]), atomically.
 pub fn write_json<T: serde::Serialize>(path: &Path, v: &T) -> Result<(), SweepError> {
-    write_atomic(path, serde_json::to_string_pretty(v).expect("json").as_bytes())
+    write_atomic(path, seal(&serde_json::to_string_pretty(v).expect("json")).as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Doc {
+        name: String,
+        wall_s: f64,
+        rows: Vec<u64>,
+    }
+
+    fn doc() -> Doc {
+        Doc { name: "a sweep".into(), wall_s: 12.5, rows: vec![3, 1, 4] }
+    }
+
+    #[test]
+    fn a_sealed_file_reads_back_and_an_unsealed_one_is_taken_as_it_is() {
+        let text = serde_json::to_string_pretty(&doc()).unwrap();
+        let sealed = seal(&text);
+        assert!(sealed.ends_with("\"\n}\n") && sealed.contains(SEAL_KEY), "{sealed}");
+        let p = Path::new("x.json");
+        let back: Doc = serde_json::from_value(unseal(p, sealed.as_bytes()).unwrap()).unwrap();
+        assert_eq!(back, doc());
+        let old: Doc = serde_json::from_value(unseal(p, text.as_bytes()).unwrap()).unwrap();
+        assert_eq!(old, doc());
+        assert_eq!(seal("{}"), seal("{\n}"), "an empty object takes the seal alone");
+        assert!(unseal(p, seal("{}").as_bytes()).unwrap().as_object().unwrap().is_empty());
+    }
+
+    /// Every byte of a sealed file, each flipped by several masks: the typed read refuses every
+    /// one (a flip in the seal's key leaves an unknown field, which the manifests deny).
+    #[test]
+    fn every_single_byte_flip_of_a_sealed_file_is_refused() {
+        let sealed = seal(&serde_json::to_string_pretty(&doc()).unwrap()).into_bytes();
+        let p = Path::new("x.json");
+        let mut damage_named = 0;
+        for at in 0..sealed.len() {
+            for mask in [0x01u8, 0x20, 0x29, 0x80] {
+                let mut b = sealed.clone();
+                b[at] ^= mask;
+                let read = unseal(p, &b).and_then(|v| {
+                    serde_json::from_value::<Doc>(v)
+                        .map_err(|e| SweepError::data(p, format!("not a valid gearsim file: {e}")))
+                });
+                let e = read.expect_err(&format!("byte {at} ^ {mask:#04x} passed")).to_string();
+                damage_named += usize::from(e.contains("recorded when it was written"));
+            }
+        }
+        // Most flips keep the JSON valid and are found by the digest alone.
+        assert!(damage_named > sealed.len(), "{damage_named} of {}", 4 * sealed.len());
+    }
 }
