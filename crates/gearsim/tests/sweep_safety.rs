@@ -670,3 +670,30 @@ fn verify_does_not_hold_an_old_merge_record_against_newer_data() {
     assert!(e.contains("verdict: intact, incomplete"), "{e}");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// A table folder of the source that is a link (`cases/`, or the waveforms folder beside the
+/// dataset) may lead out of it: `features` and `report` refuse it by name (exit 2) and write
+/// nothing; the same dataset with real folders reads.
+#[cfg(unix)]
+#[test]
+fn features_and_report_refuse_a_linked_table_folder() {
+    let d = scratch("linked-table");
+    let src = refeature_source(&d);
+    let out = d.join("o");
+    for linked in [src.join("cases"), waves_dir(&src)] {
+        let moved = d.join("elsewhere");
+        std::fs::rename(&linked, &moved).unwrap();
+        std::os::unix::fs::symlink(&moved, &linked).unwrap();
+        for args in [vec!["features", s(&src), "--out", s(&out)], vec!["report", s(&src)]] {
+            let (c, e) = run(&args);
+            assert_eq!(c, 2, "{} with {} linked: {e}", args[0], name_of(&linked));
+            assert!(e.contains(&format!("{} is a symbolic link", s(&linked))), "{e}");
+        }
+        assert!(!out.exists() && !src.join("_report.html").exists(), "nothing written");
+        std::fs::remove_file(&linked).unwrap();
+        std::fs::rename(&moved, &linked).unwrap();
+    }
+    let (c, e) = run(&["features", s(&src), "--out", s(&out)]);
+    assert_eq!(c, 0, "{e}");
+    let _ = std::fs::remove_dir_all(&d);
+}
