@@ -456,6 +456,7 @@ fn a_pit_adds_its_depth_to_the_separation_exactly_where_it_lies() {
                     contact::tooth_of(contact::zone(s, eps).0, 20),
                 ),
                 hubs: [(0.0, 0.0); 2],
+                edge_w: 0.0,
             };
             let flanks = |m: &Model| {
                 let mut v = Vec::new();

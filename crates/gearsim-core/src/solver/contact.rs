@@ -111,6 +111,11 @@ pub struct FlankState {
     pub hub_lever_m: [f64; 2],
     /// The pit of the drive flank where the pair stands, if any.
     pub pit: Option<Pit>,
+    /// The share of the step's roll `sigma +- w` that lies in the zone \[-\]
+    /// ([`MeshPosition::edge_w`]): 1 inside, less at the zone's edges, where the pair's
+    /// contact force (and with it its hub torques and friction) is taken at that share.
+    /// Always 1 without edge weighting.
+    pub share: f64,
 }
 
 /// Position of mesh `mesh` \[base pitches\] for the driving gear's hub angle `phi_driving_rad`.
@@ -127,13 +132,17 @@ pub struct MeshPosition {
     pub s: f64,
     /// Its rate \[base pitches / s\].
     pub s_rate: f64,
-    /// Pairs `lo..=hi` in the contact zone (or the frozen pairs).
+    /// Pairs `lo..=hi` to visit: those in the contact zone (or the frozen pairs), and with
+    /// edge weighting those within [`Self::edge_w`] of it.
     pub zone: (i64, i64),
     /// The teeth (0-based on the driving and the driven gear) of pair `lo`.
     pub lo_teeth: (usize, usize),
     /// Angle \[rad\] and speed \[rad/s\] of the driving and the driven hub: where the
     /// eccentricities of the scatter stand.
     pub hubs: [(f64, f64); 2],
+    /// Half the roll \[base pitches\] of the step whose kicks carry this evaluation's forces,
+    /// `0.5 h |ds/dt|`, when the zone's edges are weighted (see [`Self::following`]); 0 off.
+    pub edge_w: f64,
 }
 
 impl MeshPosition {
@@ -147,12 +156,28 @@ impl MeshPosition {
         hub_b: (f64, f64),
         frozen: Option<(i64, i64)>,
     ) -> Self {
-        Self::following(model, mesh, hub_a, hub_b, frozen, None)
+        Self::following(model, mesh, hub_a, hub_b, frozen, None, None)
     }
 
     /// [`Self::new`], with the teeth of the zone's first pair stepped from `previous`, this
     /// mesh's position at an earlier evaluation, when the zone moved by at most a pair: no
     /// 64-bit division of [`tooth_of`] (tens of cycles each) in every evaluation.
+    ///
+    /// Edge weighting, `edge_step_s` = the step `h` \[s\] whose kicks carry the force evaluated
+    /// here (ignored with `frozen` pairs, which never enter nor leave). The contact law is
+    /// switched on and off by the zone's edges: a pair whose teeth already overlap when it
+    /// reaches `sigma = 0` (pitch errors larger than the tip relief left there), or still
+    /// overlap at `sigma = contact_ratio`, jumps between no force and a finite one. Applied as
+    /// a kick over a whole step, such a jump lands at the first step boundary past the edge,
+    /// up to a step late: an O(h) error in the timing of an O(1) force, which recurs at every
+    /// such pair with the step grid's beat against the mesh and spreads as broadband noise
+    /// over the spectrum. Weighted, the pair's force acts over the share of the step's roll
+    /// `sigma +- w` (`w = 0.5 h |ds/dt|`) that lies in the zone ([`FlankState::share`]): the
+    /// step's impulse is then the true one to O(h^2), as if the edge were located inside the
+    /// step; the same mean over the step's roll that places friction's reversal at the pitch
+    /// point ([`friction_force`]). The pairs within `w` outside the zone are visited for this
+    /// (and their teeth held). `w` is bounded so that no more than 3 pairs are visited (the
+    /// contact lists' size) and the two edges never share a step.
     #[inline]
     pub fn following(
         model: &Model,
@@ -161,18 +186,25 @@ impl MeshPosition {
         hub_b: (f64, f64),
         frozen: Option<(i64, i64)>,
         previous: Option<&MeshPosition>,
+        edge_step_s: Option<f64>,
     ) -> Self {
         let s = position(model, mesh, hub_a.0);
-        let zone = frozen.unwrap_or_else(|| zone(s, mesh.contact_ratio));
+        let s_rate = model.gears[mesh.driving].base_radius_m * hub_a.1 / mesh.base_pitch_m;
+        let cr = mesh.contact_ratio;
+        // `f64::min` returns the bound for a non-finite rate.
+        let edge_w = match (frozen, edge_step_s) {
+            (None, Some(h)) => (0.5 * h * s_rate.abs()).min(0.5 * (3.0 - cr).min(cr)),
+            _ => 0.0,
+        };
+        let zone = match frozen {
+            Some(z) => z,
+            // -w <= s - m < cr + w, at most ceil(cr + 2 w) <= 3 pairs.
+            None if edge_w > 0.0 => zone(s + edge_w, cr + 2.0 * edge_w),
+            None => zone(s, cr),
+        };
         let teeth = (model.gears[mesh.driving].teeth(), model.gears[mesh.driven].teeth());
         let lo_teeth = pair_teeth(zone.0, teeth, previous.map(|p| (p.zone.0, p.lo_teeth)));
-        Self {
-            s,
-            s_rate: model.gears[mesh.driving].base_radius_m * hub_a.1 / mesh.base_pitch_m,
-            zone,
-            lo_teeth,
-            hubs: [hub_a, hub_b],
-        }
+        Self { s, s_rate, zone, lo_teeth, hubs: [hub_a, hub_b], edge_w }
     }
 }
 
@@ -193,19 +225,40 @@ pub fn for_each_flank(
     let (lo, hi) = pos.zone;
     // The eccentricities move every pair of the mesh alike: once per evaluation.
     let ecc = mesh.scatter.as_ref().map(|sc| sc.eccentricity_at([pos.hubs[0].0, pos.hubs[1].0]));
+    let (cr, w) = (mesh.contact_ratio, pos.edge_w);
     let (mut ta, mut tb) = pos.lo_teeth;
     for m in lo..=hi {
         let (a, b) = (first.0 + ta, first.1 + tb);
         ta = if ta + 1 == za { 0 } else { ta + 1 };
         tb = if tb + 1 == zb { 0 } else { tb + 1 };
-        let ((qa, va), (qb, vb)) = (tooth(mesh.driving, a), tooth(mesh.driven, b));
         let sigma = pos.s - m as f64;
-        let (relief, relief_slope_m) =
-            mesh.relief.map_or((0.0, 0.0), |r| r.at(sigma, mesh.contact_ratio));
+        // With edge weighting (see `MeshPosition::following`), the share of the step's roll in
+        // the zone, and the roll position the flank geometry is taken at: a pair within w
+        // outside the zone stands for its force just inside it over the part of the step that
+        // lies there, so its relief, profile and faults are those of the edge (clamped, not
+        // extrapolated: the nearest point of the zone is closer to where that force acts than
+        // the relief continued past the tip, whose slope would push the estimate the wrong
+        // way, and the profile deviations, like a fault, do not exist off the flank).
+        let (share, sigma_g) = if w == 0.0 {
+            (1.0, sigma)
+        } else if sigma < w {
+            (((sigma + w) / (2.0 * w)).min(1.0), sigma.max(0.0))
+        } else if sigma > cr - w {
+            // The last roll position in the zone `[0, cr)`.
+            let last = f64::from_bits(cr.to_bits() - 1);
+            (((cr + w - sigma) / (2.0 * w)).min(1.0), sigma.min(last))
+        } else {
+            (1.0, sigma)
+        };
+        if !(share > 0.0) {
+            continue;
+        }
+        let ((qa, va), (qb, vb)) = (tooth(mesh.driving, a), tooth(mesh.driven, b));
+        let (relief, relief_slope_m) = mesh.relief.map_or((0.0, 0.0), |r| r.at(sigma_g, cr));
         let (mut absent, mut separation, mut pit) = (false, 0.0, None);
         for ff in &mesh.faults {
             let t = if ff.driving { a - first.0 } else { b - first.1 };
-            if t == ff.tooth && sigma >= ff.sigma_lo && sigma < ff.sigma_hi {
+            if t == ff.tooth && sigma_g >= ff.sigma_lo && sigma_g < ff.sigma_hi {
                 match ff.effect {
                     FlankEffect::NoContact => absent = true,
                     FlankEffect::Patch { separation_m, pit: p } => {
@@ -216,7 +269,7 @@ pub fn for_each_flank(
             }
         }
         let offsets = match (&mesh.scatter, &ecc) {
-            (Some(sc), Some(e)) => Some(sc.pair(e, a - first.0, b - first.1, sigma)),
+            (Some(sc), Some(e)) => Some(sc.pair(e, a - first.0, b - first.1, sigma_g)),
             _ => None,
         };
         for (flank, sign, gap) in
@@ -255,6 +308,7 @@ pub fn for_each_flank(
                 separation_slope_m,
                 hub_lever_m,
                 pit,
+                share,
             });
         }
     }
@@ -541,6 +595,7 @@ mod tests {
             separation_slope_m: 0.0,
             hub_lever_m: [0.0; 2],
             pit: None,
+            share: 1.0,
         };
         let (normal_n, n) = (1000.0, 200_000);
         for omega_a in [300.0, -300.0] {
@@ -559,6 +614,62 @@ mod tests {
                     assert!((smeared - mean).abs() < 1e-4 * scale, "{offset}: {smeared} vs {mean}");
                     let plain = friction_force(mesh, &flank(sigma), normal_n, omega_a, 0.0);
                     assert!(smeared * plain >= 0.0, "{offset}: {smeared} vs {plain}");
+                }
+            }
+        }
+    }
+
+    /// With edge weighting the flanks visited are those whose step roll `sigma +- w` reaches
+    /// into the zone, each at the share of that roll inside it (an independent answer: the
+    /// intervals' overlap); without, the zone's pairs at share 1.
+    #[test]
+    fn edge_weighting_visits_the_pairs_whose_step_reaches_the_zone_at_their_share() {
+        let (model, _) = crate::validate(&crate::presets::rig()).unwrap();
+        let mesh = &model.meshes[0];
+        let (cr, r_a) = (mesh.contact_ratio, model.gears[mesh.driving].base_radius_m);
+        let (h, s_rate) = (10e-6, 700.0);
+        let w = 0.5 * h * s_rate;
+        let omega = s_rate * mesh.base_pitch_m / r_a;
+        for s in [40.0, 40.0 - 0.3 * w, 40.0 + 0.7 * w, 40.0 + cr - 0.5 * w, 40.0 + cr + 0.2 * w] {
+            let phi = s * mesh.base_pitch_m / r_a;
+            for step in [Some(h), None] {
+                let pos = MeshPosition::following(
+                    &model,
+                    mesh,
+                    (phi, omega),
+                    (0.0, 0.0),
+                    None,
+                    None,
+                    step,
+                );
+                let mut seen = Vec::new();
+                for_each_flank(
+                    &model,
+                    mesh,
+                    pos,
+                    (0, 0),
+                    |_, _| (0.0, 0.0),
+                    |fl| {
+                        if fl.flank == Flank::Drive {
+                            seen.push((fl.m, fl.share));
+                        }
+                    },
+                );
+                let s = pos.s;
+                let expected: Vec<(i64, f64)> = (35..45)
+                    .filter_map(|m| {
+                        let sigma = s - m as f64;
+                        let share = match step {
+                            Some(_) => ((sigma + w).min(cr) - (sigma - w).max(0.0)) / (2.0 * w),
+                            None => f64::from(u8::from((0.0..cr).contains(&sigma))),
+                        };
+                        (share > 0.0).then_some((m, share.min(1.0)))
+                    })
+                    .collect();
+                assert_eq!(seen.len(), expected.len(), "s {s}: {seen:?} vs {expected:?}");
+                for ((m, share), (em, es)) in seen.iter().zip(&expected) {
+                    assert_eq!(m, em, "s {s}");
+                    assert!((share - es).abs() < 1e-9, "s {s} m {m}: {share} vs {es}");
                 }
             }
         }

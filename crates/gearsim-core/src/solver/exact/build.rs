@@ -69,7 +69,7 @@ pub(super) fn parts(model: &Model) -> Parts {
             .config
             .sim
             .freeze_pairs
-            .then(|| mesh::position(model, mesh, &train, None, None).zone);
+            .then(|| mesh::position(model, mesh, &train, None, None, None).zone);
         let inv_mu = 1.0 / ga.tooth_mass_kg + 1.0 / gb.tooth_mass_kg;
         meshes.push(MeshSys::new(mobility, inv_mu, frozen));
     }

@@ -78,16 +78,18 @@ pub(super) struct MeshSys {
 }
 
 /// The position, rate and zone of `mesh` (the frozen pairs when given) at the train's present
-/// hub angles, its teeth stepped from `previous` (see [`MeshPosition::following`]).
+/// hub angles, its teeth stepped from `previous`, the zone's edges weighted for kicks over a
+/// step of `edge_step_s` when given (see [`MeshPosition::following`]).
 pub(super) fn position(
     model: &Model,
     mesh: &Mesh,
     train: &Train,
     frozen: Option<(i64, i64)>,
     previous: Option<&MeshPosition>,
+    edge_step_s: Option<f64>,
 ) -> MeshPosition {
     let (a, b) = (train.hub(mesh.driving), train.hub(mesh.driven));
-    MeshPosition::following(model, mesh, a, b, frozen, previous)
+    MeshPosition::following(model, mesh, a, b, frozen, previous, edge_step_s)
 }
 
 impl MeshSys {
@@ -173,7 +175,14 @@ impl MeshSys {
         stiffest_out: &mut f64,
     ) -> Result<(), SimError> {
         let mesh = &model.meshes[mi];
-        let pos = position(model, mesh, train, self.frozen, self.pos.as_ref());
+        // The zone's edges are weighted over the step's roll only on a relieved mesh: there a
+        // pair that switches in or out under load is an accident of the deviations (the
+        // relief is meant to unload the edges), and its O(h) switching time is what the
+        // step's error is made of. On a mesh without relief every pair switches under load
+        // by construction: that is the paper's model and its switching artefact (docs/model.md,
+        // "Power balance"), left as it is, bit for bit.
+        let edge_step = mesh.relief.map(|_| clock.h);
+        let pos = position(model, mesh, train, self.frozen, self.pos.as_ref(), edge_step);
         self.pos = Some(pos);
         self.hold_zone(model, mesh, train, pos.zone);
         let train = &*train;
@@ -198,7 +207,12 @@ impl MeshSys {
             |g, t| train.tooth_abs(g, t),
             |fl| {
                 let onset = memory.update(fl.m, fl.flank, fl.delta > 0.0, fl.rate, fl.impact_rate);
-                if fl.flank == contact::Flank::Coast || mesh.coast_gap_m.is_none() {
+                // A pair is seen once evaluated in the zone proper: one visited just before it
+                // that touches there already begins its contact on entry (a hard engagement),
+                // one that does not still counts as entering at its first evaluation inside.
+                if (fl.flank == contact::Flank::Coast || mesh.coast_gap_m.is_none())
+                    && (fl.sigma >= 0.0 || pos.edge_w == 0.0)
+                {
                     memory.seen(fl.m);
                 }
                 let Some(onset) = onset.filter(|_| bad.is_none()) else { return };
@@ -212,15 +226,27 @@ impl MeshSys {
                 }
                 let fe = contact::flank_hertz(mesh, fl.delta, fl.pit);
                 let cd = contact::ln_coefficient(mesh, fe, onset);
-                let (force, mean_rate, cap) = impulse_force(fe, cd, fl.rate, inv_mu, h);
-                capped += u64::from(cap);
                 let kc = contact::contact_stiffness(mesh, fl.delta, fl.pit, fe);
+                // The sub-step is sized on the full stiffness (at an edge the pair has it
+                // a step later anyway).
                 stiffest = stiffest.max(kc * inv_mu);
-                pair_k[n] = contact::pair_stiffness_of_compliances(
+                let mut k = contact::pair_stiffness_of_compliances(
                     train.compliance[fl.a],
                     train.compliance[fl.b],
                     kc,
                 );
+                // At the zone's edges the law acts over its share of the step, and the pair
+                // takes that share of the mesh damper (1 elsewhere, where the products are
+                // skipped so that no bit moves).
+                let (fe, cd) = if fl.share < 1.0 {
+                    k *= fl.share;
+                    (fl.share * fe, fl.share * cd)
+                } else {
+                    (fe, cd)
+                };
+                pair_k[n] = k;
+                let (force, mean_rate, cap) = impulse_force(fe, cd, fl.rate, inv_mu, h);
+                capped += u64::from(cap);
                 contacts[n] = ContactState {
                     a: fl.a,
                     b: fl.b,
