@@ -634,6 +634,13 @@ pub struct SimConfig {
     /// for conservation checks.
     #[serde(default)]
     pub freeze_pairs: bool,
+    /// Exact-split only: the largest `w_c h` of the stiffest contact (`w_c = sqrt(k_c / mu)`,
+    /// contact stiffness over the pair's reduced tooth mass) for which a step is taken without
+    /// cutting it into sub-steps; in (0, 2). Unset: 0.7. Smaller values resolve the contact
+    /// modes more finely (the splitting's frequency error goes as `(w_c h)^2`) at the cost of
+    /// sub-steps.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact_theta_max: Option<f64>,
 }
 
 impl ModelConfig {

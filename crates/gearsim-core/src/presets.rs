@@ -124,6 +124,7 @@ pub fn paper() -> ModelConfig {
             output_rate_hz: 100_000.0,
             steady_start_s: 1.0,
             freeze_pairs: false,
+            contact_theta_max: None,
         },
         housing: None,
         tachos: Vec::new(),

@@ -602,6 +602,11 @@ fn check_sim(s: &SimConfig) -> Result<(u64, u64), ConfigError> {
         s.t_end_s,
         "must be in [0, t_end_s)",
     )?;
+    if let Some(theta) = s.contact_theta_max
+        && !(theta.is_finite() && theta > 0.0 && theta < 2.0)
+    {
+        return Err(ConfigError::range("sim.contact_theta_max", theta, "must be in (0, 2)"));
+    }
     Ok((steps_f as u64, decimation as u64))
 }
 
@@ -662,6 +667,28 @@ mod tests {
             let e = err_of(&c).to_string();
             assert!(e.contains("sim.dt_s") && e.contains("(0, 1e-3]"), "{e}");
         }
+    }
+
+    #[test]
+    fn contact_theta_max_is_checked_and_optional() {
+        for theta in [0.0, -0.1, 2.0, 2.5, f64::NAN] {
+            let mut c = presets::paper();
+            c.sim.contact_theta_max = Some(theta);
+            let e = err_of(&c).to_string();
+            assert!(e.contains("sim.contact_theta_max") && e.contains("(0, 2)"), "{e}");
+            assert!(theta.is_nan() || e.contains(&theta.to_string()), "{e}");
+        }
+        for theta in [0.1, 0.7, 1.99] {
+            let mut c = presets::paper();
+            c.sim.contact_theta_max = Some(theta);
+            Model::new(&c).unwrap();
+        }
+        // Unset, it is not written out, so existing configs read and write as before.
+        let text = presets::paper().to_toml_string();
+        assert!(!text.contains("contact_theta_max"));
+        let c = presets::paper().with_overrides(&["sim.contact_theta_max=0.35"]).unwrap();
+        assert_eq!(c.sim.contact_theta_max, Some(0.35));
+        assert_eq!(ModelConfig::from_toml_str(&c.to_toml_string()).unwrap(), c);
     }
 
     #[test]

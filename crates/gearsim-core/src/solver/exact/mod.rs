@@ -112,7 +112,7 @@ impl<'m> ExactSplit<'m> {
             model,
             train,
             meshes,
-            clock: Clock::new(model.dt_s()),
+            clock: Clock::new(model.dt_s(), subcycling::theta_max(model)),
             stiffest: 0.0,
             drive,
             hub_torque: vec![0.0; model.gears.len()],
@@ -208,11 +208,12 @@ impl Integrator for ExactSplit<'_> {
 
     /// Kick (h/2) at t_n, exact drift over h, kick (h/2) at t_n+1. The state after the second
     /// kick is the synchronised state at t_n+1 that samples read. When the stiffest contact
-    /// would make `w_c dt` exceed [`THETA_MAX`], the step is cut into 2^level equal sub-steps
+    /// would make `w_c dt` exceed the threshold ([`THETA_MAX`] unless `sim.contact_theta_max`
+    /// sets another), the step is cut into 2^level equal sub-steps
     /// (decided from the state at t_n, so runs stay deterministic).
     fn step(&mut self) -> Result<(), SimError> {
         self.means.remember(&self.train);
-        let level = subcycling::level_for(self.stiffest.sqrt() * self.clock.dt);
+        let level = self.clock.level_for(self.stiffest.sqrt() * self.clock.dt);
         if self.clock.set_level(level) {
             // The dampers' share of the impulses depends on the sub-step.
             self.evaluate()?;

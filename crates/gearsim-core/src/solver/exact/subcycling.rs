@@ -9,14 +9,14 @@ use crate::model::{Model, Warning};
 /// Sub-cycling levels: a step may be cut into up to `2^(LEVELS-1)` = 32 sub-steps.
 pub const LEVELS: usize = 6;
 
-/// Largest `w_c h` of the stiffest contact for which a (sub-)step is taken as is. The explicit
-/// impulses are stable below 2; 0.7 keeps the contact period resolved by about 9 sub-steps.
+/// Largest `w_c h` of the stiffest contact for which a (sub-)step is taken as is, unless
+/// `sim.contact_theta_max` sets another. The explicit impulses are stable below 2; 0.7 keeps
+/// the contact period resolved by about 9 sub-steps.
 pub const THETA_MAX: f64 = 0.7;
 
-/// The sub-cycling level of a step whose stiffest contact has `w_c dt = theta`: the coarsest
-/// that keeps each sub-step's `w_c h` within [`THETA_MAX`], the finest when none does.
-pub(super) fn level_for(theta: f64) -> usize {
-    (0..LEVELS).find(|&l| theta <= THETA_MAX * (1u64 << l) as f64).unwrap_or(LEVELS - 1)
+/// The model's threshold: `sim.contact_theta_max`, else [`THETA_MAX`].
+pub fn theta_max(model: &Model) -> f64 {
+    model.config.sim.contact_theta_max.unwrap_or(THETA_MAX)
 }
 
 /// Where the integrator stands in time: the step count and the current sub-step.
@@ -29,12 +29,22 @@ pub(super) struct Clock {
     /// The current sub-step `dt / 2^level` \[s\] and its level.
     pub h: f64,
     pub level: usize,
+    /// Largest `w_c h` taken without a finer cut (see [`theta_max`]).
+    theta_max: f64,
 }
 
 impl Clock {
-    /// At t = 0, with whole steps.
-    pub fn new(dt: f64) -> Self {
-        Self { dt, step: 0, h: dt, level: 0 }
+    /// At t = 0, with whole steps, cutting steps where `w_c h` would exceed `theta_max`.
+    pub fn new(dt: f64, theta_max: f64) -> Self {
+        Self { dt, step: 0, h: dt, level: 0, theta_max }
+    }
+
+    /// The sub-cycling level of a step whose stiffest contact has `w_c dt = theta`: the
+    /// coarsest that keeps each sub-step's `w_c h` within the threshold, the finest when none
+    /// does.
+    #[inline]
+    pub fn level_for(&self, theta: f64) -> usize {
+        (0..LEVELS).find(|&l| theta <= self.theta_max * (1u64 << l) as f64).unwrap_or(LEVELS - 1)
     }
 
     /// Simulated time of the last step boundary \[s\].
@@ -66,7 +76,9 @@ pub fn dt_warnings(model: &Model) -> Vec<Warning> {
     let cfg = &model.config;
     let (m, l) = (&cfg.motor, &cfg.load);
     let rmin = model.gears.iter().map(|g| g.base_radius_m).fold(f64::INFINITY, f64::min);
-    let limit = THETA_MAX * (1u64 << (LEVELS - 1)) as f64;
+    // A threshold below the default asks for accuracy; the run stays as stable as with the
+    // default, so the warning keeps the default's limit.
+    let limit = theta_max(model).max(THETA_MAX) * (1u64 << (LEVELS - 1)) as f64;
     let mut out = Vec::new();
     for (i, ms) in model.meshes.iter().enumerate() {
         let f_ref = 3.0 * m.breakdown_torque_n_m.max(l.torque_n_m.abs() + l.amplitude_n_m) / rmin;
