@@ -1,5 +1,6 @@
 //! Issue 33 on the real binary: every command as safe as `sweep`. Outputs never follow a
-//! symbolic link (at any output name, at `_damaged`); the datasets that `report`, `features`,
+//! symbolic link (at any output name, at `_damaged`) and a report cut short by the disk leaves
+//! nothing behind; the datasets that `report`, `features`,
 //! `merge`, `verify` and `--resume` read are regular files checked against their digests (a
 //! FIFO or a link refused by name, never a hang; a flipped byte refused, or skipped and said);
 //! `features` refuses an `--out` inside its source, retries failed rows and notices a source
@@ -695,5 +696,34 @@ fn features_and_report_refuse_a_linked_table_folder() {
     }
     let (c, e) = run(&["features", s(&src), "--out", s(&out)]);
     assert_eq!(c, 0, "{e}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A report that cannot be written whole (the file-size limit of `ulimit -f`, as a full disk
+/// would stop it, with SIGXFSZ ignored so the write fails instead of killing the process)
+/// leaves no `_report.html` and no temporary file: exit 2, naming the error.
+#[cfg(unix)]
+#[test]
+fn a_report_cut_short_by_the_disk_leaves_no_half_written_file() {
+    let d = scratch("full-disk");
+    let src = refeature_source(&d);
+    let o = Command::new("sh")
+        .arg("-c")
+        .arg("trap '' XFSZ; ulimit -f 4 && exec \"$0\" \"$@\"")
+        .arg(bin())
+        .args(["report", s(&src)])
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("File too large"), "{e}");
+    let left: Vec<String> = std::fs::read_dir(&src)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("report"))
+        .collect();
+    assert!(left.is_empty(), "left behind: {left:?}");
     let _ = std::fs::remove_dir_all(&d);
 }
