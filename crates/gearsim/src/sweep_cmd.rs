@@ -267,15 +267,24 @@ pub fn run_sweep(args: &SweepArgs) -> Result<ExitCode> {
             .map_err(anyhow::Error::msg)
             .context("--allow-warning")?;
     }
-    let sweep = Sweep::load(&args.spec)?;
+    let threads = args.threads.unwrap_or_else(default_threads).max(1);
+    // The up-front check builds every case's model in parallel: on as many threads as the run
+    // will use, so that `--threads 1` on a shared node never takes every core for it. (More
+    // than the runner allows is refused by the runner, with its message.)
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.min(sweep::runner::MAX_THREADS))
+        .build()
+        .context("starting the thread pool")?;
+    let sweep = pool.install(|| Sweep::load(&args.spec))?;
     for w in sweep.shown_warnings(&args.allow_warnings) {
         say!("warning: {w} (silence with --allow-warning {} or [run] allow_warnings)", w.code);
     }
     let (shard, source) = shard_of(args)?;
-    let threads = args.threads.unwrap_or_else(default_threads).max(1);
     if args.dry_run {
-        return dry_run(&sweep, shard, &source, threads);
+        return pool.install(|| dry_run(&sweep, shard, &source, threads));
     }
+    // The run starts its own workers.
+    drop(pool);
     let out = args.out.clone().expect("clap requires --out without --dry-run");
 
     let stop = stop_flag()?;
