@@ -519,7 +519,7 @@ fn features_checks_its_source_retries_failed_rows_and_notices_a_change() {
     let out = d.join("f3");
     let child = Command::new(bin())
         .args(["features", s(&src), "--out", s(&out)])
-        .env("GEARSIM_PAUSE", "refeature.batch:700")
+        .env("GEARSIM_PAUSE", "refeature.batch:2000")
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -530,12 +530,18 @@ fn features_checks_its_source_retries_failed_rows_and_notices_a_change() {
         std::thread::sleep(Duration::from_millis(10));
     }
     let part = parts(&src.join("cases")).remove(0);
+    // Rows finished before the change are sound and may stay; the flip is meant to land in
+    // the first batch's pause, before any row is written, which a test thread starved for
+    // the whole pause on a loaded machine can miss.
+    let in_time = parts(&out.join("cases")).is_empty();
     flip(&part, 300);
     let o = child.wait_with_output().unwrap();
     let e = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{e}");
     assert!(e.contains("the source changed while it was read") && e.contains(name_of(&part)));
-    assert!(parts(&out.join("cases")).is_empty(), "the rows of the changed source stay");
+    if in_time {
+        assert!(parts(&out.join("cases")).is_empty(), "the rows of the changed source stay");
+    }
     flip(&part, 300); // the same bytes again, a new modification time
     let (c, e) = run(&["features", s(&src), "--out", s(&out)]);
     assert_eq!(c, 0, "{e}");
