@@ -72,6 +72,12 @@ fn run(args: &[&str]) -> (i32, String) {
     run_for(args, 120)
 }
 
+/// Runs `gearsim ARGS` with `GEARSIM_FAULT=fault` and checks that the fault point killed it.
+fn killed_at(fault: &str, args: &[&str]) {
+    let o = Command::new(bin()).args(args).env("GEARSIM_FAULT", fault).output().unwrap();
+    assert_eq!(o.status.code(), None, "killed at {fault}: {}", String::from_utf8_lossy(&o.stderr));
+}
+
 fn flip(path: &Path, at: usize) {
     let mut b = std::fs::read(path).unwrap();
     b[at] ^= 0x20;
@@ -578,12 +584,10 @@ fn fifty_random_byte_flips_across_parts_manifests_and_journals_are_each_found() 
     let src = refeature_source(&d);
     // A run of the same spec killed before it turned its journal into a part.
     let crashed = d.join("crashed");
-    let o = Command::new(bin())
-        .args(["sweep", s(&d.join("r.toml")), "--out", s(&crashed), "--threads", "1"])
-        .env("GEARSIM_FAULT", "writer.before-commit")
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), None, "killed: {}", String::from_utf8_lossy(&o.stderr));
+    killed_at(
+        "writer.before-commit",
+        &["sweep", s(&d.join("r.toml")), "--out", s(&crashed), "--threads", "1"],
+    );
     let journal = std::fs::read_dir(crashed.join("cases"))
         .unwrap()
         .flatten()
@@ -664,12 +668,10 @@ fn verify_does_not_hold_an_old_merge_record_against_newer_data() {
     assert_eq!(c, 1, "every case times out: {e}");
     let m = merge(&ds, &[]);
     assert!(m.values_digest.is_some() && m.status_counts["timeout"] == 4, "{m:?}");
-    let o = Command::new(bin())
-        .args(["sweep", s(&spec), "--out", s(&ds), "--resume", "--retry-failed"])
-        .env("GEARSIM_FAULT", "writer.before-journal-removal")
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), None, "killed: {}", String::from_utf8_lossy(&o.stderr));
+    killed_at(
+        "writer.before-journal-removal",
+        &["sweep", s(&spec), "--out", s(&ds), "--resume", "--retry-failed"],
+    );
     let (c, e) = run(&["verify", s(&ds)]);
     assert_eq!(c, 1, "a journal is left to recover: {e}");
     assert!(!e.contains("manifest problems"), "{e}");

@@ -19,6 +19,7 @@ use crate::dataset::dir::shard_of_label;
 use crate::dataset::manifest::{DATASET_FORMAT, ShardManifest};
 use crate::dataset::{DatasetDir, Layout, Status, read_index, read_journal};
 use crate::error::SweepError;
+use crate::hash::short;
 use crate::merge::{MergeReport, census};
 use crate::spec::Sweep;
 
@@ -116,11 +117,6 @@ pub fn verify(dir: &Path) -> Result<VerifyReport, SweepError> {
     let running: Vec<String> = r.census.running.iter().map(|(l, _)| l.clone()).collect();
     check_manifests(&dir, &sweep, &skip, &|l| running.iter().any(|r| r == l), &mut r)?;
     Ok(r)
-}
-
-/// The first 12 characters of a digest, for messages.
-fn short(d: &str) -> String {
-    d.chars().take(12).collect()
 }
 
 /// The shard manifests in `_shards/`, by label: parsed, or why not.

@@ -38,6 +38,7 @@ use super::parts::{
 use super::schema::Layout;
 use super::{GEARSIM_VERSION, GIT_COMMIT, Status};
 use crate::error::{LockHolder, SweepError};
+use crate::hash::short;
 use crate::spec::Sweep;
 
 /// A table of the dataset: a directory of part files.
@@ -675,8 +676,8 @@ impl DatasetDir {
                             Err(err) => Some(err.to_string()),
                             Ok(got) if got != e.sha256 => Some(format!(
                                 "its content digest {} is not the {} recorded when it was written: the file changed on disk",
-                                &got[..12],
-                                e.sha256.chars().take(12).collect::<String>()
+                                short(&got),
+                                short(&e.sha256)
                             )),
                             Ok(_) => None,
                         },
@@ -946,15 +947,11 @@ pub fn unseal(path: &Path, bytes: &[u8]) -> Result<serde_json::Value, SweepError
                 "its bytes do not match the digest recorded when it was written (`{SEAL_KEY}` \
                  {}, the file digests to {})",
                 short(&recorded),
-                actual.as_deref().map_or("nothing: the seal is not a SHA-256", short)
+                actual.as_deref().map_or("nothing: the seal is not a SHA-256".into(), short)
             ),
         ));
     }
     Ok(v)
-}
-
-fn short(hex: &str) -> &str {
-    hex.get(..12).unwrap_or(hex)
 }
 
 /// Reads a sealed JSON file ([`unseal`]) into `T`; a file that does not parse is named with
