@@ -499,7 +499,12 @@ pub struct FaultLabels {
 impl FaultLabels {
     /// The labels of `cfg`'s defects.
     pub fn of(cfg: &ModelConfig) -> Self {
-        let faulty: Vec<&DefectConfig> = cfg.defects.iter().filter(|d| severity(d) > 0.0).collect();
+        Self::of_defects(&cfg.defects)
+    }
+
+    /// The labels of these defects (a config's `defects`).
+    pub fn of_defects(defects: &[DefectConfig]) -> Self {
+        let faulty: Vec<&DefectConfig> = defects.iter().filter(|d| severity(d) > 0.0).collect();
         let Some(first) = faulty.first() else { return Self::default() };
         let kinds: Vec<&str> = faulty.iter().map(|d| d.kind.name()).collect();
         Self {

@@ -355,8 +355,18 @@ struct Windowed {
     n: usize,
     start_s: f64,
     rate_hz: f64,
-    plan: Arc<crate::design::Plan>,
+    sweep: Arc<Sweep>,
 }
+
+/// The lead columns a window row repeats from its case.
+const WINDOW_LEADS: [Lead; 6] = [
+    Lead::SimId,
+    Lead::Healthy,
+    Lead::FaultKind,
+    Lead::FaultGear,
+    Lead::FaultTooth,
+    Lead::FaultSeverity,
+];
 
 /// `window_index` column of a windowed waveforms table.
 pub const WINDOW_INDEX: &str = "window_index";
@@ -371,7 +381,8 @@ pub struct Layout {
     /// Waveforms table schema, when the spec asks for waveforms.
     pub waves: Option<SchemaRef>,
     axis_types: Vec<ColumnType>,
-    splits: Arc<Vec<u8>>,
+    /// The `split` column, then one per `split_<scheme>` column: each case's side.
+    splits: Arc<Vec<crate::spec::split::Sides>>,
     windowed: Option<Windowed>,
     n_features: usize,
     common: Vec<(String, String)>,
@@ -397,14 +408,22 @@ impl Layout {
             ])));
         }
         let split = sweep.split_spec();
-        fields.push(Field::new(SPLIT_COLUMN, DataType::Utf8, false).with_metadata(meta(&[(
-            "description",
-            format!(
-                "train, val or test, by group of ({}) with fractions {:?} (docs/dataset.md, Splits)",
-                split.by.join(", "),
-                split.fractions
-            ),
-        )])));
+        let scheme_splits = sweep.scheme_splits();
+        let split_field = |name: &str, what: String| {
+            Field::new(name, DataType::Utf8, true).with_metadata(meta(&[(
+                "description",
+                format!(
+                    "train, val or test, null when left out (its unit on another side): {what} \
+                     (docs/dataset.md, Splits)"
+                ),
+            )]))
+        };
+        fields.push(split_field(SPLIT_COLUMN, split.describe()));
+        for (scheme, _) in &scheme_splits {
+            let what = format!("scheme `{}`: holds out {}", scheme.name(), scheme.what());
+            fields.push(split_field(&scheme.column(), what));
+        }
+        let label_fields = fields[Lead::ALL.len()..].to_vec();
         let sim = &sweep.spec.base.sim;
         for (name, unit) in &sweep.schema.feature_columns {
             fields.push(Field::new(name, DataType::Float64, true).with_metadata(meta(&[
@@ -423,12 +442,9 @@ impl Layout {
                     ("unit", "s".to_string()),
                     ("description", "simulated time of the window's first sample".to_string()),
                 ])));
-                // The labels: the axes and the split, as in the cases table.
-                f.extend(
-                    fields[Lead::ALL.len()..=Lead::ALL.len() + sweep.spec.axes.len()]
-                        .iter()
-                        .cloned(),
-                );
+                // The case's labels, as in the cases table: a window needs no join.
+                f.extend(WINDOW_LEADS.iter().map(|l| l.field()));
+                f.extend(label_fields.iter().cloned());
             }
             let (count, what) = match w.windows() {
                 Some((len, _, _)) => (len, "one window of"),
@@ -492,7 +508,11 @@ impl Layout {
             cases,
             waves,
             axis_types: sweep.spec.axes.iter().map(|a| a.ty).collect(),
-            splits: Arc::new(sweep.splits()),
+            splits: Arc::new(
+                std::iter::once(sweep.splits())
+                    .chain(scheme_splits.into_iter().map(|(_, s)| s))
+                    .collect(),
+            ),
             windowed: sweep.spec.waveforms.as_ref().and_then(|w| {
                 let (len, hop, n) = w.windows()?;
                 Some(Windowed {
@@ -501,7 +521,7 @@ impl Layout {
                     n,
                     start_s: w.start_s,
                     rate_hz: w.rate_hz,
-                    plan: Arc::new(sweep.plan.clone()),
+                    sweep: Arc::new(sweep.clone()),
                 })
             }),
             n_features: sweep.schema.feature_columns.len(),
@@ -531,12 +551,7 @@ impl Layout {
             let vals = rows.iter().map(|r| r.axes.get(k).and_then(|v| v.as_ref()));
             cols.push(axis_column(*ty, n, vals));
         }
-        let mut split = StringBuilder::new();
-        for r in rows {
-            let k = self.splits.get(r.index as usize).copied().unwrap_or(2);
-            split.append_value(crate::spec::split::SPLITS[k as usize]);
-        }
-        cols.push(Arc::new(split.finish()));
+        cols.extend(self.split_columns(rows.iter().map(|r| (r.index, 1))));
         for k in 0..self.n_features {
             let mut b = Float64Builder::with_capacity(n);
             for r in rows {
@@ -574,6 +589,23 @@ impl Layout {
 }
 
 impl Layout {
+    /// The `split` and `split_<scheme>` columns of rows given as (case index, how many rows
+    /// of that case).
+    fn split_columns(&self, rows: impl Iterator<Item = (u64, usize)> + Clone) -> Vec<ArrayRef> {
+        self.splits
+            .iter()
+            .map(|sides| {
+                let mut b = StringBuilder::new();
+                for (index, times) in rows.clone() {
+                    let side = sides.get(index as usize).copied().flatten();
+                    let name = side.map(|k| crate::spec::split::SPLITS[k as usize]);
+                    (0..times).for_each(|_| b.append_option(name));
+                }
+                Arc::new(b.finish()) as ArrayRef
+            })
+            .collect()
+    }
+
     fn window_batch(&self, w: &Windowed, rows: &[WaveRow]) -> Result<RecordBatch, SweepError> {
         let schema = self.waves.clone().expect("the spec has waveforms");
         let total = rows.len() * w.n;
@@ -581,25 +613,23 @@ impl Layout {
         let mut id = StringBuilder::new();
         let mut win = UInt32Builder::with_capacity(total);
         let mut start = Float64Builder::with_capacity(total);
-        let mut split = StringBuilder::new();
-        let mut axis_vals: Vec<Vec<Option<Value>>> =
-            vec![Vec::with_capacity(total); self.axis_types.len()];
+        // Each window repeats its case's labels: the case row as planned, once per window.
+        let mut labels: Vec<CaseRow> = Vec::with_capacity(total);
         let n_sig = rows.first().map_or(0, |r| r.waves.len());
         let mut lists: Vec<ListBuilder<Float32Builder>> =
             (0..n_sig).map(|_| ListBuilder::new(Float32Builder::new())).collect();
         for r in rows {
-            let params = w.plan.case(r.index);
-            let k = self.splits.get(r.index as usize).copied().unwrap_or(2);
+            let plan = w.sweep.case_plan(r.index).map_err(|e| {
+                SweepError::data("waveform windows batch", format!("case {}: {e}", r.index))
+            })?;
+            let row = CaseRow::of_plan(plan, 0.0);
             for j in 0..w.n {
                 let from = j * w.hop;
                 index.append_value(r.index);
                 id.append_value(&r.id);
                 win.append_value(j as u32);
                 start.append_value(w.start_s + from as f64 / w.rate_hz);
-                split.append_value(crate::spec::split::SPLITS[k as usize]);
-                for (a, v) in axis_vals.iter_mut().zip(&params.values) {
-                    a.push(v.clone());
-                }
+                labels.push(row.clone());
                 for (b, wave) in lists.iter_mut().zip(&r.waves) {
                     let to = (from + w.len).min(wave.len());
                     b.values().append_slice(&wave[from.min(to)..to]);
@@ -613,10 +643,12 @@ impl Layout {
             Arc::new(win.finish()),
             Arc::new(start.finish()),
         ];
-        for (ty, vals) in self.axis_types.iter().zip(&axis_vals) {
-            cols.push(axis_column(*ty, total, vals.iter().map(Option::as_ref)));
+        cols.extend(WINDOW_LEADS.iter().map(|l| l.column(&labels)));
+        for (k, ty) in self.axis_types.iter().enumerate() {
+            let vals = labels.iter().map(|r| r.axes.get(k).and_then(|v| v.as_ref()));
+            cols.push(axis_column(*ty, total, vals));
         }
-        cols.push(Arc::new(split.finish()));
+        cols.extend(self.split_columns(rows.iter().map(|r| (r.index, w.n))));
         if n_sig == 0 {
             let n = schema.fields().len() - cols.len();
             cols.extend(

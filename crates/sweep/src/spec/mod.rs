@@ -115,7 +115,7 @@ pub struct Spec {
     pub axes: Vec<Axis>,
     /// Design blocks.
     pub designs: Vec<Design>,
-    /// `[split]`, if given (else [`SplitSpec::default_for`] the axes; absent from the canonical
+    /// `[split]`, if given (else the `random` scheme; absent from the canonical
     /// JSON so that specs without it keep their hash).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub split: Option<SplitSpec>,
@@ -248,8 +248,8 @@ impl Sweep {
             top.repeats,
         )?;
         warnings.extend(d.warnings.iter().cloned());
-        let axis_names: Vec<String> = d.axes.iter().map(|a| a.axis.name.clone()).collect();
-        let split = node("split").map(|n| split::resolve(&cx, n, &axis_names)).transpose()?;
+        let axes: Vec<Axis> = d.axes.iter().map(|a| a.axis.clone()).collect();
+        let split = node("split").map(|n| split::resolve(&cx, n, &axes)).transpose()?;
         let spec = Spec {
             format: FORMAT.into(),
             name: top.name.unwrap_or_else(|| default_name.to_string()),
@@ -262,7 +262,7 @@ impl Sweep {
             features,
             sensor,
             waveforms,
-            axes: d.axes.iter().map(|a| a.axis.clone()).collect(),
+            axes,
             designs: d.blocks.iter().map(|(b, _)| b.clone()).collect(),
             split,
             features_from: None,
@@ -309,22 +309,29 @@ impl Sweep {
         Sweep { spec, run, canonical_json, hash, plan, schema, warnings, checked: None, base_json }
     }
 
-    /// The split settings: `[split]`, or the default (group by every axis).
+    /// The split settings: `[split]`, or the default (scheme `random`).
     pub fn split_spec(&self) -> SplitSpec {
-        self.spec.split.clone().unwrap_or_else(|| {
-            let names: Vec<String> = self.spec.axes.iter().map(|a| a.name.clone()).collect();
-            // A run-to-failure sequence belongs to one split whole: group by its unit.
-            if names.iter().any(|n| n == designs::STEP_AXIS) {
-                return SplitSpec::default_for(&[designs::UNIT_AXIS.to_string()]);
-            }
-            SplitSpec::default_for(&names)
-        })
+        self.spec.split.clone().unwrap_or_default()
     }
 
-    /// The split of every case (an index into [`split::SPLITS`]), in case order.
-    pub fn splits(&self) -> Vec<u8> {
-        let axes: Vec<String> = self.spec.axes.iter().map(|a| a.name.clone()).collect();
-        self.split_spec().assign(&self.plan, &axes, self.spec.master_seed)
+    fn split_input(&self) -> split::SplitInput<'_> {
+        split::SplitInput {
+            plan: &self.plan,
+            axes: &self.spec.axes,
+            base_json: &self.base_json,
+            master_seed: self.spec.master_seed,
+        }
+    }
+
+    /// The `split` column: every case's side (an index into [`split::SPLITS`], `None` when
+    /// left out), in case order.
+    pub fn splits(&self) -> split::Sides {
+        self.split_spec().assign(&self.split_input())
+    }
+
+    /// The `split_<scheme>` columns: the sides under every scheme that applies to this spec.
+    pub fn scheme_splits(&self) -> Vec<(split::Scheme, split::Sides)> {
+        self.split_spec().assign_all(&self.split_input())
     }
 
     /// Rebuilds a sweep from its canonical JSON (as stored in a dataset's parts).

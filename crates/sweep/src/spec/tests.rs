@@ -385,7 +385,7 @@ fn trajectory_runs_each_unit_through_growing_severity() {
     // Every step of a unit lands in one split.
     let splits = s.splits();
     for u in 0..3 {
-        let of: Vec<u8> = (0..4).map(|k| splits[u * 4 + k]).collect();
+        let of: Vec<Option<u8>> = (0..4).map(|k| splits[u * 4 + k]).collect();
         assert!(of.iter().all(|&x| x == of[0]), "unit {u}: {of:?}");
     }
     // Errors name the field.
