@@ -7,8 +7,8 @@ scikit-learn classifier trained on a split by gearbox unit, one epoch of a torch
 
 The sweep: six units of the `rig` gearbox (their manufacturing scatter, `scatter_seed`), each
 healthy and with tooth 1 of gear 1 at D = 0.8, two noise repeats, recorded by a 20 kHz DAQ;
-0.8 s per case, about ten seconds on two cores. The split groups by unit (`[split] by =
-["scatter_seed"]`), so no unit is on both sides; a `unit` split scheme of its own is issue 36.
+0.8 s per case, about ten seconds on two cores. The split holds out whole units (`[split]
+scheme = "unit"`), so no unit is on both sides.
 """
 
 import sys
@@ -35,7 +35,7 @@ start_s = 0.55
 duration_s = 0.2
 window = { length_s = 0.02, hop_s = 0.01 }
 [split]
-by = ["scatter_seed"]
+scheme = "unit"
 fractions = [0.5, 0.17, 0.33]
 [[design]]
 kind = "grid"

@@ -141,31 +141,59 @@ class Dataset:
         cols = ["case_index", "split", "status", *LABELS, *self.axes]
         return self.cases.select([c for c in dict.fromkeys(cols)]).to_pandas()
 
-    def split(self) -> np.ndarray:
-        """The ``split`` of every case (``train``, ``val``, ``test``), in case order."""
-        return np.asarray(self.cases.column("split").to_pylist(), dtype=object)
+    @property
+    def schemes(self) -> List[str]:
+        """The split schemes stored as ``split_<scheme>`` columns (docs/dataset.md, Splits)."""
+        return [c[len("split_"):] for c in self.cases.schema.names if c.startswith("split_")]
 
-    def features(self, split: Optional[str] = None, ok_only: bool = True) -> "pd.DataFrame":
+    def _split_column(self, scheme: Optional[str]) -> str:
+        if scheme is None:
+            return "split"
+        if scheme not in self.schemes:
+            from ._errors import ArgumentError
+
+            raise ArgumentError(
+                f"`scheme`: `{scheme}`: this dataset stores {', '.join(self.schemes)} (or None for its `split`)",
+                argument="scheme",
+            )
+        return f"split_{scheme}"
+
+    def split(self, scheme: Optional[str] = None) -> np.ndarray:
+        """The side of every case (``train``, ``val``, ``test``, or None when the scheme leaves
+        it out), in case order: the ``split`` column, or ``split_<scheme>``."""
+        return np.asarray(self.cases.column(self._split_column(scheme)).to_pylist(), dtype=object)
+
+    def features(
+        self, split: Optional[str] = None, ok_only: bool = True, scheme: Optional[str] = None
+    ) -> "pd.DataFrame":
         """The feature table (``feature_columns``) indexed by ``case_index``: the ok cases
-        (``ok_only``) of ``split`` (default all)."""
+        (``ok_only``) of ``split`` (default all) under ``scheme`` (default the ``split``
+        column)."""
         _check_split(split)
+        col = self._split_column(scheme)
         t = self.cases
-        df = t.select(["case_index", "split", "status", *self.feature_columns]).to_pandas()
+        df = t.select(["case_index", col, "status", *self.feature_columns]).to_pandas()
         keep = np.ones(len(df), dtype=bool)
         if ok_only:
             keep &= (df["status"] == "ok").to_numpy()
         if split is not None:
-            keep &= (df["split"] == split).to_numpy()
-        return df[keep].set_index("case_index").drop(columns=["split", "status"])
+            keep &= (df[col] == split).to_numpy()
+        return df[keep].set_index("case_index").drop(columns=[col, "status"])
 
     def xy(
-        self, label: str, split: Optional[str] = None, finite_only: bool = True
+        self,
+        label: str,
+        split: Optional[str] = None,
+        finite_only: bool = True,
+        scheme: Optional[str] = None,
     ) -> Tuple[np.ndarray, np.ndarray, List[str]]:
         """A scikit-learn pair of the ok cases of ``split``: ``X`` (float64, one column per
         feature), ``y`` (the ``label`` column) and the feature names. ``finite_only`` leaves
         out the features that are NaN for some ok case of the whole dataset (undefined for
-        it), so every split has the same columns."""
+        it), so every split has the same columns. ``scheme`` picks the ``split_<scheme>``
+        column instead of ``split``."""
         _check_split(split)
+        col = self._split_column(scheme)
         if label not in self.cases.schema.names:
             from ._errors import ArgumentError
 
@@ -179,8 +207,8 @@ class Dataset:
         if finite_only:
             keep = np.isfinite(x_all).all(axis=0)
             names = [n for n, k in zip(names, keep) if k]
-        lab = self.cases.select(["case_index", "split", label]).to_pandas().set_index("case_index")
-        rows = ok.index if split is None else ok.index[lab.loc[ok.index, "split"].to_numpy() == split]
+        lab = self.cases.select(["case_index", col, label]).to_pandas().set_index("case_index")
+        rows = ok.index if split is None else ok.index[lab.loc[ok.index, col].to_numpy() == split]
         return ok.loc[rows, names].to_numpy(dtype=np.float64), lab.loc[rows, label].to_numpy(), names
 
     def _waveform_table(self, signals: Optional[Sequence[str]], split: Optional[str]) -> Tuple["pa.Table", List[str]]:
@@ -215,22 +243,28 @@ class Dataset:
         return t, names
 
     def windows(
-        self, signals: Optional[Sequence[str]] = None, split: Optional[str] = None
+        self,
+        signals: Optional[Sequence[str]] = None,
+        split: Optional[str] = None,
+        scheme: Optional[str] = None,
     ) -> Windows:
         """The waveforms as one ``(N, C, L)`` float32 array (:class:`Windows`): the windows of a
         spec with ``[waveforms] window``, else one row per ok case; the ``signals`` given (default
         all stored), of ``split`` (default all). Each signal's list column is flattened and
-        reshaped (one copy out of Arrow's buffer into the array; no Python lists)."""
+        reshaped (one copy out of Arrow's buffer into the array; no Python lists). ``scheme``
+        picks the ``split_<scheme>`` column instead of ``split``."""
         _check_split(split)
+        col = self._split_column(scheme)
         import pyarrow.compute as pc
 
         t, names = self._waveform_table(signals, split)
         labels = self.labels()
         if split is not None:
-            if "split" in t.schema.names:
-                t = t.filter(pc.equal(t.column("split"), split))
+            if col in t.schema.names:
+                t = t.filter(pc.equal(t.column(col), split))
             else:
-                ids = labels.loc[labels["split"] == split, "case_index"].to_numpy()
+                cases = self.cases.select(["case_index", col]).to_pandas()
+                ids = cases.loc[cases[col] == split, "case_index"].to_numpy()
                 t = t.filter(pc.is_in(t.column("case_index"), value_set=_pa().array(ids, _pa().uint64())))
         n = t.num_rows
         length = int(t.schema.field(names[0]).metadata[b"samples"])
@@ -256,6 +290,7 @@ class Dataset:
         split: Optional[str] = None,
         label: Optional[str] = None,
         classes: Optional[Sequence[Any]] = None,
+        scheme: Optional[str] = None,
     ) -> Any:
         """A ``torch.utils.data.Dataset`` over :meth:`windows`: item ``i`` is the ``(C, L)``
         float32 tensor of window ``i`` (a view of the array), with its class code (int64)
@@ -268,7 +303,7 @@ class Dataset:
                 "Dataset.torch_dataset needs PyTorch: pip install torch (CPU wheels: "
                 "--index-url https://download.pytorch.org/whl/cpu)"
             ) from e
-        w = self.windows(signals, split)
+        w = self.windows(signals, split, scheme=scheme)
         y = None
         cls: List[Any] = []
         if label is not None:
@@ -293,11 +328,14 @@ class Dataset:
         ds.classes = cls  # type: ignore[attr-defined]
         return ds
 
-    def hf(self, config: str = "cases", by_split: bool = False, **kwargs: Any) -> Any:
+    def hf(
+        self, config: str = "cases", by_split: bool = False, scheme: Optional[str] = None, **kwargs: Any
+    ) -> Any:
         """The Hugging Face view: ``datasets.load_dataset(DIR, config)`` (``"cases"`` or
         ``"waveforms"``; its one split is ``all_rows``), through the card's ``configs``. With
         ``by_split`` a ``DatasetDict`` of ``train``, ``val`` and ``test`` by the ``split``
-        column. ``kwargs`` go to ``load_dataset`` (``cache_dir``, ...)."""
+        column (or ``split_<scheme>``). ``kwargs`` go to ``load_dataset`` (``cache_dir``, ...)."""
+        col = self._split_column(scheme)
         try:
             import datasets
         except ImportError as e:
@@ -305,10 +343,10 @@ class Dataset:
         d = datasets.load_dataset(str(self.path), config, split="all_rows", **kwargs)
         if not by_split:
             return d
-        if "split" in d.column_names:
-            split = np.asarray(d["split"], dtype=object)
+        if col in d.column_names:
+            split = np.asarray(d[col], dtype=object)
         else:
-            lab = self.labels().set_index("case_index")["split"]
+            lab = self.cases.select(["case_index", col]).to_pandas().set_index("case_index")[col]
             split = lab.loc[np.asarray(d["case_index"])].to_numpy()
         return datasets.DatasetDict(
             {s: d.select(np.flatnonzero(split == s).tolist()) for s in SPLITS}

@@ -41,6 +41,30 @@ def test_cases_labels_and_splits(cli_dataset):
         gearsim.open(cli_dataset / "cases")
 
 
+def test_split_schemes_and_self_contained_windows(cli_dataset):
+    ds = gearsim.open(cli_dataset)
+    t = pq.read_table(cli_dataset).to_pandas().set_index("case_index")
+    # No units, no condition axis: `random` (the default `split`) and `severity` apply.
+    assert ds.schemes == ["random", "severity"]
+    assert ds.split("random").tolist() == ds.split().tolist()
+    for scheme in ds.schemes:
+        sides = ds.split(scheme)
+        # A simulation never spans two sides.
+        of_sim = {}
+        for sim, side in zip(t.loc[range(12), "sim_id"], sides):
+            assert of_sim.setdefault(sim, side) == side, (scheme, sim)
+        f = ds.features(split="train", scheme=scheme)
+        assert list(f.index) == [i for i in range(12) if sides[i] == "train" and t.loc[i, "status"] == "ok"]
+    with pytest.raises(gearsim.ArgumentError, match="`scheme`: `unit`"):
+        ds.xy("healthy", split="train", scheme="unit")
+    # Every window row carries its case's typed labels, sim_id and splits.
+    w = pq.read_table(ds.waveforms_path).to_pandas()
+    for c in ["sim_id", "healthy", "fault_kind", "fault_severity", "split", "split_random", "split_severity"]:
+        case = t.loc[w["case_index"], c].tolist()
+        assert [None if v != v else v for v in w[c].tolist()] == [None if v != v else v for v in case], c
+    assert w["healthy"].notna().all() and w["sim_id"].notna().all()
+
+
 def test_windows_are_the_rows_lists_flattened_and_reshaped(cli_dataset):
     ds = gearsim.open(cli_dataset)
     w = ds.windows()

@@ -99,8 +99,18 @@ def main(root):
         check(schema.field(col).type == AXIS_TYPES[a["type"]], f"axis {col} is {a['type']}")
     split_at = len(LEAD) + len(axes)
     check(names[split_at] == "split" and schema.field("split").type == pa.string(), "the split column follows the axes")
-    check(set(table.column("split").to_pylist()) <= {"train", "val", "test"}, "split is train, val or test")
-    feature_cols = names[split_at + 1:]
+    check(set(table.column("split").to_pylist()) <= {"train", "val", "test", None}, "split is train, val, test or null")
+    schemes = [c for c in names[split_at + 1:] if c.startswith("split_")]
+    check(names[split_at + 1:split_at + 1 + len(schemes)] == schemes and "split_random" in schemes,
+          f"the split_<scheme> columns follow split ({schemes})")
+    for c in schemes:
+        check(c[len("split_"):] in {"random", "unit", "condition", "severity"}, f"{c} names a scheme")
+        check(schema.field(c).type == pa.string(), f"{c} is a string")
+        sides = {}
+        for sim, side in zip(table.column("sim_id").to_pylist(), table.column(c).to_pylist()):
+            if side is not None:
+                check(sides.setdefault(sim, side) == side, f"{c}: simulation {sim} on one side")
+    feature_cols = names[split_at + 1 + len(schemes):]
     meta = pq.read_metadata(files[0]).metadata
     units = json.loads(meta[b"gearsim.feature_units"])
     check(sorted(feature_cols) == sorted(units), "feature columns are those of gearsim.feature_units")
@@ -178,6 +188,14 @@ def main(root):
             for a in axes:
                 check(a["name"] in names_w, f"windows carry the axis {a['name']}")
             check("split" in names_w, "windows carry the split")
+            for c in ["sim_id", "healthy", "fault_kind", "fault_gear", "fault_tooth", "fault_severity", *schemes]:
+                check(c in names_w, f"windows carry `{c}`")
+            by_case = {k: dict(zip(table.column_names, row)) for k, row in zip(
+                table.column("case_index").to_pylist(),
+                zip(*[table.column(c).to_pylist() for c in table.column_names]))}
+            for c in ["sim_id", "healthy", "fault_kind", "fault_severity", *schemes]:
+                check(all(by_case[k][c] == v for k, v in zip(w.column("case_index").to_pylist(), w.column(c).to_pylist())),
+                      f"a window has its case's `{c}`")
             wi = w.column("window_index").to_pylist()
             ci = w.column("case_index").to_pylist()
             check(all(wi[k] == (wi[k - 1] + 1 if ci[k] == ci[k - 1] else 0) for k in range(1, len(wi))) and (not wi or wi[0] == 0),
