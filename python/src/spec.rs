@@ -256,6 +256,7 @@ pub fn dry_run<'py>(
     let d = PyDict::new(py);
     d.set_item("total", r.total)?;
     d.set_item("selected", r.selected)?;
+    d.set_item("simulations", r.simulations)?;
     d.set_item("first", r.first.clone())?;
     d.set_item("steps_per_s", r.steps_per_s)?;
     d.set_item("total_steps", r.total_steps)?;

@@ -342,7 +342,16 @@ pub fn run_sweep(args: &SweepArgs) -> Result<ExitCode> {
 fn dry_run(sweep: &Sweep, shard: Shard, source: &str, threads: usize) -> Result<ExitCode> {
     let d = sweep::dry_run(sweep, shard, threads, 10)?;
     outln!("spec `{}` (hash {}): {} cases", sweep.spec.name, &sweep.hash[..12], d.total)?;
-    outln!("shard {shard} ({source}): {} cases", d.selected)?;
+    let sims = match d.simulations {
+        Some(n) => format!(
+            ", {n} simulations (cases that differ only in post-processing or their repeat share one)"
+        ),
+        None => format!(
+            ", simulations not counted (over {} cases): the estimate takes one per case",
+            sweep::runner::SIM_COUNT_MAX
+        ),
+    };
+    outln!("shard {shard} ({source}): {} cases{sims}", d.selected)?;
     let names: Vec<&str> = sweep.spec.axes.iter().map(|a| a.name.as_str()).collect();
     outln!("axes: {}", if names.is_empty() { "(none)".into() } else { names.join(", ") })?;
     outln!("feature columns: {}", sweep.schema.feature_columns.len())?;

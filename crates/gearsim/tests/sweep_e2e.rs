@@ -376,6 +376,24 @@ fn resuming_into_a_directory_of_another_spec_is_refused_and_dry_run_writes_nothi
             && s.contains("nothing written"),
         "{s}"
     );
+    // Cases that differ only in a noise level or their repeat share a simulation: the dry run
+    // counts 2 simulations for 12 cases, and estimates the steps of b's 2 cases.
+    let c = write_spec(
+        &d,
+        "c.toml",
+        &format!(
+            "repeats = 2\n{}[[design]]\nkind = \"grid\"\naxes.defect_size = [0.0, 0.5]\naxes.noise_snr_db = [20.0, 30.0, 40.0]\n",
+            head(0.05)
+        ),
+    );
+    let o = gearsim(&["sweep", c.to_str().unwrap(), "--dry-run", "--threads", "2"]);
+    let sc = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && sc.contains(": 12 cases, 2 simulations"), "{sc}");
+    let steps = |t: &str| {
+        t.split("estimate: ").nth(1).and_then(|r| r.split(' ').next()).map(str::to_string)
+    };
+    assert!(s.contains(": 2 cases, 2 simulations"), "{s}");
+    assert_eq!(steps(&sc), steps(&s), "12 cases of 2 simulations: {sc}");
     let o = gearsim(&[
         "sweep",
         b.to_str().unwrap(),

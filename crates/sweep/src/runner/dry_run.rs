@@ -1,6 +1,7 @@
-//! `--dry-run`: the case count, the first cases, a run-time estimate from a short calibration
-//! run of the shard's first case, and the memory a case needs; writes nothing. Nothing here
-//! walks the whole case list: a 1e8-case spec answers in seconds, in constant memory.
+//! `--dry-run`: the case count, the simulations they need, the first cases, a run-time estimate
+//! from a short calibration run of the shard's first case, and the memory a case needs; writes
+//! nothing. Nothing here walks more than [`SIM_COUNT_MAX`] cases: a 1e8-case spec answers in
+//! seconds, in bounded memory.
 
 use std::time::Instant;
 
@@ -16,6 +17,10 @@ use crate::spec::Sweep;
 /// the shard gives the mean.
 const STEP_SAMPLE: u64 = 10_000;
 
+/// Most cases of a shard whose simulations are counted; above, the estimate counts cases
+/// (an upper bound when cases share simulations).
+pub const SIM_COUNT_MAX: u64 = 1_000_000;
+
 /// What `--dry-run` shows.
 #[derive(Debug, Clone)]
 pub struct DryRun {
@@ -25,9 +30,13 @@ pub struct DryRun {
     pub selected: u64,
     /// The first cases of the shard: index, id, `axis=value` list.
     pub first: Vec<(u64, String, String)>,
+    /// Simulations the shard's cases need (cases that differ only in post-processing or their
+    /// noise repeat share one); `None` above [`SIM_COUNT_MAX`] cases (then taken as one per
+    /// case).
+    pub simulations: Option<u64>,
     /// Solver speed measured on a shortened first case, steps/s.
     pub steps_per_s: f64,
-    /// Integration steps of the shard's cases.
+    /// Integration steps of the shard's simulations.
     pub total_steps: f64,
     /// `Some(n)`: the step count is extrapolated from `n` cases spread over the shard (the
     /// spec's axes change the run length); `None`: exact.
@@ -88,7 +97,14 @@ pub fn dry_run(
             .map_err(|e| SweepError::Case { index: i, message: e.to_string() })?;
         first.push((i, c.id, sweep.describe(&c.params)));
     }
-    let (total_steps, steps_sampled) = steps(sweep, shard, selected);
+    let simulations = (selected <= SIM_COUNT_MAX).then(|| {
+        let input = sweep.split_input();
+        crate::spec::split::count_simulations(&input, (0..selected).map(|k| shard_case(shard, k)))
+    });
+    let (case_steps, steps_sampled) = steps(sweep, shard, selected);
+    // The mean steps per case times the simulations (the cases of one simulation share it).
+    let runs = simulations.unwrap_or(selected);
+    let total_steps = case_steps / selected.max(1) as f64 * runs as f64;
     let mut steps_per_s = f64::NAN;
     if selected > 0 {
         let i = shard_case(shard, 0);
@@ -109,7 +125,7 @@ pub fn dry_run(
             steps_per_s = (cfg.sim.t_end_s / cfg.sim.dt_s).round() / wall.max(1e-9);
         }
     }
-    let workers = threads.clamp(1, selected.max(1) as usize);
+    let workers = threads.clamp(1, runs.max(1) as usize);
     let estimate_s = total_steps / steps_per_s / workers as f64;
     let memory_limit = memory::limit(sweep.run.memory_limit_gb);
     let memory_verdict = match sweep.checked {
@@ -120,6 +136,7 @@ pub fn dry_run(
         total: sweep.plan.len(),
         selected,
         first,
+        simulations,
         steps_per_s,
         total_steps,
         steps_sampled,

@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 
-pub use dry_run::{DryRun, dry_run, shard_len};
+pub use dry_run::{DryRun, SIM_COUNT_MAX, dry_run, shard_len};
 
 use crate::dataset::manifest::{RunRecord, ShardManifest, now_unix};
 use crate::dataset::{self, CaseRow, DatasetDir, Divergence, Layout, Status, WaveRow};

@@ -314,7 +314,7 @@ impl Sweep {
         self.spec.split.clone().unwrap_or_default()
     }
 
-    fn split_input(&self) -> split::SplitInput<'_> {
+    pub(crate) fn split_input(&self) -> split::SplitInput<'_> {
         split::SplitInput {
             plan: &self.plan,
             axes: &self.spec.axes,

@@ -245,6 +245,40 @@ fn value_at<'a>(root: &'a serde_json::Value, path: &str) -> &'a serde_json::Valu
     v
 }
 
+/// Each axis's base value (at its first path): a case that keeps the base value and one that
+/// sets it explicitly are one simulation.
+fn base_values(input: &SplitInput<'_>) -> Vec<serde_json::Value> {
+    input
+        .axes
+        .iter()
+        .map(|a| {
+            a.paths
+                .first()
+                .map_or(serde_json::Value::Null, |p| value_at(input.base_json, p).clone())
+        })
+        .collect()
+}
+
+/// The simulations that cases `indices` need (cases equal in every physical axis share one),
+/// counted by a 64-bit digest of each case's physical values: no case is planned and the
+/// memory is 8 bytes per simulation.
+pub fn count_simulations(input: &SplitInput<'_>, indices: impl Iterator<Item = u64>) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let roles = AxisRoles::of(input.axes);
+    let base_of = base_values(input);
+    let mut seen = std::collections::HashSet::new();
+    for i in indices {
+        let c = input.plan.case(i);
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        for &a in &roles.physical {
+            let v = c.values[a].as_ref().map_or_else(|| base_of[a].clone(), |v| v.to_json());
+            canonical_json(&v).hash(&mut h);
+        }
+        seen.insert(h.finish());
+    }
+    seen.len() as u64
+}
+
 fn keys(input: &SplitInput<'_>, roles: &AxisRoles, by: &[String], faults: bool) -> CaseKeys {
     let n = input.plan.len() as usize;
     let mut k = CaseKeys {
@@ -254,16 +288,7 @@ fn keys(input: &SplitInput<'_>, roles: &AxisRoles, by: &[String], faults: bool) 
         fault: Vec::with_capacity(n),
         custom: Vec::with_capacity(if by.is_empty() { 0 } else { n }),
     };
-    // A case that keeps the base value and one that sets it explicitly are one simulation.
-    let base_of: Vec<serde_json::Value> = input
-        .axes
-        .iter()
-        .map(|a| {
-            a.paths
-                .first()
-                .map_or(serde_json::Value::Null, |p| value_at(input.base_json, p).clone())
-        })
-        .collect();
+    let base_of = base_values(input);
     let by_cols: Vec<Option<usize>> =
         by.iter().map(|b| input.axes.iter().position(|a| &a.name == b)).collect();
     let base_defects = input.base_json.get("defects").cloned().unwrap_or_default();
