@@ -78,6 +78,93 @@ fn markdown_text(text: &str, one_line: bool) -> String {
     out
 }
 
+/// `## Acquisition`: what the numbers are a record of (the solver's run, the sensor chain, the
+/// channels), as the spec's base and `[sensor]` set them (an axis may change them per case).
+fn acquisition(out: &mut String, sweep: &Sweep) {
+    let (s, sim) = (&sweep.spec, &sweep.spec.base.sim);
+    let c = &s.sensor;
+    out.push_str("## Acquisition\n\n");
+    let _ = writeln!(
+        out,
+        "- simulation: dt {} s, {} s per case, the solver's signals at {} Hz; features over the \
+         steady window [{} s, {} s]",
+        sim.dt_s, sim.t_end_s, sim.output_rate_hz, sim.steady_start_s, sim.t_end_s
+    );
+    let rate = c.rate_hz.map_or_else(
+        || format!("{} Hz (the solver's output rate: no resampling)", sim.output_rate_hz),
+        |r| format!("{r} Hz"),
+    );
+    let noise = c.noise_snr_db.map_or("none".to_string(), |db| format!("white, SNR {db} dB"));
+    let adc = c.adc_bits.map_or("none (not quantised)".to_string(), |b| format!("{b} bits"));
+    let _ = writeln!(
+        out,
+        "- sensor record (`[sensor]`): rate {rate}, anti-alias filter {}, noise {noise}, ADC \
+         {adc}, precision {:?}",
+        if c.anti_alias { "on" } else { "off (decimation)" },
+        c.precision
+    );
+    for ch in &c.channels {
+        let noise = ch.noise_rms.map_or("the SNR above".to_string(), |n| format!("{n} rms"));
+        let range = ch.range.map_or("auto".to_string(), |r| format!("+-{r}"));
+        let _ = writeln!(
+            out,
+            "  - channels `{}`: noise {noise} (in the signal's unit), ADC range {range}",
+            ch.signals
+        );
+    }
+    let mut signals: Vec<&str> = Vec::new();
+    for (name, _) in &sweep.schema.feature_columns {
+        let sig = name.strip_prefix("quality__").unwrap_or(name);
+        if let Some((sig, _)) = sig.split_once("__")
+            && !signals.contains(&sig)
+        {
+            signals.push(sig);
+        }
+    }
+    let _ = writeln!(out, "- channels the features read: `{}`", signals.join("`, `"));
+    if let Some(w) = &s.waveforms {
+        let units: Vec<String> = w
+            .signals
+            .iter()
+            .zip(&sweep.schema.waveform_units)
+            .map(|(n, u)| format!("`{n}` ({})", if u.is_empty() { "-" } else { u }))
+            .collect();
+        let windows = w.windows().map_or(String::new(), |(len, hop, n)| {
+            format!(", cut into {n} windows of {len} samples every {hop}")
+        });
+        let _ = writeln!(
+            out,
+            "- waveforms: {} from {} s for {} s at {} Hz{windows}",
+            units.join(", "),
+            w.start_s,
+            w.duration_s,
+            w.rate_hz
+        );
+    }
+    out.push('\n');
+}
+
+/// `## Labels and splits`: what the label columns mean and how the split columns were drawn.
+fn labels_and_splits(out: &mut String, sweep: &Sweep) {
+    out.push_str(
+        "## Labels and splits\n\n\
+         - `healthy`: no defect of non-zero severity; `fault_kind`: the kinds of the defects of \
+         non-zero severity joined by `+`; `fault_gear`, `fault_tooth` (1-based): the first such \
+         defect's; `fault_severity`: its severity in its kind's measure (stiffness loss D, crack \
+         depth, pit length or broken height ratio, 1 for a missing tooth)\n\
+         - `sim_id`: rows that share it come from one simulated run (they differ in \
+         post-processing or noise only); never on two sides of a split\n",
+    );
+    let _ = writeln!(out, "- `split`: {}", sweep.split_spec().describe());
+    for (scheme, _) in sweep.scheme_splits() {
+        let _ = writeln!(out, "- `{}`: holds out {}", scheme.column(), scheme.what());
+    }
+    out.push_str(
+        "- where units vary no unit is on two sides; a null side is a case the scheme leaves \
+         out (its unit on another side than its group)\n\n",
+    );
+}
+
 /// The card's text. The spec's name and description are the user's: quoted for the YAML front
 /// matter and escaped for the Markdown, so neither can add front-matter keys or raw HTML.
 pub fn card_text(dir: &DatasetDir, sweep: &Sweep, layout: &Layout) -> String {
@@ -95,7 +182,7 @@ pub fn card_text(dir: &DatasetDir, sweep: &Sweep, layout: &Layout) -> String {
     }
     let _ = writeln!(
         out,
-        "A [gearsim](https://github.com/gearsim/gearsim) sweep: {} cases of the `{}` model. \
+        "A gearsim sweep: {} cases of the `{}` model. \
          Written by gearsim {GEARSIM_VERSION} (commit `{GIT_COMMIT}`, model version `{}`); spec hash `{}`.\n",
         sweep.plan.len(),
         s.base_source,
@@ -129,17 +216,13 @@ pub fn card_text(dir: &DatasetDir, sweep: &Sweep, layout: &Layout) -> String {
             w.rate_hz
         );
     }
+    acquisition(&mut out, sweep);
+    labels_and_splits(&mut out, sweep);
     out.push_str("## Spec\n\n");
     let _ = writeln!(
         out,
-        "- master seed {}, {} repeat(s) per parameter point\n- simulation: dt {} s, {} s, features over [{} s, {} s], output rate {} Hz",
-        s.master_seed,
-        s.repeats,
-        s.base.sim.dt_s,
-        s.base.sim.t_end_s,
-        s.base.sim.steady_start_s,
-        s.base.sim.t_end_s,
-        s.base.sim.output_rate_hz
+        "- master seed {}, {} repeat(s) per parameter point",
+        s.master_seed, s.repeats
     );
     out.push_str("\nAxes (the label columns: each case's parameters, typed):\n\n| axis | sets | type |\n|---|---|---|\n");
     for a in &s.axes {
@@ -208,5 +291,33 @@ mod tests {
         assert!(!body.contains("<script>") && !body.contains("<b>"), "{body}");
         assert!(body.contains("&lt;script&gt;alert(1)&lt;/script&gt; &amp; more"), "{body}");
         assert!(body.contains("# evil configs: - config_name: x"), "{body}");
+    }
+
+    #[test]
+    fn the_card_tells_the_acquisition_labels_and_splits_and_links_nothing() {
+        let text = "name = \"daq\"\nmaster_seed = 5\n[base]\npreset = \"paper\"\n\
+             [sim]\nt_end_s = 0.02\nsteady_start_s = 0.01\noutput_rate_hz = 100000\n\
+             [sensor]\nrate_hz = 20000\nadc_bits = 16\nchannels = [{ signals = \"mesh1_*\", noise_rms = 0.5 }]\n\
+             [features]\nsignals = [\"mesh1_force\"]\n\
+             [waveforms]\nsignals = [\"mesh1_force\"]\nstart_s = 0.01\nduration_s = 0.005\n\
+             [split]\nscheme = \"severity\"\n\
+             [[design]]\nkind = \"grid\"\naxes.defect_size = [0.0, 0.4]\naxes.noise_snr_db = [20.0, 40.0]\n";
+        let sweep = Sweep::parse(text, "t.toml", Path::new("."), "t").unwrap();
+        let card = card_text(&DatasetDir::new("out"), &sweep, &Layout::new(&sweep));
+        for want in [
+            "the solver's signals at 100000 Hz",
+            "sensor record (`[sensor]`): rate 20000 Hz, anti-alias filter on",
+            "ADC 16 bits",
+            "channels `mesh1_*`: noise 0.5 rms",
+            "channels the features read: `mesh1_force`",
+            "waveforms: `mesh1_force` (N)",
+            "`split`: scheme `severity`",
+            "`split_random`: holds out",
+            "`split_severity`: holds out",
+            "`sim_id`: rows that share it",
+        ] {
+            assert!(card.contains(want), "no `{want}` in:\n{card}");
+        }
+        assert!(!card.contains("http"), "a link in the card:\n{card}");
     }
 }
