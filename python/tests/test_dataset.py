@@ -109,13 +109,21 @@ def test_a_torch_dataloader_iterates_the_windows(cli_dataset):
 
 @pytest.mark.skipif(importlib.util.find_spec("datasets") is None, reason="datasets is not installed")
 def test_the_hugging_face_view(cli_dataset, tmp_path):
+    import datasets
+
     ds = gearsim.open(cli_dataset)
     hf = ds.hf(cache_dir=str(tmp_path / "hf"))
     assert hf.num_rows == 12 and sorted(hf["case_index"]) == list(range(12))
+    # A complete dataset: `load_dataset(DIR)` itself gives the sides, from DIR.splits/.
     parts = ds.hf(by_split=True, cache_dir=str(tmp_path / "hf"))
+    direct = datasets.load_dataset(str(cli_dataset), cache_dir=str(tmp_path / "hf"))
+    assert set(direct) == set(parts) and set(parts) <= {"train", "validation", "test"}
+    hf_name = {"train": "train", "val": "validation", "test": "test"}
     split = dict(zip(ds.cases.column("case_index").to_pylist(), ds.split()))
     for name, part in parts.items():
-        assert all(split[i] == name for i in part["case_index"])
-    assert sum(p.num_rows for p in parts.values()) == 12
+        assert all(hf_name[split[i]] == name for i in part["case_index"])
+        assert sorted(direct[name]["case_index"]) == sorted(part["case_index"])
+    assert sum(p.num_rows for p in parts.values()) == sum(s is not None for s in split.values()) == 12
     windows = ds.hf("waveforms", by_split=True, cache_dir=str(tmp_path / "hf"))
+    assert set(windows) <= {"train", "validation", "test"}
     assert sum(p.num_rows for p in windows.values()) == 30

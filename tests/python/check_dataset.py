@@ -46,6 +46,8 @@ LEAD = [
 AXIS_TYPES = {"float64": pa.float64(), "int64": pa.int64(), "utf8": pa.string(), "boolean": pa.bool_()}
 DUCK_AXIS_TYPES = {"float64": "DOUBLE", "int64": "BIGINT", "utf8": "VARCHAR", "boolean": "BOOLEAN"}
 STATUSES = {"ok", "failed", "diverged", "timeout", "stalled"}
+# The `split` column's sides and their Hugging Face names.
+HF_SIDES = {"train": "train", "val": "validation", "test": "test"}
 FILE_KEYS = [
     "gearsim.spec",
     "gearsim.spec_hash",
@@ -317,8 +319,21 @@ def readers(root, total, wspec, wave_rows):
     if hf is not None:
         with tempfile.TemporaryDirectory() as cache:
             ds = hf.load_dataset(root, cache_dir=cache)
-            rows = sum(len(v) for v in ds.values())
-            check(rows == total, f"datasets.load_dataset(DIR): {rows} rows == {total}")
+            if os.path.isdir(root.rstrip("/") + ".splits"):
+                # A complete dataset: the sides of the `split` column, from the split views.
+                sides = t.column("split").to_pylist()
+                want = {hf_side: sum(s == side for s in sides) for side, hf_side in HF_SIDES.items()}
+                got = {k: len(v) for k, v in ds.items()}
+                check(got == {k: n for k, n in want.items() if n},
+                      f"datasets.load_dataset(DIR): splits {got} == the `split` column's {want}")
+                on_side = all(HF_SIDES[r] == k for k, v in ds.items() for r in v["split"])
+                check(on_side, "load_dataset(DIR): every row on the side its `split` says")
+                every = hf.load_dataset(root, "all", cache_dir=cache)
+                rows = sum(len(v) for v in every.values())
+                check(rows == total, f"datasets.load_dataset(DIR, 'all'): {rows} rows == {total}")
+            else:
+                rows = sum(len(v) for v in ds.values())
+                check(rows == total, f"datasets.load_dataset(DIR): {rows} rows == {total}")
             if wspec and wave_rows:
                 w = hf.load_dataset(root, "waveforms", cache_dir=cache)
                 wr = sum(len(v) for v in w.values())

@@ -261,6 +261,7 @@ pub fn merge(dir: &Path, opts: &MergeOptions) -> Result<MergeReport, SweepError>
     doc.files = report.files.iter().map(|p| dir.rel(p)).collect();
     doc.waveform_files = dir.parts(Table::Waveforms)?.iter().map(|p| dir.rel(&p.path)).collect();
     dir.write_manifest(&sweep, Some(doc))?;
+    crate::dataset::views::publish(&dir, &sweep, &skip, "merge")?;
     Ok(report)
 }
 

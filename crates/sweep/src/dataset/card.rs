@@ -13,25 +13,51 @@ use arrow_schema::Schema;
 use super::dir::DatasetDir;
 use super::parts::write_atomic;
 use super::schema::Layout;
+use super::views::{DEFAULT_CONFIG, HF_SIDES, View};
 use super::{GEARSIM_VERSION, GIT_COMMIT};
 use crate::error::SweepError;
 use crate::spec::Sweep;
 
-/// The name of the split that holds every row in the Hugging Face configs (the `split`
-/// column, not the Hugging Face split, says train/val/test).
+/// The name of the one Hugging Face split of a config not cut by split side (`all`,
+/// `waveforms`, and `cases` until the dataset is complete): every row, whatever its `split`.
 pub const HF_SPLIT: &str = "all_rows";
 
-/// The `configs:` YAML: `cases` (the default) and, with waveforms, `waveforms`.
-pub fn hf_configs(dir: &DatasetDir, sweep: &Sweep) -> String {
+/// The file name of the folder `path`, for a `../<name>/` path relative to the dataset.
+fn folder_name(path: &std::path::Path) -> String {
+    path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
+}
+
+/// The `configs:` YAML. With split views (a complete dataset): `cases` (the default) gives
+/// `train`, `validation` and `test` by the `split` column, one config per scheme by its
+/// `split_<scheme>`, and `all` every row in `all_rows`. Without: `cases` is every row in
+/// `all_rows`. With waveforms, `waveforms` (every window, `all_rows`).
+pub fn hf_configs(dir: &DatasetDir, sweep: &Sweep, views: &[View]) -> String {
     let mut y = String::from("configs:\n");
-    let _ = writeln!(y, "- config_name: cases\n  default: true\n  data_files:");
-    let _ = writeln!(y, "  - split: {HF_SPLIT}\n    path: \"cases/*.parquet\"");
+    let splits = folder_name(&super::views::views_root(dir));
+    let mut default_done = false;
+    for v in views {
+        let _ = writeln!(y, "- config_name: {}", v.config);
+        if v.config == DEFAULT_CONFIG {
+            let _ = writeln!(y, "  default: true");
+            default_done = true;
+        }
+        let _ = writeln!(y, "  data_files:");
+        for (side, _) in &v.sides {
+            let _ = writeln!(
+                y,
+                "  - split: {side}\n    path: \"../{splits}/{}/{side}.parquet\"",
+                v.folder
+            );
+        }
+    }
+    let all = if default_done { "all" } else { DEFAULT_CONFIG };
+    let _ = writeln!(y, "- config_name: {all}");
+    if !default_done {
+        let _ = writeln!(y, "  default: true");
+    }
+    let _ = writeln!(y, "  data_files:\n  - split: {HF_SPLIT}\n    path: \"cases/*.parquet\"");
     if sweep.spec.waveforms.is_some() {
-        let name = dir
-            .table_dir(super::Table::Waveforms)
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
+        let name = folder_name(&dir.table_dir(super::Table::Waveforms));
         let _ = writeln!(y, "- config_name: waveforms\n  data_files:");
         let _ = writeln!(y, "  - split: {HF_SPLIT}\n    path: \"../{name}/*.parquet\"");
     }
@@ -165,15 +191,52 @@ fn labels_and_splits(out: &mut String, sweep: &Sweep) {
     );
 }
 
+/// How Hugging Face `datasets` sees the folder: by split side once the split views exist.
+fn hugging_face(out: &mut String, dir: &DatasetDir, views: &[View]) {
+    let splits = folder_name(&super::views::views_root(dir));
+    if views.is_empty() {
+        let _ = writeln!(
+            out,
+            "Hugging Face: `load_dataset(\"DIR\")` gives every row in one split, `{HF_SPLIT}` \
+             (the `split` columns say each row's side). When every case has its row, the run \
+             writes split views into the sibling folder `../{splits}/` and this card maps them \
+             to `train`, `validation` and `test`.\n"
+        );
+        return;
+    }
+    let _ = writeln!(
+        out,
+        "Hugging Face: `load_dataset(\"DIR\")` gives `train`, `validation` and `test` by the \
+         `split` column (copies of the case rows in the sibling folder `../{splits}/`; a case \
+         the split leaves out is in none); `load_dataset(\"DIR\", \"<scheme>\")` by \
+         `split_<scheme>`; `load_dataset(\"DIR\", \"all\")` every row in `{HF_SPLIT}`.\n\n\
+         | config | train | validation | test |\n|---|---|---|---|"
+    );
+    for v in views {
+        let n = |side: &str| {
+            v.sides.iter().find(|(s, _)| *s == side).map_or(0, |(_, n)| *n).to_string()
+        };
+        let _ = writeln!(
+            out,
+            "| `{}` | {} | {} | {} |",
+            v.config,
+            n(HF_SIDES[0]),
+            n(HF_SIDES[1]),
+            n(HF_SIDES[2])
+        );
+    }
+    out.push('\n');
+}
+
 /// The card's text. The spec's name and description are the user's: quoted for the YAML front
 /// matter and escaped for the Markdown, so neither can add front-matter keys or raw HTML.
-pub fn card_text(dir: &DatasetDir, sweep: &Sweep, layout: &Layout) -> String {
+pub fn card_text(dir: &DatasetDir, sweep: &Sweep, layout: &Layout, views: &[View]) -> String {
     let s = &sweep.spec;
     let mut out = String::new();
     let _ = writeln!(
         out,
         "---\n{}pretty_name: {}\ntags:\n- gearsim\n- vibration\n- fault-diagnosis\n- simulation\n---",
-        hf_configs(dir, sweep),
+        hf_configs(dir, sweep, views),
         yaml_string(&s.name)
     );
     let _ = writeln!(out, "# {}\n", markdown_text(&s.name, true));
@@ -196,15 +259,11 @@ pub fn card_text(dir: &DatasetDir, sweep: &Sweep, layout: &Layout) -> String {
          import pyarrow.parquet as pq; t = pq.read_table(\"DIR\")            # or pandas.read_parquet(\"DIR\")\n\
          import polars as pl; df = pl.read_parquet(\"DIR/**/*.parquet\")\n\
          import duckdb; duckdb.sql(\"SELECT * FROM read_parquet('DIR/**/*.parquet')\")\n\
-         from datasets import load_dataset; ds = load_dataset(\"DIR\")     # config `cases`\n\
          ```\n\n",
     );
+    hugging_face(&mut out, dir, views);
     if let Some(w) = &s.waveforms {
-        let name = dir
-            .table_dir(super::Table::Waveforms)
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
+        let name = folder_name(&dir.table_dir(super::Table::Waveforms));
         let _ = writeln!(
             out,
             "Waveforms (`{}` from {} s for {} s at {} Hz) are a second table in the sibling folder \
@@ -252,12 +311,12 @@ pub fn card_text(dir: &DatasetDir, sweep: &Sweep, layout: &Layout) -> String {
     out
 }
 
-/// Writes `_README.md` and `.huggingface.yaml` (atomically; the same bytes for the same spec
-/// and binary, so concurrent writers agree).
-pub fn write_card(dir: &DatasetDir, sweep: &Sweep) -> Result<(), SweepError> {
+/// Writes `_README.md` and `.huggingface.yaml` (atomically; the same bytes for the same spec,
+/// binary and views, so concurrent writers agree).
+pub fn write_card(dir: &DatasetDir, sweep: &Sweep, views: &[View]) -> Result<(), SweepError> {
     let layout = Layout::new(sweep);
-    write_atomic(&dir.card_path(), card_text(dir, sweep, &layout).as_bytes())?;
-    write_atomic(&dir.hf_yaml_path(), hf_configs(dir, sweep).as_bytes())
+    write_atomic(&dir.card_path(), card_text(dir, sweep, &layout, views).as_bytes())?;
+    write_atomic(&dir.hf_yaml_path(), hf_configs(dir, sweep, views).as_bytes())
 }
 
 #[cfg(test)]
@@ -277,7 +336,7 @@ mod tests {
         let sweep = Sweep::parse(&text, "t.toml", Path::new("."), "t").unwrap();
         assert_eq!(sweep.spec.name, name);
         let dir = DatasetDir::new("out");
-        let card = card_text(&dir, &sweep, &Layout::new(&sweep));
+        let card = card_text(&dir, &sweep, &Layout::new(&sweep), &[]);
         let front = card.strip_prefix("---\n").unwrap().split("\n---\n").next().unwrap();
         // One `configs:` key, at the start of a line; the name is one quoted line.
         assert_eq!(front.lines().filter(|l| l.starts_with("configs:")).count(), 1, "{front}");
@@ -303,7 +362,7 @@ mod tests {
              [split]\nscheme = \"severity\"\n\
              [[design]]\nkind = \"grid\"\naxes.defect_size = [0.0, 0.4]\naxes.noise_snr_db = [20.0, 40.0]\n";
         let sweep = Sweep::parse(text, "t.toml", Path::new("."), "t").unwrap();
-        let card = card_text(&DatasetDir::new("out"), &sweep, &Layout::new(&sweep));
+        let card = card_text(&DatasetDir::new("out"), &sweep, &Layout::new(&sweep), &[]);
         for want in [
             "the solver's signals at 100000 Hz",
             "sensor record (`[sensor]`): rate 20000 Hz, anti-alias filter on",

@@ -146,6 +146,11 @@ const WAVES_PREFIX: &str = "waveforms/";
 
 /// `DIR.waveforms`, the sibling of `root` (`results/x/` -> `results/x.waveforms`).
 pub fn waveforms_sibling(root: &Path) -> PathBuf {
+    sibling(root, "waveforms")
+}
+
+/// `DIR.<suffix>`, a folder beside `root` (`results/x/` -> `results/x.<suffix>`).
+pub fn sibling(root: &Path, suffix: &str) -> PathBuf {
     let named = if root.file_name().is_some() {
         root.to_path_buf()
     } else {
@@ -155,7 +160,7 @@ pub fn waveforms_sibling(root: &Path) -> PathBuf {
     };
     let name =
         named.file_name().map_or_else(|| "dataset".into(), |n| n.to_string_lossy().into_owned());
-    named.with_file_name(format!("{name}.waveforms"))
+    named.with_file_name(format!("{name}.{suffix}"))
 }
 
 /// Entries a dataset directory may hold besides `_spec.json`, which may not exist yet while

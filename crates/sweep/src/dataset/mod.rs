@@ -31,6 +31,7 @@ pub mod lock;
 pub mod manifest;
 pub mod parts;
 pub mod schema;
+pub mod views;
 
 pub use digest::{ValueDigest, case_id_digest};
 pub use dir::{DatasetDir, DatasetIndex, IndexEntry, Table};

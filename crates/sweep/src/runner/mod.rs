@@ -241,7 +241,7 @@ pub fn run(
     let layout = Layout::new(sweep);
     let label = opts.shard.label();
     dir.prepare(sweep)?;
-    crate::dataset::card::write_card(&dir, sweep)?;
+    crate::dataset::card::write_card(&dir, sweep, &[])?;
     let ready = resume::ready(&dir, sweep, &layout, opts)?;
     let seq = dir.next_seq(&label)?;
     let mut writer = Writer::new(sweep, &layout, &dir, label, opts.shard.to_string(), seq);
@@ -585,7 +585,8 @@ pub(crate) fn write_shard_manifest(
         ..m
     };
     dir.write_shard_manifest(&label, &m)?;
-    dir.write_manifest(sweep, None)
+    dir.write_manifest(sweep, None)?;
+    crate::dataset::views::publish(dir, sweep, &[], &label).map(|_| ())
 }
 
 #[cfg(test)]

@@ -359,7 +359,7 @@ pub fn refeature(
     let dir = DatasetDir::new(&opts.out);
     let layout = Layout::new(&sweep);
     dir.prepare(&sweep)?;
-    crate::dataset::card::write_card(&dir, &sweep)?;
+    crate::dataset::card::write_card(&dir, &sweep, &[])?;
     let ready = resume::ready(&dir, &sweep, &layout, &run_opts)?;
     let status: HashMap<u64, Status> =
         src_dir.index(&source.hash, &skip)?.cases.into_iter().map(|(i, e)| (i, e.status)).collect();
