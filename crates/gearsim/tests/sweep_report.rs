@@ -3,7 +3,8 @@
 //! best feature and its AUC for each severity; a partial dataset (one shard of two) says so.
 //! Then `examples/train_classifier.py` trains a scikit-learn classifier on it with the `split`
 //! column and prints its scores (skipped without the Python modules unless
-//! `GEARSIM_REQUIRE_PY=1`, as in `.ci/run`).
+//! `GEARSIM_REQUIRE_PY=1`, as in `.ci/run`). And on a fault-kind study of two units: every kind
+//! and severity against healthy, and every pair of kinds, with its n and intervals.
 
 mod sweep_common;
 
@@ -115,5 +116,89 @@ fn report_and_classifier_on_the_smoke_sweep() {
     {
         assert!(text.contains(s), "`{s}` in {text}");
     }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// The cells of the rows of table `id` in `html` (tags stripped).
+fn table_rows(html: &str, id: &str) -> Vec<Vec<String>> {
+    let at = html.find(&format!("id=\"{id}\"")).unwrap_or_else(|| panic!("no table {id}"));
+    let table = &html[at..at + html[at..].find("</table>").unwrap()];
+    table
+        .split("<tr>")
+        .skip(2)
+        .map(|row| {
+            row.split("<td")
+                .skip(1)
+                .map(|cell| {
+                    let inner = &cell[cell.find('>').unwrap() + 1..];
+                    let mut text = String::new();
+                    let mut tag = false;
+                    for c in inner.split("</td>").next().unwrap().chars() {
+                        match c {
+                            '<' => tag = true,
+                            '>' => tag = false,
+                            c if !tag => text.push(c),
+                            _ => {}
+                        }
+                    }
+                    text
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// An interval cell `v [lo, hi]`: the three numbers, each in [0, 1], lo <= v <= hi.
+fn interval(cell: &str) -> (f64, f64, f64) {
+    let (v, rest) = cell.split_once(" [").unwrap_or_else(|| panic!("no interval in `{cell}`"));
+    let (lo, hi) = rest.trim_end_matches(']').split_once(", ").unwrap();
+    let p = |x: &str| x.parse::<f64>().unwrap_or_else(|_| panic!("`{x}` in `{cell}`"));
+    let (v, lo, hi) = (p(v), p(lo), p(hi));
+    assert!((0.0..=1.0).contains(&v) && lo <= v && v <= hi && (0.0..=1.0).contains(&hi), "{cell}");
+    (v, lo, hi)
+}
+
+#[test]
+fn the_report_of_a_kinds_study_shows_every_kind_with_n_and_an_interval() {
+    let d = scratch("report-kinds");
+    let text = std::fs::read_to_string(root().join("sweeps/rig-scatter-faults.toml"))
+        .unwrap()
+        .replace("t_end_s = 3.0", "t_end_s = 0.06")
+        .replace("steady_start_s = 0.5", "steady_start_s = 0.03")
+        .replace("start_s = 2.4\nduration_s = 0.5", "start_s = 0.03\nduration_s = 0.02");
+    let spec = write_spec(&d, "k.toml", &text);
+    let out = d.join("out");
+    let (c, e) = sweep(&spec, &out, &[]);
+    assert_eq!(c, 0, "{e}");
+    let html = report(&out, &d.join("report.html"), &d.join("figs"));
+    // 2 units x (1 healthy + 13 fault points): each point has 2 cases, 2 healthy.
+    let rows = table_rows(&html, "kinds-vs-healthy");
+    let kinds = ["broken", "crack", "missing", "pitting", "stiffness"];
+    for kind in kinds {
+        let of: Vec<_> = rows.iter().filter(|r| r[0] == kind).collect();
+        assert!(!of.is_empty(), "{kind}: {rows:?}");
+        for r in &of {
+            let n_fault = if r[1] == "all" { 2 * (of.len() - 1) } else { 2 };
+            assert_eq!((r[2].as_str(), r[3].parse::<usize>().unwrap()), ("2", n_fault), "{r:?}");
+            assert!(r[4].contains("__"), "a feature column: {r:?}");
+            interval(&r[5]);
+            // Two units: leave-one-unit-out scores every case, or says it cannot.
+            if r[7] != "-" {
+                interval(&r[7]);
+                assert_eq!(r[8], (2 + n_fault).to_string(), "{r:?}");
+            }
+        }
+    }
+    assert_eq!(rows.len(), 13 + 4, "13 fault points and 4 kinds with several severities");
+    let pairs = table_rows(&html, "kinds-vs-kinds");
+    assert_eq!(pairs.len(), kinds.len() * (kinds.len() - 1) / 2, "{pairs:?}");
+    for r in &pairs {
+        interval(&r[5]);
+    }
+    assert!(html.contains("other scatter_seeds"), "grouped by unit");
+    assert!(
+        html.contains("<div class=\"wide\"><table id=\"kinds-vs-healthy\">"),
+        "scrolls, not overflows"
+    );
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -55,6 +55,14 @@ pub struct CaseTable {
     pub wall_s: Vec<f64>,
     /// `split` per case (empty for datasets without the column).
     pub split: Vec<String>,
+    /// `sim_id` per case: cases that share it come from one simulated run.
+    pub sim_id: Vec<String>,
+    /// `healthy` per case (empty for datasets written before the typed labels).
+    pub healthy: Vec<Option<bool>>,
+    /// `fault_kind` per case (null when healthy).
+    pub fault_kind: Vec<Option<String>>,
+    /// `fault_severity` per case, in its kind's measure (null when healthy).
+    pub fault_severity: Vec<Option<f64>>,
     /// Axis columns, in spec order.
     pub axes: Vec<AxisColumn>,
     /// Feature columns (quality columns left out).
@@ -111,6 +119,10 @@ impl CaseTable {
             error: Vec::new(),
             wall_s: Vec::new(),
             split: Vec::new(),
+            sim_id: Vec::new(),
+            healthy: Vec::new(),
+            fault_kind: Vec::new(),
+            fault_severity: Vec::new(),
             axes: axis_names
                 .iter()
                 .map(|n| AxisColumn { name: n.clone(), labels: Vec::new(), numbers: Vec::new() })
@@ -165,6 +177,18 @@ impl CaseTable {
         }
         if let Some(c) = col(SPLIT_COLUMN) {
             t.split = gather_s(c).into_iter().map(Option::unwrap_or_default).collect();
+        }
+        if let Some(c) = col("sim_id") {
+            t.sim_id = gather_s(c).into_iter().map(Option::unwrap_or_default).collect();
+        }
+        if let Some(c) = col("healthy") {
+            t.healthy = gather_s(c).into_iter().map(|v| v.map(|b| b == "true")).collect();
+        }
+        if let Some(c) = col("fault_kind") {
+            t.fault_kind = gather_s(c);
+        }
+        if let Some(c) = col("fault_severity") {
+            t.fault_severity = gather_f(c);
         }
         for a in &mut t.axes {
             if let Some(c) = col(&a.name) {

@@ -3,12 +3,15 @@
 //! spec and the case counts by status; for each axis, the response of the features that follow
 //! it most (median and interquartile spread across the other axes); a detectability table
 //! (per feature: effect size and ROC AUC of healthy against each defect severity, monotonicity
-//! in severity); the failures with their messages; timings. A partial dataset (a sweep still
+//! in severity); by fault kind ([`kinds`]: each kind and severity against healthy and the kinds
+//! against each other, with n, bootstrap intervals and a grouped cross-validated AUC); the
+//! failures with their messages; timings. A partial dataset (a sweep still
 //! running, or missing shards) is reported as far as it goes, and says so.
 //!
 //! The data comes from `sweep::table::CaseTable` (the sweep crate is the one that reads
 //! Parquet); [`stats`] holds the statistics, [`svg`] the figures.
 
+mod kinds;
 mod sensitivity;
 mod stats;
 mod svg;
@@ -94,6 +97,12 @@ fn axis_groups(t: &CaseTable, k: usize) -> (Vec<(String, Option<f64>)>, Vec<usiz
         if !groups.iter().any(|g| g.0 == l) {
             groups.push((l, *n));
         }
+    }
+    // A unit (a gearbox's scatter seed, a trajectory's unit) is a name, not a quantity: its
+    // values are categories, drawn apart, not joined by a line.
+    let roles = sweep::spec::split::AxisRoles::of(&t.sweep.spec.axes);
+    if roles.unit.contains(&k) {
+        groups.iter_mut().for_each(|g| g.1 = None);
     }
     if groups.iter().all(|g| g.1.is_some()) {
         groups.sort_by(|a, b| a.1.unwrap_or(0.0).total_cmp(&b.1.unwrap_or(0.0)));
@@ -235,7 +244,7 @@ pub fn build(t: &CaseTable, dir: &Path, top: usize) -> (String, Vec<Figure>) {
          body{{font-family:sans-serif;max-width:1200px;margin:1em auto;padding:0 1em;color:#222}}\
          table{{border-collapse:collapse;margin:.5em 0;font-size:90%}}td,th{{border:1px solid #ccc;padding:2px 6px;text-align:left}}\
          th{{background:#f0f0f0}}.warn{{background:#fff3cd;border:1px solid #e0c060;padding:.5em 1em}}\
-         .figs{{display:flex;flex-wrap:wrap;gap:8px}}code{{background:#f6f6f6}}.num{{text-align:right}}\
+         .figs{{display:flex;flex-wrap:wrap;gap:8px}}.wide{{overflow-x:auto;max-width:100%}}code{{background:#f6f6f6}}.num{{text-align:right}}\
          </style></head><body>\n<h1>gearsim report: {name}</h1>\n",
         name = esc(&s.name)
     );
@@ -360,7 +369,7 @@ pub fn build(t: &CaseTable, dir: &Path, top: usize) -> (String, Vec<Figure>) {
                         );
                     }
                 }
-                h.push_str("</table>\n<table id=\"detectability-table\"><tr><th>feature</th><th>unit</th>");
+                h.push_str("</table>\n<div class=\"wide\"><table id=\"detectability-table\"><tr><th>feature</th><th>unit</th>");
                 for sv in &sev {
                     let _ = write!(h, "<th>AUC {}</th><th>d {}</th>", num(*sv), num(*sv));
                 }
@@ -377,7 +386,7 @@ pub fn build(t: &CaseTable, dir: &Path, top: usize) -> (String, Vec<Figure>) {
                         if d.monotone { "yes" } else { "no" }
                     );
                 }
-                let _ = writeln!(h, "</table>\n<p>{} of {} features shown.</p>", det.len().min(25), det.len());
+                let _ = writeln!(h, "</table></div>\n<p>{} of {} features shown.</p>", det.len().min(25), det.len());
                 let bars: Vec<(String, f64)> = det.iter().take(12).map(|d| (d.name.clone(), d.score)).collect();
                 figs.push(Figure {
                     name: "detectability".into(),
@@ -387,9 +396,10 @@ pub fn build(t: &CaseTable, dir: &Path, top: usize) -> (String, Vec<Figure>) {
             }
         }
     }
+    kinds::section(t, &ok, &mut h);
     // --- response per axis
     let grid = !sensitivity::replaces_response(t);
-    h.push_str(if grid { "<h2 id=\"response\">Response per axis</h2>\n<p>For each axis, the features that follow it most (share of their rank variance the axis explains, eta&sup2;): median over the ok cases at each value (line) and the interquartile range across the other axes (band).</p>\n" } else { "" });
+    h.push_str(if grid { "<h2 id=\"response\">Response per axis</h2>\n<p>For each axis, the features that follow it most (share of their rank variance the axis explains, eta&sup2;): median over the ok cases at each value (line) and the interquartile range across the other axes (band); for categories (units, kinds, a value left at the base), a dot and a bar each, unjoined.</p>\n" } else { "" });
     for (k, a) in t.axes.iter().enumerate().filter(|_| grid) {
         let (groups, of_row) = axis_groups(t, k);
         if groups.len() < 2 {

@@ -87,7 +87,9 @@ pub fn response(
             Some(x) if x.len() == labels.len() && x[x.len() - 1] > x[0] => {
                 (x[i] - x[0]) / (x[x.len() - 1] - x[0])
             }
-            _ => i as f64 / (n - 1.0),
+            Some(_) => i as f64 / (n - 1.0),
+            // Categories sit in the middle of equal slots, so the end labels stay inside.
+            None => (i as f64 + 0.5) / labels.len().max(1) as f64,
         }
     };
     let px = |i: usize| l + (w - l - r) * frac(i);
@@ -100,10 +102,22 @@ pub fn response(
         esc(if unit.is_empty() { "-" } else { unit }),
         num(eta2)
     );
-    // Band: the upper edge left to right, then the lower edge back.
+    // Band: the upper edge left to right, then the lower edge back. Categories (no numeric
+    // values: units, kinds) are not a continuum: each gets its own bar and no line joins them.
+    let categorical = xs.is_none();
     let pts: Vec<usize> =
         (0..labels.len()).filter(|&i| lo[i].is_finite() && hi[i].is_finite()).collect();
-    if pts.len() >= 2 {
+    if categorical {
+        for &i in &pts {
+            let _ = write!(
+                s,
+                "<line x1=\"{x:.1}\" y1=\"{:.1}\" x2=\"{x:.1}\" y2=\"{:.1}\" stroke=\"#4a7fb5\" stroke-width=\"5\" stroke-opacity=\"0.4\"/>",
+                py(hi[i]),
+                py(lo[i]),
+                x = px(i)
+            );
+        }
+    } else if pts.len() >= 2 {
         let mut poly = String::new();
         for &i in &pts {
             let _ = write!(poly, "{:.1},{:.1} ", px(i), py(hi[i]));
@@ -121,11 +135,13 @@ pub fn response(
         .filter(|&i| med[i].is_finite())
         .map(|i| format!("{:.1},{:.1}", px(i), py(med[i])))
         .collect();
-    let _ = writeln!(
-        s,
-        "<polyline points=\"{}\" fill=\"none\" stroke=\"#1f4e79\" stroke-width=\"1.8\"/>",
-        line.join(" ")
-    );
+    if !categorical {
+        let _ = writeln!(
+            s,
+            "<polyline points=\"{}\" fill=\"none\" stroke=\"#1f4e79\" stroke-width=\"1.8\"/>",
+            line.join(" ")
+        );
+    }
     for i in (0..labels.len()).filter(|&i| med[i].is_finite()) {
         let _ = write!(
             s,
