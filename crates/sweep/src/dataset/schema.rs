@@ -396,7 +396,7 @@ impl Layout {
         for a in &sweep.spec.axes {
             fields.push(Field::new(&a.name, arrow_type(a.ty), true).with_metadata(meta(&[
                 ("gearsim.paths", a.paths.join(",")),
-                ("unit", axis_unit(&a.name).to_string()),
+                ("unit", axis_unit_in(sweep, a)),
                 (
                     "description",
                     if a.paths.is_empty() {
@@ -712,11 +712,39 @@ pub fn axis_unit(name: &str) -> &'static str {
         "hertz_k" => "N/m^n",
         "load_torque" | "load_random_rms" => "N m",
         "supply_omega_rad_s" => "rad/s",
+        "noise_snr_db" => "dB",
         "shaft_beta" => "s",
         _ if name.ends_with("_m") => "m",
         _ if name.ends_with("_s") => "s",
         _ => "",
     }
+}
+
+/// The unit of axis `a` of `sweep`: a well-known axis's ([`axis_unit`]), or for a sensor
+/// channel's `noise_rms` or `range` (`sensor.channels.N.noise_rms`) the unit of the signals the
+/// channel names (m/s^2 for `housing_accel_*`), found among the feature columns' units.
+pub fn axis_unit_in(sweep: &Sweep, a: &crate::spec::Axis) -> String {
+    let known = axis_unit(&a.name);
+    if !known.is_empty() {
+        return known.to_string();
+    }
+    for p in &a.paths {
+        let parts: Vec<&str> = p.split('.').collect();
+        let ["sensor", "channels", i, "noise_rms" | "range"] = parts[..] else { continue };
+        let Some(ch) = i.parse::<usize>().ok().and_then(|i| sweep.spec.sensor.channels.get(i))
+        else {
+            continue;
+        };
+        let unit = sweep.schema.feature_columns.iter().find_map(|(name, unit)| {
+            let (signal, feature) = name.split_once("__")?;
+            (feature == "rms" && gearsim_core::signals::glob_match(&ch.signals, signal))
+                .then(|| unit.clone())
+        });
+        if let Some(u) = unit {
+            return u;
+        }
+    }
+    String::new()
 }
 
 /// The `description` of a feature column `<signal>__<feature>` (or `quality__...`).
@@ -746,6 +774,22 @@ mod tests {
     /// Each lead column's cell is of the Arrow type it declares (null only where nullable),
     /// and setting every stored column of an empty row from another row's cells gives that row
     /// back: the description the batches and the journal share is complete.
+    /// A sensor channel's noise axis has the unit of the channel's signals, the SNR axis dB.
+    #[test]
+    fn channel_axes_carry_the_unit_of_their_signals() {
+        let text = "name = \"u\"\n[base]\npreset = \"rig\"\n[sim]\nt_end_s = 0.02\nsteady_start_s = 0.01\n\
+             [sensor]\nrate_hz = 20000\nchannels = [{ signals = \"housing_accel_*\", noise_rms = 0.5 }, \
+             { signals = \"motor_torque\", range = 100.0 }]\n\
+             [[design]]\nkind = \"grid\"\naxes.\"sensor.channels.0.noise_rms\" = [0.1, 0.5]\n\
+             axes.\"sensor.channels.1.range\" = [50.0, 100.0]\naxes.noise_snr_db = [20.0, 40.0]\n";
+        let sweep = Sweep::parse(text, "t.toml", std::path::Path::new("."), "t").unwrap();
+        let units: Vec<String> = sweep.spec.axes.iter().map(|a| axis_unit_in(&sweep, a)).collect();
+        assert_eq!(units, ["m/s^2", "N m", "dB"]);
+        let layout = Layout::new(&sweep);
+        let f = layout.cases.field_with_name("sensor.channels.0.noise_rms").unwrap();
+        assert_eq!(f.metadata().get("unit").map(String::as_str), Some("m/s^2"));
+    }
+
     #[test]
     fn lead_cells_match_their_types_and_rebuild_the_row() {
         let full = CaseRow {
