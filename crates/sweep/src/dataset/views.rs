@@ -22,7 +22,7 @@ use super::parts::{PartWriter, open_part, sort_by_index};
 use super::schema::{Layout, TABLE_CASES};
 use crate::error::SweepError;
 use crate::spec::Sweep;
-use crate::spec::split::{SPLITS, Sides};
+use crate::spec::split::{SPLITS, Scheme, Sides};
 
 /// The Hugging Face name of each side of [`SPLITS`] (`val` is `validation` on the Hub).
 pub const HF_SIDES: [&str; SPLITS.len()] = ["train", "validation", "test"];
@@ -68,8 +68,8 @@ pub fn write_views(
     let root = views_root(dir);
     let index = dir.index(&sweep.hash, skip)?;
     if index.cases.len() as u64 != sweep.plan.len() || !index.duplicates.is_empty() {
-        if !others_live && fs::symlink_metadata(&root).is_ok_and(|m| m.is_dir()) {
-            fs::remove_dir_all(&root).map_err(|e| SweepError::io(&root, e))?;
+        if !others_live {
+            remove_views(&root)?;
         }
         return Ok(Vec::new());
     }
@@ -105,6 +105,26 @@ pub fn write_views(
         }
     }
     Ok(views)
+}
+
+/// Removes the files views are written as (`<folder>/<side>.parquet` of every folder a spec
+/// can have), then those folders and the root where they are left empty: nothing else, so a
+/// folder of the same name that holds anything of the user's keeps it.
+fn remove_views(root: &Path) -> Result<(), SweepError> {
+    let folders = std::iter::once("split").chain(Scheme::ALL.iter().map(|s| s.name()));
+    for folder in folders {
+        let dir = root.join(folder);
+        for side in HF_SIDES {
+            let path = dir.join(format!("{side}.parquet"));
+            if fs::symlink_metadata(&path).is_ok_and(|m| m.is_file()) {
+                fs::remove_file(&path).map_err(|e| SweepError::io(&path, e))?;
+            }
+        }
+        // Not empty (or not there): left as it is.
+        let _ = fs::remove_dir(&dir);
+    }
+    let _ = fs::remove_dir(root);
+    Ok(())
 }
 
 /// Every row of `parts`, sorted by case index; `None` when there are none.
@@ -156,4 +176,28 @@ pub fn publish(
     let views = write_views(dir, sweep, skip, others_live)?;
     super::card::write_card(dir, sweep, &views)?;
     Ok(views)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Stale views go; a file of the user's in a folder of the same name stays, with its folder.
+    #[test]
+    fn removing_views_removes_only_view_files() {
+        let root = std::env::temp_dir().join(format!("gearsim-views-rm-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&root);
+        for folder in ["split", "unit"] {
+            fs::create_dir_all(root.join(folder)).unwrap();
+            for side in HF_SIDES {
+                fs::write(root.join(folder).join(format!("{side}.parquet")), b"x").unwrap();
+            }
+        }
+        fs::write(root.join("unit").join("notes.txt"), b"mine").unwrap();
+        remove_views(&root).unwrap();
+        assert!(!root.join("split").exists(), "an emptied folder goes");
+        assert!(!root.join("unit").join("train.parquet").exists());
+        assert_eq!(fs::read(root.join("unit").join("notes.txt")).unwrap(), b"mine");
+        fs::remove_dir_all(&root).unwrap();
+    }
 }
