@@ -100,12 +100,9 @@ def cnn(ds, scheme, seed, epochs, signals):
     np.add.at(votes, (np.searchsorted(order, cases), pred), 1)
     truth = np.zeros(len(order), dtype=int)
     truth[np.searchsorted(order, cases)] = y_te
-    train_cases = np.unique(tr.index["case_index"].to_numpy())
+    first = tr.index.drop_duplicates("case_index")
     names = np.array(classes, dtype=object)
-    train_truth = names[np.array([code[c] for c in kind_labels(
-        tr.index.drop_duplicates("case_index")["fault_kind"], tr.index.drop_duplicates("case_index")["healthy"])])]
-    assert len(train_truth) == len(train_cases)
-    return train_truth, names[truth], names[votes.argmax(1)], x_tr.shape
+    return kind_labels(first["fault_kind"], first["healthy"]), names[truth], names[votes.argmax(1)], x_tr.shape
 
 
 def mean_sd(values):
@@ -138,7 +135,7 @@ def main():
     if not set(models) <= {"forest", "cnn"}:
         print(f"benchmark: --models: {args.models}: forest, cnn or both")
         return 2
-    signals = [s for s in ("housing_accel_top", "housing_accel_side")]
+    signals = ["housing_accel_top", "housing_accel_side"]
     print(f"dataset: {ds.name}, {len(ds)} cases; seeds {args.seeds}, CNN epochs {args.epochs}\n")
     print("| model | input | split | train cases | test cases | test accuracy | test macro-F1 | chance | wall s |")
     print("|---|---|---|---|---|---|---|---|---|")

@@ -7,7 +7,7 @@
 
 mod sweep_common;
 
-use std::process::Command;
+use std::path::Path;
 
 use sweep_common::*;
 
@@ -27,27 +27,15 @@ fn bench_mini_runs_and_the_benchmark_prints_its_table() {
             row.split('|').skip(2).take(3).map(|x| x.trim().parse().unwrap()).collect();
         assert!(n.iter().all(|&k| k > 0), "{config}: cases per side {n:?}");
     }
-    let require = std::env::var("GEARSIM_REQUIRE_PY").is_ok_and(|v| v == "1");
     let script = root().join("examples/benchmark.py");
-    let o = match Command::new("python3")
-        .arg(&script)
-        .arg(&out)
-        .args(["--seeds", "2", "--epochs", "1"])
-        .output()
-    {
-        Ok(o) => o,
-        Err(e) if !require => {
-            eprintln!("skipped the benchmark: no python3 ({e})");
-            return;
-        }
-        Err(e) => panic!("python3: {e}"),
-    };
-    let text =
-        format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
-    if o.status.code() == Some(3) && !require {
-        eprintln!("skipped the benchmark: {text}");
-        return;
-    }
+    let args = [
+        out.as_path(),
+        Path::new("--seeds"),
+        Path::new("2"),
+        Path::new("--epochs"),
+        Path::new("1"),
+    ];
+    let Some((o, text)) = python_check(&script, &args) else { return };
     assert!(o.status.success(), "{text}");
     let rows: Vec<Vec<&str>> = text
         .lines()

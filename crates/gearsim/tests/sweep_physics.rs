@@ -70,11 +70,7 @@ fn fault_kind_sweeps_label_every_row() {
     use sweep::arrow_array::cast::AsArray;
     use sweep::arrow_array::types::{Float64Type, Int64Type};
     let d = scratch("labels");
-    let text = std::fs::read_to_string(root().join("sweeps/rig-faults.toml"))
-        .unwrap()
-        .replace("t_end_s = 3.0", "t_end_s = 0.06")
-        .replace("steady_start_s = 0.5", "steady_start_s = 0.03")
-        .replace("start_s = 2.4\nduration_s = 0.5", "start_s = 0.03\nduration_s = 0.02");
+    let text = shortened_rig_spec("rig-faults");
     let spec = write_spec(&d, "f.toml", &text);
     let out = d.join("out");
     let (code, err) = sweep(&spec, &out, &[]);

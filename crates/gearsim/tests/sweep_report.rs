@@ -161,11 +161,7 @@ fn interval(cell: &str) -> (f64, f64, f64) {
 #[test]
 fn the_report_of_a_kinds_study_shows_every_kind_with_n_and_an_interval() {
     let d = scratch("report-kinds");
-    let text = std::fs::read_to_string(root().join("sweeps/rig-scatter-faults.toml"))
-        .unwrap()
-        .replace("t_end_s = 3.0", "t_end_s = 0.06")
-        .replace("steady_start_s = 0.5", "steady_start_s = 0.03")
-        .replace("start_s = 2.4\nduration_s = 0.5", "start_s = 0.03\nduration_s = 0.02");
+    let text = shortened_rig_spec("rig-scatter-faults");
     let spec = write_spec(&d, "k.toml", &text);
     let out = d.join("out");
     let (c, e) = sweep(&spec, &out, &[]);

@@ -32,6 +32,16 @@ pub fn head(t_end: f64) -> String {
     )
 }
 
+/// A shipped 3 s rig DAQ spec (`sweeps/NAME.toml`: steady from 0.5 s, waveforms 2.4-2.9 s)
+/// cut to 0.06 s, steady from 0.03 s, waveforms 0.03-0.05 s: its cases and labels, in seconds.
+pub fn shortened_rig_spec(name: &str) -> String {
+    std::fs::read_to_string(root().join(format!("sweeps/{name}.toml")))
+        .unwrap()
+        .replace("t_end_s = 3.0", "t_end_s = 0.06")
+        .replace("steady_start_s = 0.5", "steady_start_s = 0.03")
+        .replace("start_s = 2.4\nduration_s = 0.5", "start_s = 0.03\nduration_s = 0.02")
+}
+
 /// Writes a spec file.
 pub fn write_spec(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
