@@ -25,6 +25,7 @@ fn fault(kind: DefectKind, severity: f64) -> DefectConfig {
         DefectKind::Broken | DefectKind::Missing => {
             DefectConfig { broken_height_ratio: Some(severity), kind: DefectKind::Broken, ..d }
         }
+        DefectKind::Eccentric => DefectConfig { eccentricity_m: Some(severity), ..d },
     }
 }
 

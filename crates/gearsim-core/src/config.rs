@@ -476,6 +476,10 @@ pub enum DefectKind {
     Broken,
     /// The whole tooth gone: never in contact.
     Missing,
+    /// The gear's centre offset from its axis by `eccentricity_m` (a fault of the gear, not of
+    /// the tooth: the entry's `tooth` only sets the offset's phase). Adds to the run-out the
+    /// manufacturing scatter draws.
+    Eccentric,
 }
 
 impl DefectKind {
@@ -487,6 +491,7 @@ impl DefectKind {
             Self::Pitting => "pitting",
             Self::Broken => "broken",
             Self::Missing => "missing",
+            Self::Eccentric => "eccentric",
         }
     }
 
@@ -506,7 +511,7 @@ pub struct DefectConfig {
     /// Tooth number, 1-based as in the paper (`tooth = 1` is the paper's tooth 1).
     pub tooth: u32,
     /// Fault kind: `"stiffness"` (default), `"crack"`, `"pitting"` (alias `"spall"`),
-    /// `"broken"` or `"missing"`.
+    /// `"broken"`, `"missing"` or `"eccentric"`.
     #[serde(default, skip_serializing_if = "DefectKind::is_stiffness")]
     pub kind: DefectKind,
     /// Kind `stiffness`: defect size D \[-\], 0 <= D < 1. Give either this or the pair
@@ -551,6 +556,12 @@ pub struct DefectConfig {
     /// circle) broken off from the tip \[-\], in [0, 1]; 0 is sound, 1 the same as `missing`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub broken_height_ratio: Option<f64>,
+    /// Kind `eccentric` (its severity): offset of the gear's centre from its axis \[m\], in
+    /// [0, 1e-3]; 0 is a centred gear. The offset turns with the gear at the phase of the
+    /// entry's `tooth`: it moves the drive flank of each of the gear's meshes by
+    /// `e sin(phi + 2 pi (tooth - 1) / z)` along the line of action (`phi` the hub's angle).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eccentricity_m: Option<f64>,
 }
 
 /// Resisting torque `torque + amplitude sin(2 pi f t)` on a node, opposing its rotation.

@@ -627,3 +627,96 @@ fn kinds_from_overrides_and_toml() {
     let e = gearsim_core::validate(&several).err().unwrap().to_string();
     assert!(e.contains("defects.4.tooth") && e.contains("already has a defect"), "{e}");
 }
+
+/// Mesh 1's hub transmission error over the window of a loaded `rig` case with ideal gears and
+/// the defect `d`, with the time, and gear 1's mean rotation frequency [Hz].
+fn te_record(d: DefectConfig) -> (Vec<f64>, Vec<f64>, f64) {
+    let mut c = with_defect(d);
+    c.load.torque_n_m = 50.0;
+    c.sim.t_end_s = 1.0;
+    c.sim.steady_start_s = 0.4;
+    c.sim.output_rate_hz = 20_000.0;
+    let (m, _) = gearsim_core::validate(&c).unwrap_or_else(|e| panic!("{e}"));
+    let mut buf = gearsim_core::signals::SignalBuffer::default();
+    solver::simulate(&m, &mut buf).unwrap();
+    let (t, from) = (&buf.t_s, buf.index_at(c.sim.steady_start_s));
+    let w = buf.get("gear1_omega").unwrap()[from..].iter().sum::<f64>() / (t.len() - from) as f64;
+    let te = buf.get("mesh1_te").unwrap()[from..].to_vec();
+    (t[from..].to_vec(), te, w / (2.0 * std::f64::consts::PI))
+}
+
+/// The complex amplitude of `x` at `f_hz` (a discrete Fourier coefficient over the record).
+fn line(t: &[f64], x: &[f64], f_hz: f64) -> (f64, f64) {
+    let mean = x.iter().sum::<f64>() / x.len() as f64;
+    let (mut re, mut im) = (0.0, 0.0);
+    for (&ti, &xi) in t.iter().zip(x) {
+        let (s, c) = (2.0 * std::f64::consts::PI * f_hz * ti).sin_cos();
+        re += (xi - mean) * c;
+        im -= (xi - mean) * s;
+    }
+    let n = x.len() as f64;
+    (2.0 * re.hypot(im) / n, im.atan2(re))
+}
+
+/// An eccentric gear against its kinematics: a centre offset `e` turning with gear 1 moves
+/// its drive flank by `e sin(phi + phase)` along the line of action. Gear 1 turns at 44 Hz,
+/// far below the train's mesh modes (`gearsim modes --preset rig`: 400 Hz and up), so the
+/// loaded mesh follows it quasi-statically: the hub transmission error gains a line at
+/// gear 1's rotation of amplitude `e` (the contact force, hence the teeth's deflection,
+/// changes by the few percent the train's inertia resists), and moving the entry's tooth by
+/// k teeth turns that line's phase by `2 pi k / z`.
+#[test]
+fn an_eccentric_gear_moves_the_transmission_error_by_its_offset_once_per_turn() {
+    let eccentric = |e: f64, tooth: u32| DefectConfig {
+        tooth,
+        eccentricity_m: Some(e),
+        ..defect(DefectKind::Eccentric)
+    };
+    let (t, centred, f1) = te_record(eccentric(0.0, 1));
+    let e = 20e-6;
+    let mut lines = Vec::new();
+    for tooth in [1, 8] {
+        let (_, te, _) = te_record(eccentric(e, tooth));
+        let diff: Vec<f64> = te.iter().zip(&centred).map(|(a, b)| a - b).collect();
+        lines.push(line(&t, &diff, f1));
+    }
+    for &(amp, _) in &lines {
+        assert!((amp / e - 1.0).abs() < 0.05, "line {amp:.4e} m against e = {e:e} m");
+    }
+    let turn = (lines[1].1 - lines[0].1).rem_euclid(2.0 * std::f64::consts::PI);
+    let want = 2.0 * std::f64::consts::PI * 7.0 / 30.0;
+    assert!((turn - want).abs() < 0.01, "phase turned {turn:.4} rad, want {want:.4}");
+    // Severity 0 is a centred gear: no draws are made, bit-identical to a sound tooth.
+    assert!(model(&with_defect(eccentric(0.0, 1))).gears.iter().all(|g| g.scatter.is_none()));
+    assert!(short_run_bits(&with_defect(eccentric(0.0, 1))) == short_run_bits(&rig()));
+}
+
+/// Kind `eccentric`: its one field, its range, and a path of contact.
+#[test]
+fn an_eccentric_gear_names_its_bad_fields() {
+    let err = |c: &ModelConfig| {
+        gearsim_core::validate(c).err().map(|e| e.to_string()).unwrap_or_default()
+    };
+    let ecc = |e: Option<f64>| DefectConfig { eccentricity_m: e, ..defect(DefectKind::Eccentric) };
+    let e = err(&with_defect(ecc(Some(2e-3))));
+    assert!(e.contains("defects.0.eccentricity_m") && e.contains("[0, 1e-3]"), "{e}");
+    let e = err(&with_defect(ecc(None)));
+    assert!(e.contains("defects.0.eccentricity_m") && e.contains("needs"), "{e}");
+    let e = err(&with_defect(DefectConfig { size: Some(0.2), ..ecc(Some(1e-5)) }));
+    assert!(e.contains("defects.0.size") && e.contains("kind `eccentric`"), "{e}");
+    let mut paper = presets::paper();
+    paper.defects[0] = ecc(Some(1e-5));
+    let e = err(&paper);
+    assert!(e.contains("defects.0.kind") && e.contains("path of contact"), "{e}");
+    // With the scatter on, the offset adds to the unit's drawn run-out as a vector.
+    let mut unit = presets::rig();
+    let drawn = model(&unit).gears[0].scatter.clone().unwrap();
+    unit.defects = vec![ecc(Some(1e-5))];
+    let both = model(&unit).gears[0].scatter.clone().unwrap();
+    let (x, y) = (
+        drawn.eccentricity_m * drawn.eccentricity_phase_rad.cos() + 1e-5,
+        drawn.eccentricity_m * drawn.eccentricity_phase_rad.sin(),
+    );
+    assert!((both.eccentricity_m - x.hypot(y)).abs() < 1e-15, "{both:?}");
+    assert_eq!(both.pitch_m, drawn.pitch_m);
+}

@@ -7,7 +7,9 @@
 //! * the flank along the path of contact of every mesh the gear is in ([`flank_faults`]):
 //!   `pitting` (a patch with less contact stiffness and a profile deviation), `broken` and
 //!   `missing` (roll positions where the tooth no longer exists), applied to the pair's
-//!   penetration by `solver::contact::for_each_flank`.
+//!   penetration by `solver::contact::for_each_flank`;
+//! * the gear's centre: `eccentric` offsets it from its axis ([`eccentricities`]), on top of
+//!   the run-out the manufacturing scatter draws (`super::gears::build_gears`).
 //!
 //! Severity 0 of every kind leaves the tooth exactly as it was (the factor is 1, no flank
 //! fault is made), so a sound case gives bit-identical results whatever its kind.
@@ -29,6 +31,9 @@ pub const DEFAULT_PIT_WIDTH_RATIO: f64 = 0.5;
 pub const DEFAULT_PIT_DEPTH_M: f64 = 50e-6;
 /// Dedendum factor h_f* of a gear without a `tooth_geometry` table (the standard basic rack).
 pub const STANDARD_DEDENDUM_FACTOR: f64 = 1.25;
+/// Largest centre offset of kind `eccentric` \[m\]: a millimetre, as for the scatter's
+/// measured run-out (an offset comparable to the tooth height is no longer a running gear).
+pub const MAX_ECCENTRICITY_M: f64 = 1e-3;
 
 /// A validated defect: its gear, 0-based tooth and fault.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -72,6 +77,11 @@ pub enum Fault {
     Broken {
         /// Fraction of the tooth's height gone \[-\].
         height_ratio: f64,
+    },
+    /// The gear's centre off its axis.
+    Eccentric {
+        /// Offset \[m\].
+        eccentricity_m: f64,
     },
 }
 
@@ -134,11 +144,12 @@ fn kind_fields(kind: DefectKind) -> &'static [&'static str] {
         }
         DefectKind::Broken => &["broken_height_ratio"],
         DefectKind::Missing => &[],
+        DefectKind::Eccentric => &["eccentricity_m"],
     }
 }
 
 /// The kind-specific fields of an entry, by name.
-fn fields(d: &DefectConfig) -> [(&'static str, Option<f64>); 10] {
+fn fields(d: &DefectConfig) -> [(&'static str, Option<f64>); 11] {
     [
         ("size", d.size),
         ("modulus_ratio", d.modulus_ratio),
@@ -150,6 +161,7 @@ fn fields(d: &DefectConfig) -> [(&'static str, Option<f64>); 10] {
         ("pit_width_ratio", d.pit_width_ratio),
         ("pit_depth_m", d.pit_depth_m),
         ("broken_height_ratio", d.broken_height_ratio),
+        ("eccentricity_m", d.eccentricity_m),
     ]
 }
 
@@ -252,6 +264,18 @@ fn fault(i: usize, d: &DefectConfig) -> Result<Fault, ConfigError> {
             Fault::Broken { height_ratio: h }
         }
         DefectKind::Missing => Fault::Broken { height_ratio: 1.0 },
+        DefectKind::Eccentric => {
+            let e = required("eccentricity_m", d.eccentricity_m)?;
+            finite_in(
+                &f("eccentricity_m"),
+                e,
+                0.0,
+                MAX_ECCENTRICITY_M,
+                false,
+                "must be in [0, 1e-3] m",
+            )?;
+            Fault::Eccentric { eccentricity_m: e }
+        }
     })
 }
 
@@ -339,7 +363,7 @@ pub fn bending_factor(cfg: &ModelConfig, i: usize, d: &Defect) -> Result<f64, Co
             let sound = annex_a::tooth_stiffness_with(&geo, teeth, f64::INFINITY, f64::INFINITY);
             annex_a::tooth_stiffness_with(&geo, teeth, f64::INFINITY, left_m) / sound
         }
-        Fault::Broken { .. } | Fault::Pitting { .. } => 1.0,
+        Fault::Broken { .. } | Fault::Pitting { .. } | Fault::Eccentric { .. } => 1.0,
     })
 }
 
@@ -466,8 +490,8 @@ pub fn flank_faults(
 
 /// The severity of a defect as its kind measures it: D for `stiffness` (`size`, or from
 /// `modulus_ratio` and `depth_ratio`), `crack_depth_ratio`, `pit_length_ratio`,
-/// `broken_height_ratio`, 1 for `missing`. 0 is a sound tooth. The dataset's
-/// `fault_severity` label.
+/// `broken_height_ratio`, 1 for `missing`, `eccentricity_m` for `eccentric`. 0 is a sound
+/// tooth (a centred gear). The dataset's `fault_severity` label.
 pub fn severity(d: &DefectConfig) -> f64 {
     match d.kind {
         DefectKind::Stiffness => d.size.unwrap_or_else(|| match (d.modulus_ratio, d.depth_ratio) {
@@ -478,7 +502,26 @@ pub fn severity(d: &DefectConfig) -> f64 {
         DefectKind::Pitting => d.pit_length_ratio.unwrap_or(0.0),
         DefectKind::Broken => d.broken_height_ratio.unwrap_or(0.0),
         DefectKind::Missing => 1.0,
+        DefectKind::Eccentric => d.eccentricity_m.unwrap_or(0.0),
     }
+}
+
+/// The centre offsets of kind `eccentric` with a non-zero offset: `(gear, e [m], phase
+/// [rad])`, the phase `2 pi tooth / z` of the entry's 0-based tooth, in the convention of
+/// [`super::scatter::MeshScatter::eccentricity_at`] (the drive flank moves by
+/// `e sin(phi + phase)`).
+pub fn eccentricities(cfg: &ModelConfig, defects: &[Defect]) -> Vec<(usize, f64, f64)> {
+    defects
+        .iter()
+        .filter_map(|d| match d.fault {
+            Fault::Eccentric { eccentricity_m } if eccentricity_m > 0.0 => {
+                let z = f64::from(cfg.gears[d.gear].teeth);
+                let phase = 2.0 * std::f64::consts::PI * d.tooth as f64 / z;
+                Some((d.gear, eccentricity_m, phase))
+            }
+            _ => None,
+        })
+        .collect()
 }
 
 /// What a case's defects are, as labels: the kinds of its non-zero defects joined by `+` (in

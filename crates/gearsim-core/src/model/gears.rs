@@ -1,7 +1,7 @@
 //! Gears and their teeth: validation of the gear tables, each tooth's bending stiffness after
 //! defects (the factor of each fault kind, [`super::faults::bending_factor`]) and the
-//! manufacturing scatter ([`super::scatter`]), and the watched tooth behind the
-//! `defect_tooth_*` signals.
+//! manufacturing scatter ([`super::scatter`]) with the centre offsets of eccentric gears, and
+//! the watched tooth behind the `defect_tooth_*` signals.
 
 use super::check::{finite_below, non_negative, positive};
 use super::faults::{self, Defect};
@@ -160,6 +160,21 @@ pub fn build_gears(
             gear.tooth_stiffness_n_m = d.scattered_stiffness_n_m();
             gear.scatter = Some(d);
         }
+    }
+    // An eccentric gear moves the flanks of both gears of each of its meshes through the
+    // scatter's offsets; without scatter every gear gets ideal draws (all zero, its stiffness
+    // as it is), so a mesh always sees two.
+    let eccentric = faults::eccentricities(cfg, defects);
+    if !eccentric.is_empty() {
+        for (g, gear) in gears.iter_mut().enumerate() {
+            if gear.scatter.is_none() {
+                let geo = scatter::geometry_of(cfg, g);
+                gear.scatter = Some(GearScatter::ideal(geo, &gear.tooth_stiffness_n_m));
+            }
+        }
+    }
+    for (g, e_m, phase_rad) in eccentric {
+        gears[g].scatter.as_mut().expect("given above").add_eccentricity(e_m, phase_rad);
     }
     Ok((gears, defects.first().map_or((0, 0), |d| (d.gear, d.tooth))))
 }

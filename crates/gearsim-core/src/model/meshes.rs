@@ -12,7 +12,7 @@ use super::gears::Gear;
 use super::involute::{PathOfContact, base_pitch_m};
 use super::scatter::MeshScatter;
 use super::topology::Topology;
-use crate::config::{MeshConfig, ModelConfig, ReliefShape};
+use crate::config::{DefectKind, MeshConfig, ModelConfig, ReliefShape};
 use crate::error::ConfigError;
 
 /// Base pitches of two meshing gears may differ by this fraction and still count as equal
@@ -261,7 +261,7 @@ pub fn build_meshes(
             }),
             friction: ms.friction_coefficient,
             faults: faults::flank_faults(cfg, i, (a, b), path, contact_ratio, defects)?,
-            scatter: mesh_scatter(i, ms, (&gears[a], &gears[b]), path, contact_ratio)?,
+            scatter: mesh_scatter(cfg, i, ms, (&gears[a], &gears[b]), path, contact_ratio)?,
         });
     }
     Ok(meshes)
@@ -271,6 +271,7 @@ pub fn build_meshes(
 /// of contact, which needs equal base pitches: a model with scatter whose mesh has none is an
 /// error.
 fn mesh_scatter(
+    cfg: &ModelConfig,
     i: usize,
     ms: &MeshConfig,
     (ga, gb): (&Gear, &Gear),
@@ -278,6 +279,27 @@ fn mesh_scatter(
     contact_ratio: f64,
 ) -> Result<Option<MeshScatter>, ConfigError> {
     let (Some(a), Some(b)) = (&ga.scatter, &gb.scatter) else { return Ok(None) };
+    let scatter_on = cfg.scatter.as_ref().is_some_and(|s| s.enabled);
+    if path.is_none() && !scatter_on {
+        // The draws are an eccentric gear's: name its entry.
+        let d = cfg
+            .defects
+            .iter()
+            .position(|d| {
+                d.kind == DefectKind::Eccentric && [&ga.name, &gb.name].contains(&&d.gear)
+            })
+            .unwrap_or(0);
+        return Err(ConfigError::BadReference {
+            field: format!("defects.{d}.kind"),
+            value: "eccentric".into(),
+            reason: format!(
+                "an eccentric gear needs the path of contact of mesh {} (`{}` with `{}`), whose base pitches differ: make the base radii proportional to the teeth counts (e.g. the `rig` preset)",
+                i + 1,
+                ms.driving,
+                ms.driven
+            ),
+        });
+    }
     if path.is_none() {
         return Err(ConfigError::BadReference {
             field: "scatter.enabled".into(),

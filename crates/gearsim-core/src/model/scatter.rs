@@ -224,6 +224,41 @@ impl GearScatter {
         }
     }
 
+    /// A gear without deviations (every tolerance 0, no stiffness scatter): what a model
+    /// without scatter gets for a gear whose centre a fault moves ([`Self::add_eccentricity`]).
+    pub fn ideal(geometry: GearGeometry, stiffness_n_m: &[f64]) -> Self {
+        let z = stiffness_n_m.len();
+        Self {
+            tolerances: IsoTolerances {
+                single_pitch_m: 0.0,
+                cumulative_pitch_m: 0.0,
+                profile_m: 0.0,
+                profile_slope_m: 0.0,
+                profile_form_m: 0.0,
+                runout_m: 0.0,
+            },
+            module_m: geometry.module_m,
+            diameter_m: geometry.module_m * z as f64,
+            pressure_angle_rad: geometry.pressure_angle_rad,
+            stiffness_factor: vec![1.0; z],
+            unscattered_stiffness_n_m: stiffness_n_m.to_vec(),
+            pitch_m: vec![0.0; z],
+            profile: vec![[FlankProfile::default(); 2]; z],
+            eccentricity_m: 0.0,
+            eccentricity_phase_rad: 0.0,
+        }
+    }
+
+    /// Adds a centre offset `e_m` at phase `phase_rad` to the drawn one: the two offsets add
+    /// as vectors, `e sin(phi + p) = e1 sin(phi + p1) + e2 sin(phi + p2)`.
+    pub fn add_eccentricity(&mut self, e_m: f64, phase_rad: f64) {
+        let (s1, c1) = self.eccentricity_phase_rad.sin_cos();
+        let (s2, c2) = phase_rad.sin_cos();
+        let (x, y) = (self.eccentricity_m * c1 + e_m * c2, self.eccentricity_m * s1 + e_m * s2);
+        self.eccentricity_m = x.hypot(y);
+        self.eccentricity_phase_rad = y.atan2(x);
+    }
+
     /// Each tooth's bending stiffness with the scatter \[N/m\].
     pub fn scattered_stiffness_n_m(&self) -> Vec<f64> {
         self.unscattered_stiffness_n_m
@@ -348,14 +383,8 @@ fn all_given(cfg: &ScatterConfig) -> bool {
 /// when a grade formula is used.
 pub fn gear_geometry(cfg: &ModelConfig, g: usize) -> Result<GearGeometry, ConfigError> {
     let gear = &cfg.gears[g];
-    let alpha_deg = cfg
-        .meshes
-        .iter()
-        .find(|m| m.driving == gear.name || m.driven == gear.name)
-        .map_or(20.0, |m| m.pressure_angle_deg);
-    let alpha = alpha_deg.to_radians();
-    let module_m = 2.0 * gear.base_radius_m / (f64::from(gear.teeth) * alpha.cos());
-    let geo = GearGeometry { module_m, pressure_angle_rad: alpha };
+    let geo = geometry_of(cfg, g);
+    let module_m = geo.module_m;
     let scatter = cfg.scatter.as_ref().expect("called with a scatter table");
     if !all_given(scatter) {
         let ((m_lo, m_hi), (d_lo, d_hi)) = ISO_RANGE_M;
@@ -373,6 +402,20 @@ pub fn gear_geometry(cfg: &ModelConfig, g: usize) -> Result<GearGeometry, Config
         }
     }
     Ok(geo)
+}
+
+/// Gear `g`'s module from its base radius and the pressure angle of its first mesh (20
+/// degrees without one).
+pub fn geometry_of(cfg: &ModelConfig, g: usize) -> GearGeometry {
+    let gear = &cfg.gears[g];
+    let alpha_deg = cfg
+        .meshes
+        .iter()
+        .find(|m| m.driving == gear.name || m.driven == gear.name)
+        .map_or(20.0, |m| m.pressure_angle_deg);
+    let alpha = alpha_deg.to_radians();
+    let module_m = 2.0 * gear.base_radius_m / (f64::from(gear.teeth) * alpha.cos());
+    GearGeometry { module_m, pressure_angle_rad: alpha }
 }
 
 /// The draws of every gear, or `None` without `[scatter]` or with `enabled = false`.

@@ -133,12 +133,12 @@ impl Lead {
             }
             Lead::Healthy => "true when the case has no defect of non-zero severity",
             Lead::FaultKind => {
-                "kinds of the case's defects of non-zero severity joined by +, in config order (stiffness, crack, pitting, broken, missing); null when healthy"
+                "kinds of the case's defects of non-zero severity joined by +, in config order (stiffness, crack, pitting, broken, missing, eccentric); null when healthy"
             }
             Lead::FaultGear => "gear of the first defect; null when healthy",
             Lead::FaultTooth => "tooth of the first defect, 1-based; null when healthy",
             Lead::FaultSeverity => {
-                "severity of the first defect in its kind's measure (D, crack_depth_ratio, pit_length_ratio, broken_height_ratio, 1 for missing); null when healthy"
+                "severity of the first defect in its kind's measure (D, crack_depth_ratio, pit_length_ratio, broken_height_ratio, 1 for missing, eccentricity_m in m); null when healthy"
             }
             Lead::Status => "ok, failed, diverged, stalled or timeout",
             Lead::Error => "what failed and where; null when ok",

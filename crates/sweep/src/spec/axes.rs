@@ -20,7 +20,7 @@ pub const WELL_KNOWN_AXES: &[(&str, &str, ColumnType, &str)] = &[
         "defect_kind",
         "defects.0.kind",
         ColumnType::Utf8,
-        "kind of the first defect: stiffness, crack, pitting, broken, missing",
+        "kind of the first defect: stiffness, crack, pitting, broken, missing, eccentric",
     ),
     (
         "crack_depth",
@@ -39,6 +39,12 @@ pub const WELL_KNOWN_AXES: &[(&str, &str, ColumnType, &str)] = &[
         "defects.0.broken_height_ratio",
         ColumnType::Float64,
         "broken-off share of the tooth height of the first defect (kind broken), (-)",
+    ),
+    (
+        "eccentricity",
+        "defects.0.eccentricity_m",
+        ColumnType::Float64,
+        "centre offset of the first defect's gear (kind eccentric), (m)",
     ),
     ("gap_m", "meshes.*.gap_m", ColumnType::Float64, "drive-flank backlash of every mesh (m)"),
     (
