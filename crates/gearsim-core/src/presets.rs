@@ -1,17 +1,20 @@
 //! Built-in models. `paper` is the two-stage gearbox of the paper (Table 1), with the values the
 //! paper does not give chosen as documented here and in `docs/model.md`. `rig` is the same
 //! gearbox made physically consistent for diagnostics (docs/model.md, "The `rig` preset").
+//! `phm2009` is the rig's physics in the layout of the PHM Society's 2009 challenge gearbox
+//! (docs/model.md, "The `phm2009` preset").
 
 use crate::config::*;
 
 /// Names of the built-in presets.
-pub const PRESETS: &[&str] = &["paper", "rig"];
+pub const PRESETS: &[&str] = &["paper", "rig", "phm2009"];
 
 /// Looks a preset up by name.
 pub fn by_name(name: &str) -> Option<ModelConfig> {
     match name {
         "paper" => Some(paper()),
         "rig" => Some(rig()),
+        "phm2009" => Some(phm2009()),
         _ => None,
     }
 }
@@ -208,6 +211,12 @@ pub fn rig_scatter() -> ScatterConfig {
 /// (docs/model.md, "Housing and sensors"); the shapes give each bearing a different weight and
 /// sign in each mode, so the two sensors see the two stages differently.
 pub fn rig_housing() -> HousingConfig {
+    housing(["top", "side"])
+}
+
+/// The rig's housing modes read by two accelerometers named `sensors`: the first over the
+/// input bearings, the second over the output bearings.
+fn housing(sensors: [&str; 2]) -> HousingConfig {
     let mode =
         |f: f64, z: f64, m: f64, loa: [f64; 4], off: [f64; 4], s: [f64; 2]| HousingModeConfig {
             frequency_hz: f,
@@ -218,7 +227,7 @@ pub fn rig_housing() -> HousingConfig {
             sensors: s.to_vec(),
         };
     HousingConfig {
-        sensors: vec!["top".into(), "side".into()],
+        sensors: sensors.iter().map(|&s| s.into()).collect(),
         modes: vec![
             mode(1850.0, 0.02, 6.0, [1.0, 0.8, 0.5, 0.3], [0.2, 0.2, 0.1, 0.1], [1.0, 0.3]),
             mode(3400.0, 0.025, 4.0, [0.6, -0.4, 0.9, -0.7], [0.3, -0.2, 0.2, -0.1], [0.5, 1.0]),
@@ -226,4 +235,99 @@ pub fn rig_housing() -> HousingConfig {
             mode(8300.0, 0.04, 2.5, [0.3, 0.5, -0.8, 0.6], [0.1, 0.1, -0.2, 0.2], [-0.4, 0.9]),
         ],
     }
+}
+
+/// Module of the `phm2009` gears \[m\]. The challenge does not publish it; 2 mm puts the 96-tooth
+/// idler at 192 mm, a bench gearbox's size.
+pub const PHM_MODULE_M: f64 = 2e-3;
+/// Face width of the `phm2009` gears \[m\] (not published; chosen).
+pub const PHM_FACE_WIDTH_M: f64 = 20e-3;
+/// The two brake torques of the `phm2009` spec on the output shaft \[N m\]: the challenge
+/// runs a "low" and a "high" load without publishing them; these load the 2.2 kW motor to
+/// about a quarter and three quarters of its rated torque.
+pub const PHM_LOADS_N_M: [f64; 2] = [8.0, 25.0];
+
+/// The teeth of the PHM 2009 spur gearbox: input pinion, first idler, second idler, output.
+pub const PHM_TEETH: [u32; 4] = [32, 96, 48, 80];
+
+/// A `phm2009` gear of `teeth` teeth: a steel disc of the pitch diameter and the face width,
+/// its tooth stiffness from its Annex A beam, its tooth body the tooth with the rim under it.
+fn phm_gear(name: &str, teeth: u32) -> GearConfig {
+    const STEEL_KG_M3: f64 = 7820.0;
+    let (m, b) = (PHM_MODULE_M, PHM_FACE_WIDTH_M);
+    let pitch_radius_m = m * f64::from(teeth) / 2.0;
+    // The tooth (2.25 m high, pi m / 2 thick on average) and the rim below it (one circular
+    // pitch wide and a tooth height deep, the rim ISO 6336-3 takes as stiff): 2.25 m^2 (pi/2 +
+    // pi) of section. A lighter body (the tooth alone) makes the contact too stiff for the
+    // step: the run diverges in its first milliseconds at dt = 5 us.
+    let body_section_m2 = 2.25 * m * m * 1.5 * std::f64::consts::PI;
+    GearConfig {
+        name: name.into(),
+        teeth,
+        base_radius_m: m * f64::from(teeth) * 20f64.to_radians().cos() / 2.0,
+        inertia_kg_m2: 0.5 * STEEL_KG_M3 * std::f64::consts::PI * b * pitch_radius_m.powi(4),
+        tooth_mass_kg: STEEL_KG_M3 * b * body_section_m2,
+        // Unused with the Annex A source; the value the beam gives is what the model takes.
+        tooth_stiffness_n_m: 150e6,
+        tooth_damping_n_s_m: None,
+        tooth_damping_ratio: Some(0.01),
+        tooth_stiffness: ToothStiffnessSource::AnnexA,
+        tooth_geometry: Some(crate::annex_a::ToothGeometry::standard(m, b)),
+    }
+}
+
+/// A `phm2009` shaft of `length_m`: 5/8 in, the bore of the challenge's ER-10K bearings.
+fn phm_shaft(from: &str, to: &str, length_m: f64) -> ShaftConfig {
+    ShaftConfig {
+        length_m,
+        diameter_m: 15.875e-3,
+        elements: 4,
+        rayleigh_beta: PHM_SHAFT_RAYLEIGH_BETA_S,
+        ..shaft(from, to)
+    }
+}
+
+/// Stiffness-proportional damping of the `phm2009` shafts \[s\]: 1 % of critical at the
+/// output shaft's mode (76 Hz, 86 % of its strain energy in that shaft; `gearsim modes
+/// --preset phm2009`), as the rig's beta is fitted to its shaft mode.
+pub const PHM_SHAFT_RAYLEIGH_BETA_S: f64 = 4.2e-5;
+
+/// The rig's physics in the layout of the PHM Society's 2009 challenge gearbox (spur geometry):
+/// input pinion 32 teeth, idler 96 and 48, output 80 (5:1), a 10-pulse tachometer on the input
+/// shaft, accelerometers over the input and the output bearings (`housing_accel_input`,
+/// `housing_accel_output`), a 2-pole 2.2 kW motor on a variable-frequency supply (50 Hz here;
+/// the challenge runs 30-50 Hz), the high load on the output brake, dt = 5 us so that the
+/// challenge's 66,666.67 samples/s are a third of the solver's rate. Bearings are not modelled.
+/// What the challenge does not publish (module, face width, motor, brake torques, shafts'
+/// lengths) is chosen and documented in docs/model.md.
+pub fn phm2009() -> ModelConfig {
+    let mut c = rig();
+    let names = ["gear1", "gear2", "gear3", "gear4"];
+    c.gears = names.iter().zip(PHM_TEETH).map(|(n, z)| phm_gear(n, z)).collect();
+    // A 2.2 kW, 2-pole motor: rated torque 7 N m, breakdown 2.9 times that at 15 % slip.
+    c.motor.inertia_kg_m2 = 0.004;
+    c.motor.breakdown_torque_n_m = 20.0;
+    c.motor.critical_slip = 0.15;
+    c.rotors = vec![RotorConfig { name: "brake".into(), inertia_kg_m2: 0.01 }];
+    c.shafts = vec![
+        phm_shaft("motor", "gear1", 0.2),
+        phm_shaft("gear2", "gear3", 0.06),
+        phm_shaft("gear4", "brake", 0.2),
+    ];
+    // Tip relief of 30 um: the loaded deflection at the high load (3.6 um on mesh 1, 5.2 um
+    // on mesh 2) plus the grade-6 deviations of a 2 mm gear (single pitch 9 um, profile 10 um),
+    // so pairs enter unloaded as the rig's do (20 and 25 um let 46 and 7 pairs of mesh 2 in
+    // already overlapping over a second at the high load, unit 1).
+    for m in &mut c.meshes {
+        if let Some(r) = m.tip_relief.as_mut() {
+            r.amount_m = 30e-6;
+        }
+    }
+    c.load.torque_n_m = PHM_LOADS_N_M[1];
+    c.sim.dt_s = 5e-6;
+    c.sim.output_rate_hz = 200_000.0;
+    c.sim.t_end_s = 1.5;
+    c.housing = Some(housing(["input", "output"]));
+    c.tachos = vec![TachoConfig { gear: "gear1".into(), pulses_per_rev: 10 }];
+    c
 }

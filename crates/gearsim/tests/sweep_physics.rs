@@ -119,3 +119,77 @@ fn fault_kind_sweeps_label_every_row() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// Issue 36: `sweeps/phm2009.toml`, shortened, writes the PHM 2009 challenge's record shape:
+/// the input and output accelerometers and the 10-pulse tachometer as three waveforms at
+/// 200 kHz / 3, every case labelled, the eccentric gear with its offset as severity.
+#[test]
+fn the_phm2009_spec_writes_the_challenge_s_channels_and_labels() {
+    use sweep::arrow_array::Array;
+    use sweep::arrow_array::cast::AsArray;
+    use sweep::arrow_array::types::Float64Type;
+    let d = scratch("phm2009");
+    let text = std::fs::read_to_string(root().join("sweeps/phm2009.toml"))
+        .unwrap()
+        .replace("t_end_s = 1.505", "t_end_s = 0.1")
+        .replace("steady_start_s = 0.5", "steady_start_s = 0.05")
+        .replace("start_s = 0.5\nduration_s = 1.0", "start_s = 0.05\nduration_s = 0.04")
+        .replace("axes.scatter_seed = [1, 2, 3, 4]", "axes.scatter_seed = [1, 2]")
+        .replace(
+            "[188.49555921538757, 219.9114857512855, 251.32741228718345, 282.7433388230814, 314.1592653589793]",
+            "[188.49555921538757, 314.1592653589793]",
+        );
+    assert!(text.contains("t_end_s = 0.1") && text.contains("[1, 2]\n"), "spec changed: {text}");
+    let spec = write_spec(&d, "phm.toml", &text);
+    let out = d.join("out");
+    let (code, err) = sweep(&spec, &out, &[]);
+    assert_eq!(code, 0, "{err}");
+    let mut labels = Vec::new();
+    for name in files(&out, "cases") {
+        if !name.ends_with(".parquet") || name.starts_with('.') {
+            continue;
+        }
+        for batch in
+            sweep::dataset::open_part(&out.join("cases").join(&name)).unwrap().build().unwrap()
+        {
+            let b = batch.unwrap();
+            let col = |n: &str| b.column(b.schema().index_of(n).unwrap()).clone();
+            let (k, g, s) = (col("fault_kind"), col("fault_gear"), col("fault_severity"));
+            for i in 0..b.num_rows() {
+                let text = |a: &sweep::arrow_array::ArrayRef| {
+                    (!a.is_null(i)).then(|| a.as_string::<i32>().value(i).to_string())
+                };
+                let sev = (!s.is_null(i)).then(|| s.as_primitive::<Float64Type>().value(i));
+                labels.push((text(&k), text(&g), sev));
+            }
+        }
+    }
+    assert_eq!(labels.len(), 2 * 2 * 2 * 5);
+    let count = |kind: Option<&str>, gear: Option<&str>, sev: Option<f64>| {
+        labels.iter().filter(|l| (l.0.as_deref(), l.1.as_deref(), l.2) == (kind, gear, sev)).count()
+    };
+    assert_eq!(count(None, None, None), 8);
+    assert_eq!(count(Some("broken"), Some("gear1"), Some(0.25)), 8);
+    assert_eq!(count(Some("broken"), Some("gear4"), Some(0.7)), 8);
+    assert_eq!(count(Some("missing"), Some("gear3"), Some(1.0)), 8);
+    assert_eq!(count(Some("eccentric"), Some("gear2"), Some(5e-5)), 8);
+    let waves = d.join("out.waveforms");
+    let part = files(&waves, "").into_iter().find(|n| n.ends_with(".parquet")).unwrap();
+    let mut rows = 0;
+    for batch in sweep::dataset::open_part(&waves.join(part)).unwrap().build().unwrap() {
+        let b = batch.unwrap();
+        for signal in ["housing_accel_input", "housing_accel_output", "tacho_gear1"] {
+            let field = b.schema().field_with_name(signal).unwrap().clone();
+            let rate: f64 = field.metadata()["rate_hz"].parse().unwrap();
+            assert_eq!(rate, 200_000.0 / 3.0, "{signal}");
+            let list = b.column(b.schema().index_of(signal).unwrap()).as_list::<i32>().clone();
+            for i in 0..b.num_rows() {
+                // 0.04 s at 66,666.67 samples/s, both ends included.
+                assert_eq!(list.value(i).len(), 2667, "{signal}");
+            }
+        }
+        rows += b.num_rows();
+    }
+    assert_eq!(rows, 40);
+    let _ = std::fs::remove_dir_all(&d);
+}
