@@ -87,7 +87,8 @@ Settings = Union[str, Mapping[str, Any]]
 
 def preset(name: str = "paper") -> Config:
     """A built-in model (``"paper"``: the paper's gearbox; ``"rig"``: the same box made
-    physically consistent for diagnostics, with housing accelerometers and a tachometer)."""
+    physically consistent for diagnostics, with housing accelerometers and a tachometer;
+    ``"phm2009"``: the rig's physics in the PHM 2009 challenge gearbox's layout)."""
     return _native.preset(name)
 
 

@@ -190,7 +190,7 @@ fn override_item(path: &str, value: &Bound<'_, PyAny>) -> PyResult<String> {
     Ok(format!("{path}={}", convert::from_py(value, path)?))
 }
 
-/// A built-in model by name (`paper`, `rig`; `gearsim.PRESETS` lists them).
+/// A built-in model by name (`paper`, `rig`, `phm2009`; `gearsim.PRESETS` lists them).
 #[pyfunction]
 pub fn preset(py: Python<'_>, name: &str) -> PyResult<Config> {
     gearsim_core::presets::by_name(name).map(|inner| Config { inner }).ok_or_else(|| {
