@@ -20,6 +20,13 @@ table: cases per side, test accuracy and macro-F1 as mean +- standard deviation 
 the majority-class accuracy of the test side (chance), and wall time. docs/benchmark.md holds
 the table for `bench`.
 
+With `--folds K` it also prints the random forest under three cross-validation protocols over
+every ok case (the split columns aside): K folds of random cases, K folds grouped by simulation
+(`sim_id`: noise repeats of one simulation stay together) and K folds grouped by unit
+(`--unit-column`, default `scatter_seed`: every fold's test units unseen). Per protocol: the
+accuracy's mean, its standard deviation over the folds and their range; the first two against
+the third are what a leak is worth, and the third's spread is the headline's interval by unit.
+
 Exit status: 0 scored, 2 bad arguments or dataset, 3 a Python module is missing.
 """
 
@@ -105,6 +112,29 @@ def cnn(ds, scheme, seed, epochs, signals):
     return kind_labels(first["fault_kind"], first["healthy"]), names[truth], names[votes.argmax(1)], x_tr.shape
 
 
+def protocols(ds, folds, unit_column, seed):
+    """The forest's test accuracy per fold under random, by-simulation and by-unit K-fold:
+    [(protocol, [accuracy per fold])]."""
+    from sklearn.model_selection import GroupKFold, KFold
+
+    x, kinds, _ = ds.xy("fault_kind")
+    y = kind_labels(kinds, [v is None or v != v for v in kinds])
+    ok = ds.features().index
+    lab = ds.cases.select(["case_index", "sim_id", unit_column]).to_pandas().set_index("case_index").loc[ok]
+    out = []
+    for name, splitter, groups in [
+        ("random cases", KFold(folds, shuffle=True, random_state=seed), None),
+        ("grouped by simulation", GroupKFold(folds), lab["sim_id"].to_numpy()),
+        (f"grouped by unit ({unit_column})", GroupKFold(folds), lab[unit_column].to_numpy()),
+    ]:
+        scores = []
+        for tr, te in splitter.split(x, y, groups):
+            clf = RandomForestClassifier(n_estimators=300, random_state=seed, n_jobs=min(2, os.cpu_count() or 1))
+            scores.append(accuracy_score(y[te], clf.fit(x[tr], y[tr]).predict(x[te])))
+        out.append((name, scores))
+    return out
+
+
 def mean_sd(values):
     v = np.asarray(values, dtype=float)
     return f"{v.mean():.3f} +- {v.std(ddof=1) if len(v) > 1 else 0.0:.3f}"
@@ -117,9 +147,11 @@ def main():
     ap.add_argument("--seeds", type=int, default=3, help="seeds per model and scheme (default 3)")
     ap.add_argument("--epochs", type=int, default=8, help="CNN training epochs (default 8)")
     ap.add_argument("--models", default="forest,cnn", help="forest, cnn or both (default)")
+    ap.add_argument("--folds", type=int, default=0, help="also the forest under random, by-simulation and by-unit K-fold (default 0: not)")
+    ap.add_argument("--unit-column", default="scatter_seed", help="the column naming the unit, for --folds (default scatter_seed)")
     args = ap.parse_args()
-    if args.seeds < 1 or args.epochs < 1:
-        print("benchmark: --seeds and --epochs must be at least 1")
+    if args.seeds < 1 or args.epochs < 1 or args.folds == 1 or args.folds < 0:
+        print("benchmark: --seeds and --epochs must be at least 1, --folds 0 or at least 2")
         return 2
     try:
         ds = gearsim.open(args.dir)
@@ -158,6 +190,15 @@ def main():
             name = "random forest" if model == "forest" else "1D-CNN"
             print(f"| {name} | {what} | {scheme} | {len(y_tr)} | {len(y_te)} | {mean_sd(acc)} | {mean_sd(f1)} | "
                   f"{chance:.3f} | {np.median(wall):.1f} |", flush=True)
+    if args.folds:
+        if args.unit_column not in ds.cases.schema.names:
+            print(f"benchmark: --unit-column: no column `{args.unit_column}` in {args.dir}")
+            return 2
+        print(f"\nrandom forest, {args.folds}-fold cross-validation over every ok case:\n")
+        print("| protocol | test accuracy, mean +- sd over folds | folds' range |")
+        print("|---|---|---|")
+        for name, scores in protocols(ds, args.folds, args.unit_column, 0):
+            print(f"| {name} | {mean_sd(scores)} | {min(scores):.3f} - {max(scores):.3f} |", flush=True)
     return 0
 
 

@@ -15,8 +15,10 @@ fn a_run_builds_one_model_per_simulation() {
                 axes.defect_size = [0.0, 0.5, 0.8]\naxes.noise_snr_db = [20.0, 40.0]\n";
     let sweep = Sweep::parse(text, "builds.toml", std::path::Path::new("."), "builds").unwrap();
     assert_eq!(sweep.plan.len(), 12);
-    let out = std::env::temp_dir().join(format!("gearsim-model-builds-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
+    // The dataset in a folder of its own: its split views land beside it, inside `tmp`.
+    let tmp = std::env::temp_dir().join(format!("gearsim-model-builds-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    let out = tmp.join("out");
     let opts = RunOptions {
         out: out.clone(),
         threads: 2,
@@ -28,7 +30,7 @@ fn a_run_builds_one_model_per_simulation() {
     let before = gearsim_core::model::builds();
     let summary = sweep::run(&sweep, &opts, &mut NoProgress, &AtomicBool::new(false)).unwrap();
     let built = gearsim_core::model::builds() - before;
-    let _ = std::fs::remove_dir_all(&out);
+    let _ = std::fs::remove_dir_all(&tmp);
     // 3 defect sizes: 3 simulations, each serving 2 noise levels x 2 repeats.
     assert_eq!((summary.ran, summary.simulations), (12, 3));
     assert_eq!(built, summary.simulations, "Model::new calls during the run");
