@@ -184,6 +184,10 @@ pub fn operating_point(
     let load_power = load_chain.map_or(0.0, |c| load_torque_n_m * ratios[c].unwrap_or(0.0));
     let mut loss = vec![0.0; meshes.len()];
     let mut loads = vec![0.0; meshes.len()];
+    // The load each mesh's loss was last computed at: a pass that gives a mesh the same load
+    // to the bit (the last mesh's from the first pass on, every mesh's in the closing pass)
+    // keeps its loss instead of solving its 512 roll positions again.
+    let mut solved_at: Vec<Option<f64>> = vec![None; meshes.len()];
     for _ in 0..8 {
         let before = loss.clone();
         for (mi, m) in meshes.iter().enumerate() {
@@ -197,6 +201,10 @@ pub fn operating_point(
             }
             let base_speed = wa * gears[m.driving].base_radius_m;
             loads[mi] = if base_speed > 0.0 { (power / base_speed).max(0.0) } else { 0.0 };
+            if solved_at[mi].is_some_and(|l| l.to_bits() == loads[mi].to_bits()) {
+                continue;
+            }
+            solved_at[mi] = Some(loads[mi]);
             loss[mi] = if m.friction > 0.0 && loads[mi] > 0.0 {
                 m.friction * (wa + wb) * mesh_statics(m, gears, loads[mi]).sliding_moment_n_m
             } else {
