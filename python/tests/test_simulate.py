@@ -126,7 +126,7 @@ def test_bad_values_raise_the_named_error_with_the_clis_message():
         gearsim.preset("paper").set("sim.dt_s", float("nan"))
     assert e.value.field == "sim.dt_s"
     assert str(e.value) in cli_error("simulate", "--set", "sim.dt_s=NaN")
-    with pytest.raises(gearsim.ArgumentError, match="unknown preset `rug`; presets are: paper, rig"):
+    with pytest.raises(gearsim.ArgumentError, match="unknown preset `rug`; presets are: paper, rig, phm2009"):
         gearsim.preset("rug")
     with pytest.raises(gearsim.FeatureError, match="unknown field `rate`"):
         gearsim.simulate(t_end=0.01, sensor={"rate": 1000})

@@ -177,7 +177,8 @@ fn labels_and_splits(out: &mut String, sweep: &Sweep) {
          - `healthy`: no defect of non-zero severity; `fault_kind`: the kinds of the defects of \
          non-zero severity joined by `+`; `fault_gear`, `fault_tooth` (1-based): the first such \
          defect's; `fault_severity`: its severity in its kind's measure (stiffness loss D, crack \
-         depth, pit length or broken height ratio, 1 for a missing tooth)\n\
+         depth, pit length or broken height ratio, 1 for a missing tooth, the centre offset in m \
+         for an eccentric gear)\n\
          - `sim_id`: rows that share it come from one simulated run (they differ in \
          post-processing or noise only); never on two sides of a split\n",
     );
