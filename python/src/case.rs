@@ -138,12 +138,33 @@ fn buffer_to_py<'py>(
     Ok(d)
 }
 
+/// A case as its worker hands it over: the output, the case's own wall time, and the summary
+/// of every signal over the steady window.
+struct Finished {
+    out: CaseOutput,
+    case_wall_s: f64,
+    summaries: Vec<Summary>,
+}
+
+impl Finished {
+    /// Takes the case's time from `started`, then summarises its signals: on the worker, so
+    /// that `simulate_many`'s threads share that pass rather than leave it to the thread that
+    /// converts the results (the case's time excludes it, as before, so the call overhead
+    /// measured as wall time less `case_wall_s` still counts it).
+    fn new(out: CaseOutput, started: Instant) -> Self {
+        let case_wall_s = started.elapsed().as_secs_f64();
+        let from = out.signals.index_at(out.model.config.sim.steady_start_s);
+        let summaries = out.signals.columns.iter().map(|c| Summary::of(&c[from..])).collect();
+        Self { out, case_wall_s, summaries }
+    }
+}
+
 /// A finished case as the dict the Python `Case` is made of. The summary is the one
 /// `gearsim simulate --json` prints (mean, RMS, minimum, maximum of every signal over the
 /// steady window), the power ledger and solver counters likewise.
 fn case_to_py<'py>(
     py: Python<'py>,
-    (out, case_wall_s): (CaseOutput, f64),
+    Finished { out, case_wall_s, summaries }: Finished,
     post: &PostProcessor,
     keep: Option<&[String]>,
 ) -> PyResult<Bound<'py, PyDict>> {
@@ -153,10 +174,9 @@ fn case_to_py<'py>(
         let names: Vec<&str> = signals.signals.iter().map(|s| s.name.as_str()).collect();
         check_patterns(py, k, &names)?;
     }
-    let from = signals.index_at(model.config.sim.steady_start_s);
     let summary = PyDict::new(py);
-    for (s, c) in signals.signals.iter().zip(&signals.columns) {
-        summary.set_item(&s.name, convert::serde_to_py(py, &Summary::of(&c[from..]))?)?;
+    for (s, sum) in signals.signals.iter().zip(&summaries) {
+        summary.set_item(&s.name, convert::serde_to_py(py, sum)?)?;
     }
     let d = PyDict::new(py);
     d.set_item("signals", buffer_to_py(py, signals, keep)?)?;
@@ -213,7 +233,7 @@ pub fn simulate<'py>(
     let out = py.detach(|| {
         let started = Instant::now();
         let out = case::run_case_with(&cfg, &mut post, seed, &[], &|| interrupt.poll());
-        out.map(|o| (o, started.elapsed().as_secs_f64()))
+        out.map(|o| Finished::new(o, started))
     });
     interrupt.raised()?;
     let out = out.map_err(|e| case_error(py, &e))?;
@@ -226,11 +246,11 @@ fn run_one(
     cfg: &ModelConfig,
     seed: u64,
     stop: &AtomicBool,
-) -> Result<(CaseOutput, f64), CaseError> {
+) -> Result<Finished, CaseError> {
     let started = Instant::now();
     let post = post.as_mut().map_err(|e| CaseError::Feature(e.clone()))?;
     let out = case::run_case_with(cfg, post, seed, &[], &|| stop.load(Ordering::Relaxed))?;
-    Ok((out, started.elapsed().as_secs_f64()))
+    Ok(Finished::new(out, started))
 }
 
 /// Runs `configs` on a pool of `threads` workers with the GIL released; each case is the one
