@@ -157,8 +157,8 @@ pub struct OperatingPoint {
 ///
 /// A mesh's load is the power through it over its driving gear's base speed: the load's
 /// power if the load lies downstream of it, plus the friction losses of the meshes
-/// downstream. Those depend on their loads, so the balance is iterated (a loss of a few per
-/// cent converges to 1e-12 in a few passes).
+/// downstream. Those depend on their loads, so the balance is iterated until every loss
+/// repeats (to 1e-12; in one pass and a confirming one for a train listed from the motor).
 pub fn operating_point(
     load_torque_n_m: f64,
     load_chain: Option<usize>,
@@ -188,15 +188,19 @@ pub fn operating_point(
     // to the bit (the last mesh's from the first pass on, every mesh's in the closing pass)
     // keeps its loss instead of solving its 512 roll positions again.
     let mut solved_at: Vec<Option<f64>> = vec![None; meshes.len()];
+    // Last mesh first, each pass reading the losses as they stand: a train listed from the
+    // motor outwards then has every mesh's downstream losses final when its own is solved,
+    // and the second pass only confirms. A loss depends on the losses downstream of it alone,
+    // so any order reaches the same values, to the bit.
     for _ in 0..8 {
         let before = loss.clone();
-        for (mi, m) in meshes.iter().enumerate() {
+        for (mi, m) in meshes.iter().enumerate().rev() {
             let (wa, wb) = (speed(m.driving), speed(m.driven));
             let reach = &downstream[gears[m.driven].chain];
             let mut power = if load_chain.is_some_and(|c| reach[c]) { load_power } else { 0.0 };
             for (k, mk) in meshes.iter().enumerate() {
                 if k != mi && reach[gears[mk.driving].chain] {
-                    power += before[k];
+                    power += loss[k];
                 }
             }
             let base_speed = wa * gears[m.driving].base_radius_m;
