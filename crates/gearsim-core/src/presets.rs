@@ -257,9 +257,8 @@ fn phm_gear(name: &str, teeth: u32) -> GearConfig {
     let (m, b) = (PHM_MODULE_M, PHM_FACE_WIDTH_M);
     let pitch_radius_m = m * f64::from(teeth) / 2.0;
     // The tooth (2.25 m high, pi m / 2 thick on average) and the rim below it (one circular
-    // pitch wide and a tooth height deep, the rim ISO 6336-3 takes as stiff): 2.25 m^2 (pi/2 +
-    // pi) of section. A lighter body (the tooth alone) makes the contact too stiff for the
-    // step: the run diverges in its first milliseconds at dt = 5 us.
+    // pitch wide and a tooth height deep): 2.25 m^2 (pi/2 + pi) of section. With the tooth
+    // alone (2.2 g) as the body, a first trial at dt = 5 us diverged within 4 ms.
     let body_section_m2 = 2.25 * m * m * 1.5 * std::f64::consts::PI;
     GearConfig {
         name: name.into(),
