@@ -7,6 +7,18 @@ mod sweep_common;
 
 use sweep_common::*;
 
+/// Every record batch of the case parts of the dataset at `out`.
+fn case_batches(out: &std::path::Path) -> Vec<sweep::arrow_array::RecordBatch> {
+    files(out, "cases")
+        .into_iter()
+        .filter(|n| n.ends_with(".parquet") && !n.starts_with('.'))
+        .flat_map(|n| {
+            sweep::dataset::open_part(&out.join("cases").join(n)).unwrap().build().unwrap()
+        })
+        .map(|b| b.unwrap())
+        .collect()
+}
+
 #[test]
 fn a_defect_on_a_driven_gear_with_unequal_base_pitches_is_a_sweep_error() {
     let d = scratch("driven-drift");
@@ -76,34 +88,26 @@ fn fault_kind_sweeps_label_every_row() {
     let (code, err) = sweep(&spec, &out, &[]);
     assert_eq!(code, 0, "{err}");
     let mut labels = Vec::new();
-    for name in files(&out, "cases") {
-        if !name.ends_with(".parquet") || name.starts_with('.') {
-            continue;
-        }
-        for batch in
-            sweep::dataset::open_part(&out.join("cases").join(&name)).unwrap().build().unwrap()
-        {
-            let b = batch.unwrap();
-            let col = |n: &str| b.column(b.schema().index_of(n).unwrap()).clone();
-            let (h, k, g, t, s) = (
-                col("healthy"),
-                col("fault_kind"),
-                col("fault_gear"),
-                col("fault_tooth"),
-                col("fault_severity"),
-            );
-            for i in 0..b.num_rows() {
-                let text = |a: &sweep::arrow_array::ArrayRef| {
-                    (!a.is_null(i)).then(|| a.as_string::<i32>().value(i).to_string())
-                };
-                labels.push((
-                    h.as_boolean().value(i),
-                    text(&k),
-                    text(&g),
-                    (!t.is_null(i)).then(|| t.as_primitive::<Int64Type>().value(i)),
-                    (!s.is_null(i)).then(|| s.as_primitive::<Float64Type>().value(i)),
-                ));
-            }
+    for b in case_batches(&out) {
+        let col = |n: &str| b.column(b.schema().index_of(n).unwrap()).clone();
+        let (h, k, g, t, s) = (
+            col("healthy"),
+            col("fault_kind"),
+            col("fault_gear"),
+            col("fault_tooth"),
+            col("fault_severity"),
+        );
+        for i in 0..b.num_rows() {
+            let text = |a: &sweep::arrow_array::ArrayRef| {
+                (!a.is_null(i)).then(|| a.as_string::<i32>().value(i).to_string())
+            };
+            labels.push((
+                h.as_boolean().value(i),
+                text(&k),
+                text(&g),
+                (!t.is_null(i)).then(|| t.as_primitive::<Int64Type>().value(i)),
+                (!s.is_null(i)).then(|| s.as_primitive::<Float64Type>().value(i)),
+            ));
         }
     }
     assert_eq!(labels.len(), 14);
@@ -145,23 +149,15 @@ fn the_phm2009_spec_writes_the_challenge_s_channels_and_labels() {
     let (code, err) = sweep(&spec, &out, &[]);
     assert_eq!(code, 0, "{err}");
     let mut labels = Vec::new();
-    for name in files(&out, "cases") {
-        if !name.ends_with(".parquet") || name.starts_with('.') {
-            continue;
-        }
-        for batch in
-            sweep::dataset::open_part(&out.join("cases").join(&name)).unwrap().build().unwrap()
-        {
-            let b = batch.unwrap();
-            let col = |n: &str| b.column(b.schema().index_of(n).unwrap()).clone();
-            let (k, g, s) = (col("fault_kind"), col("fault_gear"), col("fault_severity"));
-            for i in 0..b.num_rows() {
-                let text = |a: &sweep::arrow_array::ArrayRef| {
-                    (!a.is_null(i)).then(|| a.as_string::<i32>().value(i).to_string())
-                };
-                let sev = (!s.is_null(i)).then(|| s.as_primitive::<Float64Type>().value(i));
-                labels.push((text(&k), text(&g), sev));
-            }
+    for b in case_batches(&out) {
+        let col = |n: &str| b.column(b.schema().index_of(n).unwrap()).clone();
+        let (k, g, s) = (col("fault_kind"), col("fault_gear"), col("fault_severity"));
+        for i in 0..b.num_rows() {
+            let text = |a: &sweep::arrow_array::ArrayRef| {
+                (!a.is_null(i)).then(|| a.as_string::<i32>().value(i).to_string())
+            };
+            let sev = (!s.is_null(i)).then(|| s.as_primitive::<Float64Type>().value(i));
+            labels.push((text(&k), text(&g), sev));
         }
     }
     assert_eq!(labels.len(), 2 * 2 * 2 * 5);
