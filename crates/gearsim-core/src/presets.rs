@@ -257,8 +257,8 @@ fn phm_gear(name: &str, teeth: u32) -> GearConfig {
     let (m, b) = (PHM_MODULE_M, PHM_FACE_WIDTH_M);
     let pitch_radius_m = m * f64::from(teeth) / 2.0;
     // The tooth (2.25 m high, pi m / 2 thick on average) and the rim below it (one circular
-    // pitch wide and a tooth height deep): 2.25 m^2 (pi/2 + pi) of section. With the tooth
-    // alone (2.2 g) as the body, a first trial at dt = 5 us diverged within 4 ms.
+    // pitch wide and a tooth height deep): 2.25 m^2 (pi/2 + pi) of section. The tooth alone
+    // (2.2 g) would ring at 200 kHz on its Annex A spring.
     let body_section_m2 = 2.25 * m * m * 1.5 * std::f64::consts::PI;
     GearConfig {
         name: name.into(),
@@ -296,7 +296,9 @@ pub const PHM_SHAFT_RAYLEIGH_BETA_S: f64 = 4.2e-5;
 /// shaft, accelerometers over the input and the output bearings (`housing_accel_input`,
 /// `housing_accel_output`), a 2-pole 2.2 kW motor on a variable-frequency supply (50 Hz here;
 /// the challenge runs 30-50 Hz), the high load on the output brake, dt = 5 us so that the
-/// challenge's 66,666.67 samples/s are a third of the solver's rate. Bearings are not modelled.
+/// challenge's 66,666.67 samples/s are a third of the solver's rate (the stiff Annex A teeth,
+/// ringing at 116-141 kHz, cut a step they are in contact in into two:
+/// [`crate::model::MAX_TOOTH_OMEGA_DT`]). Bearings are not modelled.
 /// What the challenge does not publish (module, face width, motor, brake torques, shafts'
 /// lengths) is chosen and documented in docs/model.md.
 pub fn phm2009() -> ModelConfig {

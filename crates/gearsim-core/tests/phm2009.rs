@@ -70,3 +70,24 @@ fn the_phm2009_modes_are_underdamped_as_a_gear_rig_s() {
         .unwrap();
     assert!(top.frequency_hz > 32.0 * 50.0, "{top:?}");
 }
+
+#[test]
+fn a_soft_pinion_tooth_closes_the_ledger_at_the_preset_step() {
+    // Softened by D = 0.2-0.3, the pinion's 116 kHz tooth rings at 92-104 kHz, half a cycle
+    // per 5 us step. Kicked once a step, unit 1 diverged (D = 0.25, 0.3) or its tooth damper
+    // "dissipated" 1475 W of a 1583 W input (D = 0.2); cutting the steps in which such a tooth
+    // is in contact (docs/model.md, "A tooth the step must resolve") closes the ledger as a
+    // healthy case's.
+    for d in [0.2, 0.25, 0.3] {
+        let mut c = presets::phm2009();
+        c.defects[0].size = Some(d);
+        c.sim.t_end_s = 0.3;
+        c.sim.steady_start_s = 0.15;
+        let (m, _) = gearsim_core::validate(&c).unwrap_or_else(|e| panic!("{e}"));
+        let stats = solver::simulate(&m, &mut SignalBuffer::default())
+            .unwrap_or_else(|e| panic!("D = {d}: {e}"));
+        let p = stats.power.expect("a ledger");
+        assert!(p.residual_w.abs() < 1e-4 * p.input_w, "D = {d}: {p:?}");
+        assert!(p.dissipated_w.tooth < 1.0, "D = {d}: {p:?}");
+    }
+}

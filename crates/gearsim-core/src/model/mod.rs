@@ -201,6 +201,7 @@ impl Model {
         let defects = faults::resolve(config, &topo)?;
         let (gears, watched_tooth) = gears::build_gears(config, &topo, &defects)?;
         let meshes = meshes::build_meshes(config, &topo, &defects, &gears, &mut warnings)?;
+        check_tooth_resolution(&config.sim, &gears, &meshes)?;
         let load_node = check_load(config, &topo)?;
         topo.chains[topo.node_chain[load_node]].load_dof = Some(topo.node_dof[load_node]);
         let motor = motor_and_initial_speeds(config, &mut topo, &gears, &meshes, load_node)?;
@@ -566,6 +567,73 @@ fn encoder_tes(
         .collect()
 }
 
+/// The largest `w h` of a tooth in contact on its own bending spring (`w = sqrt(k / m)`, after
+/// defects and scatter) that a (sub-)step may take. `exact-split` propagates a tooth exactly
+/// but kicks it with contact impulses once a sub-step; where the tooth turns about half a cycle
+/// per step (`w h` near pi) the kicks pump it (docs/model.md, "A tooth the step must resolve":
+/// a `phm2009` tooth softened into 2.94-3.26 at dt = 5 us diverged, 2.82 and 3.36 held). So
+/// `exact-split` cuts a step in which such a tooth is in contact until `w h` is within this
+/// bound, and validation refuses a step that even the finest cut (or RK4, which does not cut)
+/// would not bring within it. 2.5 keeps clear of the band and keeps the tooth's ringing below
+/// 0.4 of the sub-step rate.
+pub const MAX_TOOTH_OMEGA_DT: f64 = 2.5;
+
+/// Refuses a step that does not resolve the stiffest tooth's own ringing
+/// ([`MAX_TOOTH_OMEGA_DT`]); names the gear, the tooth and the largest step that would. A tooth
+/// no contact can touch (missing, or broken below every mesh's path of contact) takes no
+/// kicks, so its ringing, exact between steps, is left out.
+fn check_tooth_resolution(
+    sim: &SimConfig,
+    gears: &[Gear],
+    meshes: &[Mesh],
+) -> Result<(), ConfigError> {
+    let (dt_s, finest) = match sim.integrator {
+        IntegratorKind::ExactSplit => {
+            (sim.dt_s, (1u64 << (crate::solver::exact::LEVELS - 1)) as f64)
+        }
+        IntegratorKind::Rk4 => (sim.dt_s, 1.0),
+    };
+    let limit = MAX_TOOTH_OMEGA_DT * finest;
+    let touched = |gi: usize, tooth: usize| {
+        meshes.iter().filter(|m| m.driving == gi || m.driven == gi).any(|m| {
+            !m.faults.iter().any(|f| {
+                f.tooth == tooth
+                    && f.driving == (m.driving == gi)
+                    && f.effect == faults::FlankEffect::NoContact
+                    && f.sigma_lo <= 0.0
+                    && f.sigma_hi >= m.contact_ratio
+            })
+        })
+    };
+    let fastest = gears
+        .iter()
+        .enumerate()
+        .flat_map(|(gi, g)| {
+            let omega = move |k: f64| (k / g.tooth_mass_kg).sqrt();
+            g.tooth_stiffness_n_m.iter().enumerate().map(move |(i, &k)| (gi, i, omega(k)))
+        })
+        .filter(|&(gi, i, _)| touched(gi, i))
+        .max_by(|a, b| a.2.total_cmp(&b.2));
+    match fastest {
+        Some((gi, i, omega)) if omega * dt_s > limit => Err(ConfigError::range(
+            "sim.dt_s",
+            dt_s,
+            format!(
+                "{} tooth {} rings at {:.0} Hz on its bending spring (sqrt(k / m) after defects and \
+                 scatter): w dt = {:.3} must be at most {limit} ({MAX_TOOTH_OMEGA_DT} per \
+                 sub-step, {finest} sub-steps at most: a step cannot resolve a tooth turning \
+                 near half a cycle per sub-step), so dt_s <= {:.4e} s",
+                gears[gi].name,
+                i + 1,
+                omega / std::f64::consts::TAU,
+                omega * dt_s,
+                limit / omega
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// Checks the `\[sim\]` table; returns the number of steps and the steps per output sample.
 fn check_sim(s: &SimConfig) -> Result<(u64, u64), ConfigError> {
     finite_in("sim.dt_s", s.dt_s, 0.0, 1e-3, true, "must be in (0, 1e-3] s")?;
@@ -667,6 +735,57 @@ mod tests {
             let e = err_of(&c).to_string();
             assert!(e.contains("sim.dt_s") && e.contains("(0, 1e-3]"), "{e}");
         }
+    }
+
+    #[test]
+    fn a_step_that_cannot_resolve_the_stiffest_tooth_is_refused() {
+        let fastest = |c: &ModelConfig| {
+            let (m, _) = Model::new(c).unwrap_or_else(|e| panic!("{e}"));
+            m.gears
+                .iter()
+                .flat_map(|g| g.tooth_stiffness_n_m.iter().map(|k| (k / g.tooth_mass_kg).sqrt()))
+                .fold(0.0, f64::max)
+        };
+        let at_dt = |c: &mut ModelConfig, dt: f64| {
+            c.sim.dt_s = dt;
+            c.sim.output_rate_hz = 1.0 / dt;
+        };
+        // RK4 does not cut steps: the paper's teeth (8.7 kHz) bound its dt at 2.5 / w = 45.6 us.
+        let mut c = presets::paper();
+        c.sim.integrator = IntegratorKind::Rk4;
+        let omega = fastest(&c);
+        at_dt(&mut c, 1.01 * MAX_TOOTH_OMEGA_DT / omega);
+        let e = err_of(&c).to_string();
+        let bound = format!("dt_s <= {:.4e} s", MAX_TOOTH_OMEGA_DT / omega);
+        assert!(e.contains("sim.dt_s") && e.contains("rings at 87") && e.contains(&bound), "{e}");
+        assert!(e.contains("w dt = 2.525") && e.contains("1 sub-steps at most"), "{e}");
+        at_dt(&mut c, 0.99 * MAX_TOOTH_OMEGA_DT / omega);
+        assert!(Model::new(&c).is_ok());
+        // exact-split cuts the step up to 32 times: `phm2009`'s 116-141 kHz teeth take its 5 us
+        // (w dt up to 4.4), and a broken output tooth's stub (70 % gone, its spring ~7 times
+        // stiffer, still touched low on its flank) bounds dt at 32 x 2.5 / w.
+        let mut c = presets::phm2009();
+        c.defects[0] = crate::config::DefectConfig {
+            gear: "gear4".into(),
+            kind: crate::config::DefectKind::Broken,
+            broken_height_ratio: Some(0.7),
+            ..c.defects[0].clone()
+        };
+        let omega = fastest(&c);
+        assert!(omega * c.sim.dt_s > 2.0 * MAX_TOOTH_OMEGA_DT, "{omega}");
+        at_dt(&mut c, 1.01 * 32.0 * MAX_TOOTH_OMEGA_DT / omega);
+        let e = err_of(&c).to_string();
+        assert!(
+            e.contains("sim.dt_s")
+                && e.contains("gear4 tooth 1")
+                && e.contains("must be at most 80"),
+            "{e}"
+        );
+        // Broken below every path of contact, the stub is never touched: however stiff its
+        // spring, it takes no kicks and bounds nothing.
+        c.defects[0].broken_height_ratio = Some(0.95);
+        at_dt(&mut c, 5e-6);
+        assert!(fastest(&c) * 5e-6 > 32.0 * MAX_TOOTH_OMEGA_DT);
     }
 
     #[test]

@@ -14,7 +14,7 @@ use super::sampling::StepMeans;
 use super::teeth::{OwnStates, ToothProp};
 use super::train::{Class, GearIx, Train};
 use crate::config::MotorLaw;
-use crate::model::Model;
+use crate::model::{MAX_TOOTH_OMEGA_DT, Model};
 
 /// The parts of an exact-split integrator for a model, at its initial state.
 pub(super) struct Parts {
@@ -49,7 +49,8 @@ pub(super) fn parts(model: &Model) -> Parts {
         .collect();
     let compliance =
         model.gears.iter().flat_map(|g| g.tooth_stiffness_n_m.iter().map(|k| 1.0 / k)).collect();
-    let mut train = Train { chains, classes, gears, tooth_class, own, compliance };
+    let ringing = tooth_ringing(model);
+    let mut train = Train { chains, classes, gears, tooth_class, own, compliance, ringing };
     let means = StepMeans::new(model, &mut train);
     let random_load = model.operating.random_load.is_some().then(|| {
         let ci = model.chains.iter().position(|c| c.load_dof.is_some()).expect("a load DOF");
@@ -287,6 +288,22 @@ fn dof_kick(
         kick[c.base + 1] = -owner.base_radius_m * minv[(owner.dof, dof)];
     }
     kick
+}
+
+/// Each global tooth's `w^2 = k / m` in the units of the sub-step criterion (`k_c / mu`,
+/// compared with `(theta_max / h)^2`): scaled by `(theta_max / MAX_TOOTH_OMEGA_DT)^2`, so that a
+/// tooth in contact cuts the step until `w h <= MAX_TOOTH_OMEGA_DT`. Kicked once a step while
+/// it turns about half a cycle per step, a tooth is pumped by its own contact (docs/model.md,
+/// "A tooth the step must resolve"). `None` when no tooth needs it.
+fn tooth_ringing(model: &Model) -> Option<Vec<f64>> {
+    let scale = (super::subcycling::theta_max(model) / MAX_TOOTH_OMEGA_DT).powi(2);
+    let w2: Vec<f64> = model
+        .gears
+        .iter()
+        .flat_map(|g| g.tooth_stiffness_n_m.iter().map(move |k| k / g.tooth_mass_kg))
+        .collect();
+    let limit = (MAX_TOOTH_OMEGA_DT / model.dt_s()).powi(2);
+    w2.iter().any(|&w2| w2 > limit).then(|| w2.iter().map(|w2| w2 * scale).collect())
 }
 
 #[cfg(test)]

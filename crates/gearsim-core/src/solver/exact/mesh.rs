@@ -230,6 +230,9 @@ impl MeshSys {
                 // The sub-step is sized on the full stiffness (at an edge the pair has it
                 // a step later anyway).
                 stiffest = stiffest.max(kc * inv_mu);
+                if let Some(w2) = &train.ringing {
+                    stiffest = stiffest.max(w2[fl.a]).max(w2[fl.b]);
+                }
                 let mut k = contact::pair_stiffness_of_compliances(
                     train.compliance[fl.a],
                     train.compliance[fl.b],

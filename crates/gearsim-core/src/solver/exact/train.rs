@@ -52,6 +52,11 @@ pub(super) struct Train {
     pub own: OwnStates,
     /// Each global tooth's bending compliance `1 / k` \[m/N\].
     pub compliance: Vec<f64>,
+    /// Where a tooth rings too fast for the step (`w dt > MAX_TOOTH_OMEGA_DT`, `w^2 = k / m`),
+    /// each global tooth's `w^2` scaled so that the sub-step criterion on `k_c / mu` also
+    /// keeps `w h` within that bound while the tooth is in contact; `None` where every tooth
+    /// is slow enough (every preset but `phm2009`'s broken stubs), at no cost.
+    pub ringing: Option<Vec<f64>>,
 }
 
 impl Train {
