@@ -230,9 +230,6 @@ impl MeshSys {
                 // The sub-step is sized on the full stiffness (at an edge the pair has it
                 // a step later anyway).
                 stiffest = stiffest.max(kc * inv_mu);
-                if let Some(w2) = &train.ringing {
-                    stiffest = stiffest.max(w2[fl.a]).max(w2[fl.b]);
-                }
                 let mut k = contact::pair_stiffness_of_compliances(
                     train.compliance[fl.a],
                     train.compliance[fl.b],
@@ -274,6 +271,13 @@ impl MeshSys {
                     0.5 * mesh.base_pitch_m
                 ),
             ));
+        }
+        // A too-fast tooth in contact sizes the sub-step as a stiff contact does (once per
+        // evaluation, outside the flank loop: models without one pay a single branch).
+        if let Some(w2) = &train.ringing {
+            for ct in &self.contacts[..n] {
+                stiffest = stiffest.max(w2[ct.a]).max(w2[ct.b]);
+            }
         }
         let steady = clock.time_s() >= model.config.sim.steady_start_s;
         let omega_a = train.hub(mesh.driving).1;
