@@ -18,27 +18,31 @@ class Signals(Mapping[str, np.ndarray]):
     model lists them (docs/model.md), with ``t_s`` the sample times and ``units`` per name.
 
     The arrays are views of the buffers the solver filled (``np.shares_memory`` of two reads
-    is true; ``.base`` keeps them alive), writable like any numpy array.
+    is true; ``.base`` keeps them alive), writable like any numpy array. Each is made on its
+    first read (numpy's view of a buffer costs a few microseconds, paid only for the signals
+    used); later reads return the same array.
     """
 
     def __init__(self, raw: Mapping[str, Any]) -> None:
         self.t_s: np.ndarray = np.asarray(raw["t_s"])
-        self._arrays: Dict[str, np.ndarray] = {
-            n: np.asarray(c) for n, c in zip(raw["names"], raw["columns"])
-        }
+        self._columns: Dict[str, Any] = dict(zip(raw["names"], raw["columns"]))
+        self._arrays: Dict[str, np.ndarray] = {}
         self.units: Dict[str, str] = dict(zip(raw["names"], raw["units"]))
 
     def __getitem__(self, name: str) -> np.ndarray:
-        try:
-            return self._arrays[name]
-        except KeyError:
-            raise KeyError(f"no signal `{name}` here; signals are: {', '.join(self._arrays)}") from None
+        a = self._arrays.get(name)
+        if a is None:
+            try:
+                a = self._arrays[name] = np.asarray(self._columns[name])
+            except KeyError:
+                raise KeyError(f"no signal `{name}` here; signals are: {', '.join(self._columns)}") from None
+        return a
 
     def __iter__(self) -> Iterator[str]:
-        return iter(self._arrays)
+        return iter(self._columns)
 
     def __len__(self) -> int:
-        return len(self._arrays)
+        return len(self._columns)
 
     @property
     def rate_hz(self) -> float:
@@ -49,12 +53,12 @@ class Signals(Mapping[str, np.ndarray]):
         """The signals as a pandas DataFrame indexed by ``t_s`` (a copy; units in ``attrs``)."""
         import pandas as pd
 
-        df = pd.DataFrame(self._arrays, index=pd.Index(self.t_s, name="t_s"))
+        df = pd.DataFrame({n: self[n] for n in self._columns}, index=pd.Index(self.t_s, name="t_s"))
         df.attrs["units"] = dict(self.units)
         return df
 
     def __repr__(self) -> str:
-        return f"Signals({len(self)} signals x {len(self.t_s)} samples: {', '.join(self._arrays)})"
+        return f"Signals({len(self)} signals x {len(self.t_s)} samples: {', '.join(self._columns)})"
 
 
 class Case:

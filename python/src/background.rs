@@ -121,7 +121,11 @@ impl Interrupt {
         if self.stopped.load(Ordering::Relaxed) {
             return true;
         }
-        if !self.calls.fetch_add(1, Ordering::Relaxed).is_multiple_of(Self::CALLS_PER_CLOCK) {
+        // One thread polls: a plain load and store count (a locked read-modify-write at every
+        // output sample was a few percent of a short case).
+        let calls = self.calls.load(Ordering::Relaxed);
+        self.calls.store(calls.wrapping_add(1), Ordering::Relaxed);
+        if !calls.is_multiple_of(Self::CALLS_PER_CLOCK) {
             return false;
         }
         let Ok(mut last) = self.last.lock() else { return false };

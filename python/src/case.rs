@@ -174,9 +174,16 @@ fn case_to_py<'py>(
         let names: Vec<&str> = signals.signals.iter().map(|s| s.name.as_str()).collect();
         check_patterns(py, k, &names)?;
     }
+    // Built directly (a serde round trip through JSON values was a third of the call's
+    // overhead on a 0.1 s case); the keys are Summary's fields, as `--json` prints them.
     let summary = PyDict::new(py);
     for (s, sum) in signals.signals.iter().zip(&summaries) {
-        summary.set_item(&s.name, convert::serde_to_py(py, sum)?)?;
+        let one = PyDict::new(py);
+        one.set_item("mean", sum.mean)?;
+        one.set_item("rms", sum.rms)?;
+        one.set_item("min", sum.min)?;
+        one.set_item("max", sum.max)?;
+        summary.set_item(&s.name, one)?;
     }
     let d = PyDict::new(py);
     d.set_item("signals", buffer_to_py(py, signals, keep)?)?;
@@ -299,27 +306,31 @@ pub fn simulate_many<'py>(
         })?;
     let stop = AtomicBool::new(false);
     let total = cfgs.len();
+    // Each case is handed over as it finishes and made into Python objects then, while the
+    // workers run on: the hand-over is no serial tail after the pool's last case.
+    let mut slots: Vec<Option<Result<Bound<'py, PyAny>, CaseError>>> =
+        (0..total).map(|_| None).collect();
     let mut done = 0usize;
-    let outs = background::run(
+    background::run(
         py,
         &stop,
-        |msgs: background::Messages<(), _>| {
+        |msgs: background::Messages<(usize, Result<Finished, CaseError>), ()>| {
             let msgs = &msgs;
             pool.install(|| {
-                cfgs.par_iter()
-                    .zip(&seeds)
-                    .map_init(
-                        || PostProcessor::new(chain.clone(), settings.clone()),
-                        |post, (cfg, &seed)| {
-                            let out = run_one(post, cfg, seed, &stop);
-                            msgs.send(());
-                            out
-                        },
-                    )
-                    .collect::<Vec<_>>()
+                cfgs.par_iter().zip(&seeds).enumerate().for_each_init(
+                    || PostProcessor::new(chain.clone(), settings.clone()),
+                    |post, (index, (cfg, &seed))| {
+                        msgs.send((index, run_one(post, cfg, seed, &stop)));
+                    },
+                )
             })
         },
-        |_, ()| {
+        // The caller's `py`: the waiting thread is attached whenever it calls this.
+        |_, (index, out)| {
+            slots[index] = Some(match out {
+                Ok(o) => Ok(case_to_py(py, o, &names, signals.as_deref())?.into_any()),
+                Err(e) => Err(e),
+            });
             done += 1;
             match &progress {
                 Some(f) => f.call1((done, total)).map(|_| ()),
@@ -328,10 +339,10 @@ pub fn simulate_many<'py>(
         },
     )?;
     let mut first_error = None;
-    let mut results = Vec::with_capacity(outs.len());
-    for (index, out) in outs.into_iter().enumerate() {
-        match out {
-            Ok(o) => results.push(case_to_py(py, o, &names, signals.as_deref())?.into_any()),
+    let mut results = Vec::with_capacity(total);
+    for (index, out) in slots.into_iter().enumerate() {
+        match out.expect("every case reports") {
+            Ok(case) => results.push(case),
             Err(e) if matches!(e, CaseError::Sim(gearsim_core::SimError::Cancelled { .. })) => {
                 return Err(case_error(py, &e));
             }

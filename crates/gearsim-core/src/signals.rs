@@ -149,20 +149,60 @@ impl Summary {
             return Self { mean: f64::NAN, rms: f64::NAN, min: f64::NAN, max: f64::NAN };
         }
         let n = x.len() as f64;
-        let (mut s, mut s2, mut lo, mut hi) = (0.0, 0.0, f64::INFINITY, f64::NEG_INFINITY);
+        let (mut s, mut s2) = (0.0, 0.0);
         for &v in x {
             s += v;
             s2 += v * v;
-            lo = lo.min(v);
-            hi = hi.max(v);
         }
-        Self { mean: s / n, rms: (s2 / n).sqrt(), min: lo, max: hi }
+        // The extremes in four lanes: their order does not matter (the sums' does, so those
+        // stay in one), and four short chains run side by side where one long one waited.
+        let (mut lo, mut hi) = ([f64::INFINITY; 4], [f64::NEG_INFINITY; 4]);
+        let mut quads = x.chunks_exact(4);
+        for q in &mut quads {
+            for l in 0..4 {
+                lo[l] = lo[l].min(q[l]);
+                hi[l] = hi[l].max(q[l]);
+            }
+        }
+        for &v in quads.remainder() {
+            lo[0] = lo[0].min(v);
+            hi[0] = hi[0].max(v);
+        }
+        let min = lo.into_iter().fold(f64::INFINITY, f64::min);
+        let max = hi.into_iter().fold(f64::NEG_INFINITY, f64::max);
+        Self { mean: s / n, rms: (s2 / n).sqrt(), min, max }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::glob_match;
+
+    #[test]
+    fn summary_matches_one_pass_in_order() {
+        // Against the plain one-pass loop: the same sums to the bit, the same extremes, for
+        // every remainder of the four lanes and a NaN among the samples (min and max skip it).
+        let x: Vec<f64> = (0..41).map(|i| ((i * 37 % 23) as f64 - 11.0) * 0.37).collect();
+        for len in [1, 2, 3, 4, 5, 7, 8, 9, 40, 41] {
+            let mut v = x[..len].to_vec();
+            if len > 5 {
+                v[5] = f64::NAN;
+            }
+            let got = super::Summary::of(&v);
+            let (mut s, mut s2, mut lo, mut hi) = (0.0, 0.0, f64::INFINITY, f64::NEG_INFINITY);
+            for &a in &v {
+                s += a;
+                s2 += a * a;
+                lo = lo.min(a);
+                hi = hi.max(a);
+            }
+            let n = len as f64;
+            assert_eq!(got.mean.to_bits(), (s / n).to_bits(), "{len}");
+            assert_eq!(got.rms.to_bits(), (s2 / n).sqrt().to_bits(), "{len}");
+            assert_eq!((got.min, got.max), (lo, hi), "{len}");
+        }
+        assert!(super::Summary::of(&[]).mean.is_nan());
+    }
 
     #[test]
     fn glob() {
