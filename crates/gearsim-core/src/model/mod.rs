@@ -587,13 +587,17 @@ fn check_tooth_resolution(
     gears: &[Gear],
     meshes: &[Mesh],
 ) -> Result<(), ConfigError> {
-    let (dt_s, finest) = match sim.integrator {
+    let dt_s = sim.dt_s;
+    let (limit, how) = match sim.integrator {
         IntegratorKind::ExactSplit => {
-            (sim.dt_s, (1u64 << (crate::solver::exact::LEVELS - 1)) as f64)
+            let finest = 1u64 << (crate::solver::exact::LEVELS - 1);
+            (
+                MAX_TOOTH_OMEGA_DT * finest as f64,
+                format!("{MAX_TOOTH_OMEGA_DT} per sub-step, {finest} sub-steps at most"),
+            )
         }
-        IntegratorKind::Rk4 => (sim.dt_s, 1.0),
+        IntegratorKind::Rk4 => (MAX_TOOTH_OMEGA_DT, "RK4 does not cut steps".to_string()),
     };
-    let limit = MAX_TOOTH_OMEGA_DT * finest;
     let touched = |gi: usize, tooth: usize| {
         meshes.iter().filter(|m| m.driving == gi || m.driven == gi).any(|m| {
             !m.faults.iter().any(|f| {
@@ -620,9 +624,8 @@ fn check_tooth_resolution(
             dt_s,
             format!(
                 "{} tooth {} rings at {:.0} Hz on its bending spring (sqrt(k / m) after defects and \
-                 scatter): w dt = {:.3} must be at most {limit} ({MAX_TOOTH_OMEGA_DT} per \
-                 sub-step, {finest} sub-steps at most: a step cannot resolve a tooth turning \
-                 near half a cycle per sub-step), so dt_s <= {:.4e} s",
+                 scatter): w dt = {:.3} must be at most {limit} ({how}; a tooth turning near \
+                 half a cycle per sub-step is pumped by its contact), so dt_s <= {:.4e} s",
                 gears[gi].name,
                 i + 1,
                 omega / std::f64::consts::TAU,
@@ -758,7 +761,7 @@ mod tests {
         let e = err_of(&c).to_string();
         let bound = format!("dt_s <= {:.4e} s", MAX_TOOTH_OMEGA_DT / omega);
         assert!(e.contains("sim.dt_s") && e.contains("rings at 87") && e.contains(&bound), "{e}");
-        assert!(e.contains("w dt = 2.525") && e.contains("1 sub-steps at most"), "{e}");
+        assert!(e.contains("w dt = 2.525") && e.contains("RK4 does not cut steps"), "{e}");
         at_dt(&mut c, 0.99 * MAX_TOOTH_OMEGA_DT / omega);
         assert!(Model::new(&c).is_ok());
         // exact-split cuts the step up to 32 times: `phm2009`'s 116-141 kHz teeth take its 5 us

@@ -55,7 +55,7 @@ pub(super) struct Train {
     /// Where a tooth rings too fast for the step (`w dt > MAX_TOOTH_OMEGA_DT`, `w^2 = k / m`),
     /// each global tooth's `w^2` scaled so that the sub-step criterion on `k_c / mu` also
     /// keeps `w h` within that bound while the tooth is in contact; `None` where every tooth
-    /// is slow enough (every preset but `phm2009`'s broken stubs), at no cost.
+    /// is slow enough (the paper's and the rig's, 8.7 kHz), at no cost.
     pub ringing: Option<Vec<f64>>,
 }
 
