@@ -38,6 +38,12 @@ impl Gear {
         self.tooth_stiffness_n_m.len()
     }
 
+    /// Each tooth's `w^2 = k / m` on its own bending spring \[rad^2/s^2\], tooth 0 first: what
+    /// the step must resolve ([`super::MAX_TOOTH_OMEGA_DT`]).
+    pub fn tooth_omega_sq(&self) -> impl Iterator<Item = f64> + '_ {
+        self.tooth_stiffness_n_m.iter().map(|k| k / self.tooth_mass_kg)
+    }
+
     /// Each tooth's bending stiffness before the manufacturing scatter (after defects)
     /// \[N/m\]: [`Self::tooth_stiffness_n_m`] for a gear without scatter.
     pub fn unscattered_stiffness_n_m(&self) -> &[f64] {

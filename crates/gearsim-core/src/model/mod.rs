@@ -612,10 +612,7 @@ fn check_tooth_resolution(
     let fastest = gears
         .iter()
         .enumerate()
-        .flat_map(|(gi, g)| {
-            let omega = move |k: f64| (k / g.tooth_mass_kg).sqrt();
-            g.tooth_stiffness_n_m.iter().enumerate().map(move |(i, &k)| (gi, i, omega(k)))
-        })
+        .flat_map(|(gi, g)| g.tooth_omega_sq().enumerate().map(move |(i, w2)| (gi, i, w2.sqrt())))
         .filter(|&(gi, i, _)| touched(gi, i))
         .max_by(|a, b| a.2.total_cmp(&b.2));
     match fastest {
@@ -744,10 +741,7 @@ mod tests {
     fn a_step_that_cannot_resolve_the_stiffest_tooth_is_refused() {
         let fastest = |c: &ModelConfig| {
             let (m, _) = Model::new(c).unwrap_or_else(|e| panic!("{e}"));
-            m.gears
-                .iter()
-                .flat_map(|g| g.tooth_stiffness_n_m.iter().map(|k| (k / g.tooth_mass_kg).sqrt()))
-                .fold(0.0, f64::max)
+            m.gears.iter().flat_map(Gear::tooth_omega_sq).fold(0.0, f64::max).sqrt()
         };
         let at_dt = |c: &mut ModelConfig, dt: f64| {
             c.sim.dt_s = dt;

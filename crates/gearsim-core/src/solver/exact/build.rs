@@ -297,11 +297,7 @@ fn dof_kick(
 /// "A tooth the step must resolve"). `None` when no tooth needs it.
 fn tooth_ringing(model: &Model) -> Option<Vec<f64>> {
     let scale = (super::subcycling::theta_max(model) / MAX_TOOTH_OMEGA_DT).powi(2);
-    let w2: Vec<f64> = model
-        .gears
-        .iter()
-        .flat_map(|g| g.tooth_stiffness_n_m.iter().map(move |k| k / g.tooth_mass_kg))
-        .collect();
+    let w2: Vec<f64> = model.gears.iter().flat_map(|g| g.tooth_omega_sq()).collect();
     let limit = (MAX_TOOTH_OMEGA_DT / model.dt_s()).powi(2);
     w2.iter().any(|&w2| w2 > limit).then(|| w2.iter().map(|w2| w2 * scale).collect())
 }
