@@ -24,8 +24,8 @@ pub struct FeaturesArgs {
     /// The new dataset directory (created; rerun the same command to resume it).
     #[arg(long)]
     pub out: PathBuf,
-    /// A sweep spec whose `[features]` table replaces the dataset's (its other tables are
-    /// ignored; its `[sensor]` must be the dataset's: another sensor chain needs new
+    /// A sweep spec whose `[features]` and `[baseline]` tables replace the dataset's (its
+    /// other tables are ignored; its `[sensor]` must be the dataset's: another sensor chain needs new
     /// simulations). Default: the dataset's own settings, which reproduce its table.
     #[arg(long)]
     pub spec: Option<PathBuf>,
@@ -47,8 +47,8 @@ pub struct FeaturesArgs {
 
 /// Runs `gearsim features`.
 pub fn run(args: &FeaturesArgs) -> Result<ExitCode> {
-    let features = match &args.spec {
-        None => None,
+    let (features, baseline) = match &args.spec {
+        None => (None, None),
         Some(path) => {
             let spec = Sweep::load(path)?;
             let source = sweep::dataset::DatasetDir::new(&args.dir).load_sweep()?;
@@ -60,7 +60,7 @@ pub fn run(args: &FeaturesArgs) -> Result<ExitCode> {
                     path.display()
                 );
             }
-            Some(spec.spec.features)
+            (Some(spec.spec.features), Some(spec.spec.baseline))
         }
     };
     let threads = args.threads.unwrap_or_else(default_threads).max(1);
@@ -70,6 +70,7 @@ pub fn run(args: &FeaturesArgs) -> Result<ExitCode> {
         source: args.dir.clone(),
         out: args.out.clone(),
         features,
+        baseline,
         threads,
         skip_damaged: args.skip_damaged,
         retry_failed: args.retry_failed,

@@ -114,6 +114,43 @@ impl BaselineAccumulator {
         Ok(())
     }
 
+    /// Records pushed.
+    pub fn records(&self) -> usize {
+        self.records
+    }
+
+    /// The history without one of its records (`record`, as it was pushed): the reverse of
+    /// Welford's update, `mean' = (n mean - x) / (n - 1)`, `m2' = m2 - (x - mean') (x - mean)`.
+    /// A healthy record is judged against the others of its unit, never itself; this gives
+    /// that history without summing the others again for each record.
+    pub fn without(&self, record: &[f64]) -> Result<BaselineAccumulator, BaselineError> {
+        if record.len() != self.mean.len() {
+            return Err(BaselineError::RecordLength {
+                record: self.records,
+                len: record.len(),
+                expected: self.mean.len(),
+            });
+        }
+        let mut out = self.clone();
+        out.records = self.records.saturating_sub(1);
+        for (((&x, n), mean), m2) in
+            record.iter().zip(&mut out.count).zip(&mut out.mean).zip(&mut out.m2)
+        {
+            if !x.is_finite() || *n == 0 {
+                continue;
+            }
+            *n -= 1;
+            if *n == 0 {
+                (*mean, *m2) = (0.0, 0.0);
+                continue;
+            }
+            let rest = ((*n + 1) as f64 * *mean - x) / *n as f64;
+            *m2 = (*m2 - (x - rest) * (x - *mean)).max(0.0);
+            *mean = rest;
+        }
+        Ok(out)
+    }
+
     /// The statistics of the history.
     pub fn finish(&self) -> Result<BaselineStats, BaselineError> {
         if self.records < MIN_RECORDS {
@@ -243,6 +280,43 @@ mod tests {
         let mut one = BaselineAccumulator::new(2);
         one.push(&[1.0, 2.0]).unwrap();
         assert_eq!(one.finish().unwrap_err(), BaselineError::TooFew { records: 1, min: 2 });
+    }
+
+    #[test]
+    fn features_baseline_leaving_one_record_out_is_the_history_of_the_others() {
+        // Five records, one with a gap; leaving each out must give what the other four give
+        // when pushed afresh (mean and std to rounding), and the record count drops by one.
+        let records = [
+            [1.5, 1e6 + 2.0, 3.0],
+            [2.5, 1e6 + 1.0, f64::NAN],
+            [0.5, 1e6 + 7.0, 4.0],
+            [4.0, 1e6 + 3.0, 9.0],
+            [3.0, 1e6 + 5.0, 1.0],
+        ];
+        let mut all = BaselineAccumulator::new(3);
+        records.iter().for_each(|r| all.push(r).unwrap());
+        for skip in 0..records.len() {
+            let mut others = BaselineAccumulator::new(3);
+            for (i, r) in records.iter().enumerate() {
+                if i != skip {
+                    others.push(r).unwrap();
+                }
+            }
+            let want = others.finish().unwrap();
+            let got = all.without(&records[skip]).unwrap().finish().unwrap();
+            assert_eq!(got.count, want.count, "left out {skip}");
+            for c in 0..3 {
+                let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1.0);
+                assert!(close(got.mean[c], want.mean[c]), "mean {c}, left out {skip}");
+                assert!(close(got.std[c], want.std[c]), "std {c}, left out {skip}");
+            }
+        }
+        // Two records minus one: too few for a spread.
+        let mut two = BaselineAccumulator::new(1);
+        two.push(&[1.0]).unwrap();
+        two.push(&[2.0]).unwrap();
+        let e = two.without(&[2.0]).unwrap().finish().unwrap_err();
+        assert_eq!(e, BaselineError::TooFew { records: 1, min: 2 });
     }
 
     #[test]

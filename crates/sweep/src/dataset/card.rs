@@ -30,7 +30,8 @@ fn folder_name(path: &std::path::Path) -> String {
 /// The `configs:` YAML. With split views (a complete dataset): `cases` (the default) gives
 /// `train`, `validation` and `test` by the `split` column, one config per scheme by its
 /// `split_<scheme>`, and `all` every row in `all_rows`. Without: `cases` is every row in
-/// `all_rows`. With waveforms, `waveforms` (every window, `all_rows`).
+/// `all_rows`. With `[baseline]` and its view written, `baseline` (every row with its
+/// baseline columns, `all_rows`). With waveforms, `waveforms` (every window, `all_rows`).
 pub fn hf_configs(dir: &DatasetDir, sweep: &Sweep, views: &[View]) -> String {
     let mut y = String::from("configs:\n");
     let splits = folder_name(&super::views::views_root(dir));
@@ -56,6 +57,12 @@ pub fn hf_configs(dir: &DatasetDir, sweep: &Sweep, views: &[View]) -> String {
         let _ = writeln!(y, "  default: true");
     }
     let _ = writeln!(y, "  data_files:\n  - split: {HF_SPLIT}\n    path: \"cases/*.parquet\"");
+    if sweep.spec.baseline.is_some() && super::baseline::baseline_path(dir).is_file() {
+        let name = folder_name(&super::baseline::baseline_root(dir));
+        let _ = writeln!(y, "- config_name: baseline\n  data_files:");
+        let _ =
+            writeln!(y, "  - split: {HF_SPLIT}\n    path: \"../{name}/{}\"", super::baseline::FILE);
+    }
     if sweep.spec.waveforms.is_some() {
         let name = folder_name(&dir.table_dir(super::Table::Waveforms));
         let _ = writeln!(y, "- config_name: waveforms\n  data_files:");

@@ -23,6 +23,7 @@
 //! reading), [`journal`], [`digest`] (value digests), [`manifest`] (the JSON files), [`dir`]
 //! (paths, preparation, recovery, the index of finished cases).
 
+pub mod baseline;
 pub mod card;
 pub mod digest;
 pub mod dir;

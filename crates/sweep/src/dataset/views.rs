@@ -70,12 +70,14 @@ pub fn write_views(
     if index.cases.len() as u64 != sweep.plan.len() || !index.duplicates.is_empty() {
         if !others_live {
             remove_views(&root)?;
+            super::baseline::remove(dir)?;
         }
         return Ok(Vec::new());
     }
     let rows = read_all(&index.parts)?;
     let Some(rows) = rows else { return Ok(Vec::new()) };
     let layout = Layout::new(sweep);
+    super::baseline::write(dir, sweep, &rows, &layout)?;
     let idx = rows.column(0).as_primitive::<UInt64Type>();
     let mut views = Vec::new();
     for (config, folder, sides) in columns(sweep) {
@@ -97,7 +99,8 @@ pub fn write_views(
                 }
                 continue;
             }
-            write_view(&path, &layout, &part, sweep.run.row_group_cases)?;
+            let kv = layout.key_values(TABLE_CASES, "splits");
+            write_view(&path, kv, &part, sweep.run.row_group_cases)?;
             view.sides.push((hf, part.num_rows()));
         }
         if !view.sides.is_empty() {
@@ -146,9 +149,9 @@ fn read_all(parts: &[PathBuf]) -> Result<Option<RecordBatch>, SweepError> {
 }
 
 /// Writes `rows` to `path` through a name no other writer uses, then renames it into place.
-fn write_view(
+pub(super) fn write_view(
     path: &Path,
-    layout: &Layout,
+    kv: Vec<parquet::file::metadata::KeyValue>,
     rows: &RecordBatch,
     row_group: usize,
 ) -> Result<(), SweepError> {
@@ -157,7 +160,6 @@ fn write_view(
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_nanos());
     let own = path.with_file_name(format!(".{name}.{}-{nonce}", std::process::id()));
-    let kv = layout.key_values(TABLE_CASES, "splits");
     let mut w = PartWriter::create(&own, rows.schema(), kv, row_group)?;
     w.write(rows)?;
     w.finish_and_publish()?;

@@ -45,6 +45,8 @@ pub struct RefeatureOptions {
     pub out: PathBuf,
     /// New feature settings (`None`: the source's own, which reproduces its table).
     pub features: Option<FeatureConfig>,
+    /// A new `[baseline]` table (`Some(None)`: none); `None` keeps the source's.
+    pub baseline: Option<Option<crate::spec::BaselineSpec>>,
     /// Worker threads.
     pub threads: usize,
     /// Leave out the source's parts that fail their check (recorded in the new dataset's shard
@@ -165,11 +167,19 @@ fn changed(before: &Fingerprint, after: &Fingerprint) -> Option<String> {
         .map(|a| format!("{} appeared", a.0.display()))
 }
 
-/// The spec of the recomputed dataset: `source`'s, with `features` if given, no waveforms.
-pub fn derived_spec(source: &Sweep, features: Option<FeatureConfig>) -> Spec {
+/// The spec of the recomputed dataset: `source`'s, with `features` and `baseline` if given, no
+/// waveforms.
+pub fn derived_spec(
+    source: &Sweep,
+    features: Option<FeatureConfig>,
+    baseline: Option<Option<crate::spec::BaselineSpec>>,
+) -> Spec {
     let mut spec = source.spec.clone();
     if let Some(f) = features {
         spec.features = f;
+    }
+    if let Some(b) = baseline {
+        spec.baseline = b;
     }
     spec.waveforms = None;
     spec.features_from = Some(source.hash.clone());
@@ -331,8 +341,9 @@ pub fn refeature(
     let wave = source.spec.waveforms.clone().ok_or_else(|| {
         refused(&opts.source, "it stores no waveforms (its spec has no `[waveforms]` table)")
     })?;
-    let sweep = Sweep::from_spec(derived_spec(&source, opts.features.clone()))
-        .map_err(|e| refused(&opts.source, e))?;
+    let sweep =
+        Sweep::from_spec(derived_spec(&source, opts.features.clone(), opts.baseline.clone()))
+            .map_err(|e| refused(&opts.source, e))?;
     check_source(&opts.source, &sweep, &wave)?;
     // The one read path: every part of the source against its recorded digest, before
     // anything is written; a damaged source is refused unless its damaged parts are skipped.

@@ -11,6 +11,7 @@
 
 pub mod axes;
 mod base;
+pub mod baseline;
 pub mod cases;
 mod designs;
 mod features;
@@ -29,6 +30,7 @@ use serde::{Deserialize, Serialize};
 use toml::de::DeTable;
 
 pub use axes::{Axis, WELL_KNOWN_AXES};
+pub use baseline::BaselineSpec;
 pub use raw::line_col;
 pub use run::{RunSettings, check_warning_code};
 pub use split::SplitSpec;
@@ -119,6 +121,10 @@ pub struct Spec {
     /// JSON so that specs without it keep their hash).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub split: Option<SplitSpec>,
+    /// `[baseline]`, if given: the unit-normalised columns of `DIR.baseline/` (absent from the
+    /// canonical JSON when not given, so that specs without it keep their hash).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub baseline: Option<BaselineSpec>,
     /// Spec hash of the dataset whose stored waveforms this dataset's features were recomputed
     /// from (`gearsim features`); `None` for a simulated dataset (and absent from its JSON).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -250,6 +256,7 @@ impl Sweep {
         warnings.extend(d.warnings.iter().cloned());
         let axes: Vec<Axis> = d.axes.iter().map(|a| a.axis.clone()).collect();
         let split = node("split").map(|n| split::resolve(&cx, n, &axes)).transpose()?;
+        let baseline = node("baseline").map(|n| baseline::resolve(&cx, n)).transpose()?;
         let spec = Spec {
             format: FORMAT.into(),
             name: top.name.unwrap_or_else(|| default_name.to_string()),
@@ -265,6 +272,7 @@ impl Sweep {
             axes,
             designs: d.blocks.iter().map(|(b, _)| b.clone()).collect(),
             split,
+            baseline,
             features_from: None,
         };
         let schema = DatasetSchema::new(&base.model, &spec.features, spec.waveforms.as_ref())
@@ -332,6 +340,11 @@ impl Sweep {
     /// The `split_<scheme>` columns: the sides under every scheme that applies to this spec.
     pub fn scheme_splits(&self) -> Vec<(split::Scheme, split::Sides)> {
         self.split_spec().assign_all(&self.split_input())
+    }
+
+    /// The unit of case `index` as a key (equal keys: the same gearbox; see `[baseline]`).
+    pub fn unit_key(&self, index: u64) -> String {
+        split::unit_key(&self.split_input(), index)
     }
 
     /// Rebuilds a sweep from its canonical JSON (as stored in a dataset's parts).

@@ -54,6 +54,7 @@ pub(crate) const TOP_KEYS: &[&str] = &[
     "sensor",
     "waveforms",
     "split",
+    "baseline",
     "run",
     "design",
 ];
