@@ -16,18 +16,24 @@ use sweep_common::*;
 /// Two rig units, five cases each: four healthy at four loads (one of them past the motor's
 /// breakdown torque, so `stalled`), one with a soft tooth.
 fn spec() -> String {
-    "master_seed = 3\n[base]\npreset = \"rig\"\n[sim]\nt_end_s = 0.25\nsteady_start_s = 0.1\n\
-     [sensor]\nrate_hz = 20000\nchannels = [{ signals = \"housing_accel_*\", noise_rms = 0.5 }]\n\
-     [baseline]\nmin_records = 3\n\
+    spec_with("")
+}
+
+/// [`spec`] with `extra` lines in its `[baseline]` table.
+fn spec_with(extra: &str) -> String {
+    format!(
+        "master_seed = 3\n[base]\npreset = \"rig\"\n[sim]\nt_end_s = 0.25\nsteady_start_s = 0.1\n\
+     [sensor]\nrate_hz = 20000\nchannels = [{{ signals = \"housing_accel_*\", noise_rms = 0.5 }}]\n\
+     [baseline]\nmin_records = 3\n{extra}\
      [[design]]\nkind = \"grid\"\naxes.scatter_seed = [1, 2]\n\
      [[design]]\nkind = \"list\"\ncases = [\n\
-       { load_torque = 30.0, defect_size = 0.0 },\n\
-       { load_torque = 40.0, defect_size = 0.0 },\n\
-       { load_torque = 200.0, defect_size = 0.0 },\n\
-       { load_torque = 35.0, defect_size = 0.5 },\n\
-       { load_torque = 45.0, defect_size = 0.0 },\n\
-       { load_torque = 50.0, defect_size = 0.0 },\n]\n"
-        .to_string()
+       {{ load_torque = 30.0, defect_size = 0.0 }},\n\
+       {{ load_torque = 40.0, defect_size = 0.0 }},\n\
+       {{ load_torque = 200.0, defect_size = 0.0 }},\n\
+       {{ load_torque = 35.0, defect_size = 0.5 }},\n\
+       {{ load_torque = 45.0, defect_size = 0.0 }},\n\
+       {{ load_torque = 50.0, defect_size = 0.0 }},\n]\n"
+    )
 }
 
 fn read(path: &Path) -> RecordBatch {
@@ -126,6 +132,74 @@ fn baseline_columns_judge_each_case_against_its_own_units_healthy_history() {
 }
 
 #[test]
+fn with_a_condition_the_level_is_the_nearest_healthy_record_and_the_spread_the_units() {
+    let d = scratch("baseline-condition");
+    let spec = write_spec(&d, "c.toml", &spec_with("condition = [\"load_torque\"]\n"));
+    let (c, e) = sweep(&spec, &d.join("ds"), &["--threads", "2"]);
+    assert_eq!(c, 1, "{e}");
+    let b = read(&d.join("ds.baseline").join("cases.parquet"));
+    let status = b.column_by_name("status").unwrap().as_string::<i32>().clone();
+    let healthy = b.column_by_name("healthy").unwrap().as_boolean().clone();
+    let load = f64s(&b, "load_torque");
+    let rms = f64s(&b, "housing_accel_top__rms");
+    let z = f64s(&b, "housing_accel_top__rms_base_z");
+    for i in (0..12).filter(|&i| status.value(i) == "ok") {
+        let unit = if i < 6 { 0..6 } else { 6..12 };
+        let hist: Vec<usize> =
+            unit.filter(|&j| j != i && status.value(j) == "ok" && healthy.value(j)).collect();
+        let nearest = *hist
+            .iter()
+            .min_by(|&&a, &&b| {
+                let da = (load[a].unwrap() - load[i].unwrap()).abs();
+                da.total_cmp(&(load[b].unwrap() - load[i].unwrap()).abs())
+            })
+            .unwrap();
+        let (_, s) = mean_std(&hist.iter().map(|&j| rms[j].unwrap()).collect::<Vec<_>>());
+        let want = (rms[i].unwrap() - rms[nearest].unwrap()) / s;
+        let got = z[i].unwrap();
+        assert!((got - want).abs() <= 1e-9 * want.abs().max(1.0), "row {i}: {got} vs {want}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// The shipped 8-unit study, cut to 32 cases of 0.25 s: every unit gets its own draws (4 each,
+/// no load twice), and the view is written.
+#[test]
+fn the_shipped_unit_study_gives_each_unit_draws_of_its_own() {
+    let d = scratch("baseline-shipped");
+    let text = std::fs::read_to_string(root().join("sweeps/rig-baseline-units.toml"))
+        .unwrap()
+        .replace("n = 960", "n = 32")
+        .replace("t_end_s = 1.5", "t_end_s = 0.25")
+        .replace("steady_start_s = 0.5", "steady_start_s = 0.1");
+    let spec = write_spec(&d, "units.toml", &text);
+    let (c, e) = sweep(&spec, &d.join("ds"), &[]);
+    assert_eq!(c, 0, "{e}");
+    let b = read(&d.join("ds.baseline").join("cases.parquet"));
+    assert_eq!(b.num_rows(), 32);
+    let unit = b
+        .column_by_name("scatter_seed")
+        .unwrap()
+        .as_primitive::<sweep::arrow_array::types::Int64Type>()
+        .clone();
+    let mut per_unit = [0; 8];
+    (0..32).for_each(|i| per_unit[unit.value(i) as usize - 1] += 1);
+    assert_eq!(per_unit, [4; 8], "a Latin hypercube over the unit: equal shares");
+    let mut loads: Vec<f64> = f64s(&b, "load_torque").into_iter().map(Option::unwrap).collect();
+    loads.sort_by(f64::total_cmp);
+    loads.dedup();
+    assert_eq!(loads.len(), 32, "no load repeats across units or cases");
+    // `min_records = 5`: a unit of fewer healthy records (besides the case) gets NaN.
+    let records = b.column_by_name("baseline_records").unwrap().as_primitive::<UInt32Type>();
+    let z = f64s(&b, "housing_accel_top__rms_base_z");
+    for i in 0..32 {
+        let enough = records.value(i) >= 5;
+        assert_eq!(z[i].unwrap().is_finite(), enough, "row {i}: {} records", records.value(i));
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
 fn bad_baseline_settings_name_the_field_and_what_is_allowed() {
     let d = scratch("baseline-bad");
     let cases = [
@@ -135,6 +209,14 @@ fn bad_baseline_settings_name_the_field_and_what_is_allowed() {
         ),
         ("[baseline]\nrecords = 3\n", "unknown field `records`, expected one of `min_records`"),
         ("baseline = 3\n", "expected a table: [baseline]"),
+        (
+            "[baseline]\ncondition = [\"load_torque\"]\n",
+            "`baseline.condition.0`: `load_torque` is not an axis of the spec (it has none)",
+        ),
+        (
+            "[baseline]\nneighbours = 2\n",
+            "`baseline.neighbours`: needs `condition`: the neighbours are the nearest",
+        ),
     ];
     for (k, (extra, want)) in cases.iter().enumerate() {
         // A top-level key goes before the first table.

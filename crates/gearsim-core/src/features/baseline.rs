@@ -119,6 +119,12 @@ impl BaselineAccumulator {
         self.records
     }
 
+    /// The mean of each column's finite values (NaN where there is none): the level of a
+    /// history too short for a spread (the nearest records of a condition).
+    pub fn means(&self) -> Vec<f64> {
+        self.count.iter().zip(&self.mean).map(|(&n, &m)| if n > 0 { m } else { f64::NAN }).collect()
+    }
+
     /// The history without one of its records (`record`, as it was pushed): the reverse of
     /// Welford's update, `mean' = (n mean - x) / (n - 1)`, `m2' = m2 - (x - mean') (x - mean)`.
     /// A healthy record is judged against the others of its unit, never itself; this gives

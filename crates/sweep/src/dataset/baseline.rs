@@ -23,7 +23,7 @@ use arrow_array::cast::AsArray;
 use arrow_array::types::{Float64Type, UInt64Type};
 use arrow_array::{Array, ArrayRef, Float64Array, RecordBatch, UInt32Array};
 use arrow_schema::{DataType, Field, Schema};
-use gearsim_core::features::baseline::{BaselineAccumulator, BaselinePlan};
+use gearsim_core::features::baseline::{BaselineAccumulator, BaselinePlan, BaselineStats};
 
 use super::dir::DatasetDir;
 use super::schema::{Lead, TABLE_CASES};
@@ -91,20 +91,22 @@ pub fn baseline_table(
 
     // Each unit's history, pushed in case order (the rows are sorted by case index).
     let units: Vec<String> = (0..n).map(|r| sweep.unit_key(index.value(r))).collect();
-    let mut history: HashMap<&str, BaselineAccumulator> = HashMap::new();
+    let mut history: HashMap<&str, (BaselineAccumulator, Vec<usize>)> = HashMap::new();
     for r in (0..n).filter(|&r| ok[r] && healthy.value(r)) {
-        let acc = history
+        let (acc, rows) = history
             .entry(units[r].as_str())
-            .or_insert_with(|| BaselineAccumulator::new(measured.len()));
+            .or_insert_with(|| (BaselineAccumulator::new(measured.len()), Vec::new()));
         acc.push(&record(r)).map_err(|e| e.to_string())?;
+        rows.push(r);
     }
+    let level = Level::new(sweep, spec, index, &ok);
 
     let width = plan.columns().len();
     let mut out: Vec<Vec<Option<f64>>> = vec![Vec::with_capacity(n); width];
     let mut counts = Vec::with_capacity(n);
     let mut scratch = Vec::with_capacity(width);
     // The stats of a unit's whole history serve all its faulty rows: computed once.
-    let mut whole: HashMap<&str, Option<_>> = HashMap::new();
+    let mut whole: HashMap<&str, Option<BaselineStats>> = HashMap::new();
     for r in 0..n {
         if !ok[r] {
             counts.push(None);
@@ -117,20 +119,26 @@ pub fn baseline_table(
                 counts.push(Some(0));
                 None
             }
-            Some(acc) if healthy.value(r) => {
-                let rest = acc.without(&x).map_err(|e| e.to_string())?;
+            Some((acc, rows)) => {
+                let own = healthy.value(r);
+                let rest =
+                    if own { acc.without(&x).map_err(|e| e.to_string())? } else { acc.clone() };
                 counts.push(Some(rest.records() as u32));
-                (rest.records() >= spec.min_records as usize)
-                    .then(|| rest.finish().map_err(|e| e.to_string()))
-                    .transpose()?
-            }
-            Some(acc) => {
-                counts.push(Some(acc.records() as u32));
-                let enough = acc.records() >= spec.min_records as usize;
-                whole
-                    .entry(units[r].as_str())
-                    .or_insert_with(|| enough.then(|| acc.finish().ok()).flatten())
-                    .clone()
+                let enough = rest.records() >= spec.min_records as usize;
+                let stats = if !enough {
+                    None
+                } else if own {
+                    Some(rest.finish().map_err(|e| e.to_string())?)
+                } else {
+                    whole.entry(units[r].as_str()).or_insert_with(|| acc.finish().ok()).clone()
+                };
+                match (stats, &level) {
+                    (Some(mut s), Some(level)) => {
+                        s.mean = level.mean(r, rows, &record);
+                        Some(s)
+                    }
+                    (s, _) => s,
+                }
             }
         };
         match stats {
@@ -179,6 +187,53 @@ pub fn baseline_table(
     }
     let schema = Arc::new(Schema::new_with_metadata(fields, rows.schema().metadata().clone()));
     RecordBatch::try_new(schema, arrays).map_err(|e| e.to_string())
+}
+
+/// The level of a case against the healthy records nearest to it in the operating condition
+/// (`[baseline] condition`): each axis scaled by its range over the dataset's ok rows, so a
+/// load in N m and a speed in rad/s weigh alike; ties go to the earlier case.
+struct Level {
+    /// Per row, its condition values over their axes' ranges.
+    at: Vec<Vec<f64>>,
+    neighbours: usize,
+}
+
+impl Level {
+    fn new(
+        sweep: &Sweep,
+        spec: &BaselineSpec,
+        index: &arrow_array::UInt64Array,
+        ok: &[bool],
+    ) -> Option<Level> {
+        if spec.condition.is_empty() {
+            return None;
+        }
+        let mut at: Vec<Vec<f64>> =
+            (0..ok.len()).map(|r| sweep.axis_numbers(index.value(r), &spec.condition)).collect();
+        for k in 0..spec.condition.len() {
+            let live = || at.iter().zip(ok).filter(|(_, o)| **o).map(|(v, _)| v[k]);
+            let (lo, hi) = live()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+            let span = if hi > lo { hi - lo } else { 1.0 };
+            at.iter_mut().for_each(|v| v[k] /= span);
+        }
+        Some(Level { at, neighbours: spec.neighbours as usize })
+    }
+
+    /// The mean of the `neighbours` rows of `healthy` (other than `r`) nearest to row `r`.
+    fn mean(&self, r: usize, healthy: &[usize], record: &dyn Fn(usize) -> Vec<f64>) -> Vec<f64> {
+        let dist = |j: usize| -> f64 {
+            self.at[r].iter().zip(&self.at[j]).map(|(a, b)| (a - b) * (a - b)).sum()
+        };
+        let mut near: Vec<(f64, usize)> =
+            healthy.iter().filter(|&&j| j != r).map(|&j| (dist(j), j)).collect();
+        near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut acc = BaselineAccumulator::new(record(r).len());
+        for &(_, j) in near.iter().take(self.neighbours) {
+            acc.push(&record(j)).expect("rows of one table have one width");
+        }
+        acc.means()
+    }
 }
 
 /// Writes the view for a complete dataset's `rows` when the spec has `[baseline]` (and

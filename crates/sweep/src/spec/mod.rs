@@ -256,7 +256,7 @@ impl Sweep {
         warnings.extend(d.warnings.iter().cloned());
         let axes: Vec<Axis> = d.axes.iter().map(|a| a.axis.clone()).collect();
         let split = node("split").map(|n| split::resolve(&cx, n, &axes)).transpose()?;
-        let baseline = node("baseline").map(|n| baseline::resolve(&cx, n)).transpose()?;
+        let baseline = node("baseline").map(|n| baseline::resolve(&cx, n, &axes)).transpose()?;
         let spec = Spec {
             format: FORMAT.into(),
             name: top.name.unwrap_or_else(|| default_name.to_string()),
@@ -345,6 +345,17 @@ impl Sweep {
     /// The unit of case `index` as a key (equal keys: the same gearbox; see `[baseline]`).
     pub fn unit_key(&self, index: u64) -> String {
         split::unit_key(&self.split_input(), index)
+    }
+
+    /// The values of the numeric axes `names` for case `index` (NaN where one is not a
+    /// number).
+    pub fn axis_numbers(&self, index: u64, names: &[String]) -> Vec<f64> {
+        let which: Vec<usize> =
+            names.iter().filter_map(|n| self.spec.axes.iter().position(|a| &a.name == n)).collect();
+        split::resolved_values(&self.split_input(), index, &which)
+            .iter()
+            .map(|v| v.as_f64().unwrap_or(f64::NAN))
+            .collect()
     }
 
     /// Rebuilds a sweep from its canonical JSON (as stored in a dataset's parts).

@@ -279,17 +279,25 @@ pub fn count_simulations(input: &SplitInput<'_>, indices: impl Iterator<Item = u
     seen.len() as u64
 }
 
+/// The values of axes `which` for case `index`, the base's where the case keeps it.
+pub(crate) fn resolved_values(
+    input: &SplitInput<'_>,
+    index: u64,
+    which: &[usize],
+) -> Vec<serde_json::Value> {
+    let base_of = base_values(input);
+    let c = input.plan.case(index);
+    which
+        .iter()
+        .map(|&a| c.values[a].as_ref().map_or_else(|| base_of[a].clone(), |v| v.to_json()))
+        .collect()
+}
+
 /// The unit of case `index` as a key: the canonical JSON of its unit axes' values (`[]` for
 /// every case when no axis varies the unit: the study is one gearbox).
 pub(crate) fn unit_key(input: &SplitInput<'_>, index: u64) -> String {
     let roles = AxisRoles::of(input.axes);
-    let base_of = base_values(input);
-    let c = input.plan.case(index);
-    let values = roles
-        .unit
-        .iter()
-        .map(|&a| c.values[a].as_ref().map_or_else(|| base_of[a].clone(), |v| v.to_json()));
-    canonical_json(&serde_json::Value::Array(values.collect()))
+    canonical_json(&serde_json::Value::Array(resolved_values(input, index, &roles.unit)))
 }
 
 fn keys(input: &SplitInput<'_>, roles: &AxisRoles, by: &[String], faults: bool) -> CaseKeys {
