@@ -83,6 +83,10 @@ pub const SWEEP_WARNING_CODES: &[(&str, &str)] = &[
     ("no-feature-columns", "no signal of the base model matches `features.signals`"),
     ("partial-validation", "a spec too large to check every case before running"),
     ("duplicate-values", "an axis or list repeats a value (with `allow_duplicates = true`)"),
+    (
+        "draws-shared-by-units",
+        "every unit repeats the same random draws: a held-out unit's cases can be recognised",
+    ),
 ];
 
 /// The canonical, resolved spec.
@@ -257,6 +261,8 @@ impl Sweep {
         let axes: Vec<Axis> = d.axes.iter().map(|a| a.axis.clone()).collect();
         let split = node("split").map(|n| split::resolve(&cx, n, &axes)).transpose()?;
         let baseline = node("baseline").map(|n| baseline::resolve(&cx, n, &axes)).transpose()?;
+        let blocks: Vec<Design> = d.blocks.iter().map(|(b, _)| b.clone()).collect();
+        warnings.extend(split::shared_draws(&blocks, &axes));
         let spec = Spec {
             format: FORMAT.into(),
             name: top.name.unwrap_or_else(|| default_name.to_string()),
@@ -270,7 +276,7 @@ impl Sweep {
             sensor,
             waveforms,
             axes,
-            designs: d.blocks.iter().map(|(b, _)| b.clone()).collect(),
+            designs: blocks,
             split,
             baseline,
             features_from: None,

@@ -279,6 +279,41 @@ pub fn count_simulations(input: &SplitInput<'_>, indices: impl Iterator<Item = u
     seen.len() as u64
 }
 
+/// A warning when every unit repeats the same random draws: the unit's axis in a block that
+/// does not draw (a `grid` of scatter seeds), times a `random` or `lhs` block. Each unit then
+/// has a case at each drawn point, so a model validated on held-out units can recognise a
+/// held-out case by its drawn values (its load, its fault) among the other units' cases of
+/// that draw, and learn the label from them: on `sweeps/rig-baseline-units.toml`'s 8 units this
+/// read AUC 0.81 where draws of each unit's own give 0.67.
+pub(crate) fn shared_draws(
+    blocks: &[crate::design::Design],
+    axes: &[Axis],
+) -> Option<super::SpecWarning> {
+    let roles = AxisRoles::of(axes);
+    let unit_names: Vec<&str> = roles.unit.iter().map(|&k| axes[k].name.as_str()).collect();
+    let draws = |kind: &str| matches!(kind, "random" | "lhs");
+    let unit_block = blocks
+        .iter()
+        .position(|b| b.axis_names().iter().any(|n| unit_names.contains(&n.as_str())))?;
+    if draws(blocks[unit_block].kind()) {
+        return None;
+    }
+    let (k, b) = blocks.iter().enumerate().find(|(k, b)| *k != unit_block && draws(b.kind()))?;
+    Some(super::SpecWarning::new(
+        "draws-shared-by-units",
+        format!(
+            "`design.{k}` ({}) is drawn once and every unit of `design.{unit_block}` repeats its \
+             draws ({}): a model validated on held-out units can recognise a held-out case by \
+             those values among the other units' cases of the same draw; draw the unit in the \
+             same block (for example `{} = {{ int = [1, N] }}` in an `lhs` block) so that each \
+             unit has draws of its own",
+            b.kind(),
+            b.axis_names().join(", "),
+            unit_names[0],
+        ),
+    ))
+}
+
 /// The values of axes `which` for case `index`, the base's where the case keeps it.
 pub(crate) fn resolved_values(
     input: &SplitInput<'_>,

@@ -462,3 +462,31 @@ fn a_duplicate_key_is_named() {
     let e = parse(&format!("name = \"a\"\nname = \"b\"\n{HEAD}")).unwrap_err().to_string();
     assert!(e.contains("t.toml:2:1") && e.contains("duplicate key `name`"), "{e}");
 }
+
+#[test]
+fn a_units_grid_times_a_random_block_warns_that_every_unit_repeats_the_draws() {
+    let head =
+        "master_seed = 3\n[base]\npreset = \"rig\"\n[sim]\nt_end_s = 0.1\nsteady_start_s = 0.05\n";
+    let draws = "axes.load_torque = { uniform = [20.0, 50.0] }\n";
+    let shared = parse(&format!(
+        "{head}[[design]]\nkind = \"grid\"\naxes.scatter_seed = [1, 2]\n\
+         [[design]]\nkind = \"random\"\nn = 2\n{draws}"
+    ))
+    .unwrap();
+    let w: Vec<&SpecWarning> =
+        shared.warnings.iter().filter(|w| w.code == "draws-shared-by-units").collect();
+    assert_eq!(w.len(), 1, "{:?}", shared.warnings);
+    assert!(
+        w[0].message.contains("`design.1` (random)")
+            && w[0].message.contains("load_torque")
+            && w[0].message.contains("scatter_seed = { int = [1, N] }"),
+        "{}",
+        w[0].message
+    );
+    // The unit drawn in the same block: each unit's own draws, no warning.
+    let own = parse(&format!(
+        "{head}[[design]]\nkind = \"lhs\"\nn = 4\naxes.scatter_seed = {{ int = [1, 2] }}\n{draws}"
+    ))
+    .unwrap();
+    assert!(own.warnings.iter().all(|w| w.code != "draws-shared-by-units"), "{:?}", own.warnings);
+}
