@@ -89,7 +89,7 @@ class Dataset:
     Parquet file in it), ``DIR.waveforms`` the waveforms of a spec with ``[waveforms]``.
 
     Attributes:
-        path, waveforms_path: the two folders.
+        path, waveforms_path: the two folders; baseline_path the baseline view's file.
         spec: the canonical spec (``_spec.json``); ``name``, ``spec_hash``, ``axes``.
         feature_columns: the ``<signal>__<feature>`` columns (not the ``quality__`` ones).
     """
@@ -109,6 +109,7 @@ class Dataset:
         self.name: str = self.spec["name"]
         self.axes: List[str] = [a["name"] for a in self.spec["axes"]]
         self.waveforms_path = Path(os.path.normpath(self.path) + ".waveforms")
+        self.baseline_path = Path(os.path.normpath(self.path) + ".baseline") / "cases.parquet"
         self._cases: Optional["pa.Table"] = None
 
     @property
@@ -124,6 +125,23 @@ class Dataset:
         if self._cases is None:
             self._cases = _pq().read_table(self.path).sort_by("case_index")
         return self._cases
+
+    @property
+    def baseline_cases(self) -> "pa.Table":
+        """The baseline view (``DIR.baseline/cases.parquet``, a spec with ``[baseline]`` once
+        every case has its row): every case row with ``baseline_records``, NA4*, FM4* and a
+        ``_base_z`` per measured feature against its unit's healthy history, in
+        ``case_index`` order (docs/sweeps.md)."""
+        if not self.baseline_path.is_file():
+            from ._errors import SweepError
+
+            why = (
+                "its spec has no [baseline] table"
+                if "baseline" not in self.spec
+                else "not every case has its row yet (finish or merge the dataset)"
+            )
+            raise SweepError(f"{self.path} has no baseline view: {why}", kind="no_baseline")
+        return _pq().read_table(self.baseline_path).sort_by("case_index")
 
     def __len__(self) -> int:
         return int(self.cases.num_rows)

@@ -127,3 +127,49 @@ def test_the_hugging_face_view(cli_dataset, tmp_path):
     windows = ds.hf("waveforms", by_split=True, cache_dir=str(tmp_path / "hf"))
     assert set(windows) <= {"train", "validation", "test"}
     assert sum(p.num_rows for p in windows.values()) == 30
+
+
+BASELINE_SPEC = """\
+name = "pytest-baseline"
+master_seed = 5
+repeats = 4
+[base]
+preset = "paper"
+[sim]
+t_end_s = 0.1
+steady_start_s = 0.05
+output_rate_hz = 20000
+[features]
+signals = ["mesh1_force"]
+[sensor]
+rate_hz = 10000
+noise_snr_db = 30.0
+[baseline]
+min_records = 2
+[run]
+allow_warnings = ["base-pitch-mismatch"]
+[[design]]
+kind = "grid"
+axes.defect_size = [0.0, 0.5]
+"""
+
+
+def test_the_baseline_view_scores_each_case_against_the_other_healthy_records(tmp_path, cli_dataset):
+    out = tmp_path / "b"
+    gearsim.sweep(BASELINE_SPEC, out, threads=2, progress=False)
+    ds = gearsim.open(out)
+    b = ds.baseline_cases.to_pandas()
+    assert len(b) == 8 and list(b["case_index"]) == list(range(8))
+    x, healthy = b["mesh1_force__rms"].to_numpy(), b["healthy"].to_numpy()
+    assert healthy.sum() == 4
+    for i in range(8):
+        # No unit axis: the whole study is one unit; a healthy row's history leaves it out.
+        hist = [j for j in range(8) if healthy[j] and j != i]
+        assert b["baseline_records"][i] == len(hist)
+        want = (x[i] - x[hist].mean()) / x[hist].std(ddof=1)
+        assert b["mesh1_force__rms_base_z"][i] == pytest.approx(want, rel=1e-9, abs=1e-12)
+    # The per-case columns are the dataset's own, unchanged.
+    assert np.array_equal(b["mesh1_force__rms"].to_numpy(), ds.to_pandas()["mesh1_force__rms"].to_numpy())
+    with pytest.raises(gearsim.SweepError, match=r"no baseline view: its spec has no \[baseline\]") as e:
+        gearsim.open(cli_dataset).baseline_cases
+    assert e.value.kind == "no_baseline"

@@ -120,14 +120,17 @@ pub fn baseline_table(
                 None
             }
             Some((acc, rows)) => {
-                let own = healthy.value(r);
-                let rest =
-                    if own { acc.without(&x).map_err(|e| e.to_string())? } else { acc.clone() };
-                counts.push(Some(rest.records() as u32));
-                let enough = rest.records() >= spec.min_records as usize;
-                let stats = if !enough {
+                // A healthy row's history is the others; a faulty row's, the whole.
+                let rest = if healthy.value(r) {
+                    Some(acc.without(&x).map_err(|e| e.to_string())?)
+                } else {
                     None
-                } else if own {
+                };
+                let records = rest.as_ref().map_or(acc.records(), BaselineAccumulator::records);
+                counts.push(Some(records as u32));
+                let stats = if records < spec.min_records as usize {
+                    None
+                } else if let Some(rest) = &rest {
                     Some(rest.finish().map_err(|e| e.to_string())?)
                 } else {
                     whole.entry(units[r].as_str()).or_insert_with(|| acc.finish().ok()).clone()
