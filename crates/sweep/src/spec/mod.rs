@@ -353,14 +353,16 @@ impl Sweep {
         split::unit_key(&self.split_input(), index)
     }
 
-    /// The values of the numeric axes `names` for case `index` (NaN where one is not a
-    /// number).
+    /// The values of the axes `names` for case `index`, one per name (NaN where a name is
+    /// not an axis or its value not a number).
     pub fn axis_numbers(&self, index: u64, names: &[String]) -> Vec<f64> {
-        let which: Vec<usize> =
-            names.iter().filter_map(|n| self.spec.axes.iter().position(|a| &a.name == n)).collect();
-        split::resolved_values(&self.split_input(), index, &which)
+        let which: Vec<Option<usize>> =
+            names.iter().map(|n| self.spec.axes.iter().position(|a| &a.name == n)).collect();
+        let found: Vec<usize> = which.iter().flatten().copied().collect();
+        let mut values = split::resolved_values(&self.split_input(), index, &found).into_iter();
+        which
             .iter()
-            .map(|v| v.as_f64().unwrap_or(f64::NAN))
+            .map(|w| w.and_then(|_| values.next()).and_then(|v| v.as_f64()).unwrap_or(f64::NAN))
             .collect()
     }
 
