@@ -233,3 +233,49 @@ fn bad_baseline_settings_name_the_field_and_what_is_allowed() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `gearsim features --spec F` takes F's `[baseline]`: a dataset made without one gets its view
+/// from its stored waveforms, over the recomputed rows (equal to the source's with an f32
+/// record).
+#[test]
+fn features_from_waveforms_take_the_baseline_of_the_spec_given() {
+    let d = scratch("baseline-features");
+    let src = "master_seed = 3\n[base]\npreset = \"rig\"\n[sim]\nt_end_s = 0.3\nsteady_start_s = 0.1\n\
+         [sensor]\nrate_hz = 20000\nprecision = \"f32\"\n\
+         channels = [{ signals = \"housing_accel_*\", noise_rms = 0.5 }]\n\
+         [waveforms]\nsignals = [\"housing_accel_*\", \"motor_*\", \"tacho_*\"]\n";
+    let design = "[[design]]\nkind = \"grid\"\naxes.scatter_seed = [1, 2]\n\
+         [[design]]\nkind = \"list\"\ncases = [\n\
+           { load_torque = 30.0, defect_size = 0.0 },\n\
+           { load_torque = 40.0, defect_size = 0.0 },\n\
+           { load_torque = 35.0, defect_size = 0.5 },\n\
+           { load_torque = 45.0, defect_size = 0.0 },\n]\n";
+    let plain = write_spec(&d, "src.toml", &format!("{src}{design}"));
+    let with = write_spec(
+        &d,
+        "with.toml",
+        &format!("{src}[baseline]\nmin_records = 2\ncondition = [\"load_torque\"]\n{design}"),
+    );
+    let (c, e) = sweep(&plain, &d.join("src"), &[]);
+    assert_eq!(c, 0, "{e}");
+    assert!(!d.join("src.baseline").exists(), "no [baseline], no view");
+    let (src_dir, new_dir) = (d.join("src"), d.join("new"));
+    let out = gearsim(&[
+        "features",
+        src_dir.to_str().unwrap(),
+        "--out",
+        new_dir.to_str().unwrap(),
+        "--spec",
+        with.to_str().unwrap(),
+        "--progress",
+        "none",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let b = read(&d.join("new.baseline").join("cases.parquet"));
+    assert_eq!(b.num_rows(), 8);
+    let z = f64s(&b, "housing_accel_top__rms_base_z");
+    assert!(z.iter().all(|v| v.is_some_and(f64::is_finite)), "{z:?}");
+    let card = std::fs::read_to_string(new_dir.join(".huggingface.yaml")).unwrap();
+    assert!(card.contains("config_name: baseline"), "{card}");
+    let _ = std::fs::remove_dir_all(&d);
+}
