@@ -544,7 +544,10 @@ fn features_checks_its_source_retries_failed_rows_and_notices_a_change() {
     let o = child.wait_with_output().unwrap();
     let e = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{e}");
-    assert!(e.contains("the source changed while it was read") && e.contains(name_of(&part)));
+    assert!(
+        e.contains("the source changed while it was read") && e.contains(name_of(&part)),
+        "in time: {in_time}; {e}"
+    );
     if in_time {
         assert!(parts(&out.join("cases")).is_empty(), "the rows of the changed source stay");
     }
