@@ -90,7 +90,7 @@ pub fn baseline_table(
     };
 
     // Each unit's history, pushed in case order (the rows are sorted by case index).
-    let units: Vec<String> = (0..n).map(|r| sweep.unit_key(index.value(r))).collect();
+    let units = sweep.unit_keys(index.values());
     let mut history: HashMap<&str, (BaselineAccumulator, Vec<usize>)> = HashMap::new();
     for r in (0..n).filter(|&r| ok[r] && healthy.value(r)) {
         let (acc, rows) = history
@@ -211,8 +211,7 @@ impl Level {
         if spec.condition.is_empty() {
             return None;
         }
-        let mut at: Vec<Vec<f64>> =
-            (0..ok.len()).map(|r| sweep.axis_numbers(index.value(r), &spec.condition)).collect();
+        let mut at = sweep.axis_numbers(index.values(), &spec.condition);
         for k in 0..spec.condition.len() {
             let live = || at.iter().zip(ok).filter(|(_, o)| **o).map(|(v, _)| v[k]);
             let (lo, hi) = live()

@@ -348,22 +348,31 @@ impl Sweep {
         self.split_spec().assign_all(&self.split_input())
     }
 
-    /// The unit of case `index` as a key (equal keys: the same gearbox; see `[baseline]`).
-    pub fn unit_key(&self, index: u64) -> String {
-        split::unit_key(&self.split_input(), index)
+    /// The unit of each case of `indices` as a key (equal keys: the same gearbox; `[]` for
+    /// every case when no axis varies the unit; see `[baseline]`).
+    pub fn unit_keys(&self, indices: &[u64]) -> Vec<String> {
+        let input = self.split_input();
+        let (roles, base_of) = (split::AxisRoles::of(input.axes), split::base_values(&input));
+        let key = |i| split::resolved_values(&input, &base_of, i, &roles.unit);
+        indices.iter().map(|&i| canonical_json(&serde_json::Value::Array(key(i)))).collect()
     }
 
-    /// The values of the axes `names` for case `index`, one per name (NaN where a name is
-    /// not an axis or its value not a number).
-    pub fn axis_numbers(&self, index: u64, names: &[String]) -> Vec<f64> {
+    /// The values of the axes `names` for each case of `indices`, one per name (NaN where a
+    /// name is not an axis or its value not a number).
+    pub fn axis_numbers(&self, indices: &[u64], names: &[String]) -> Vec<Vec<f64>> {
+        let input = self.split_input();
+        let base_of = split::base_values(&input);
         let which: Vec<Option<usize>> =
             names.iter().map(|n| self.spec.axes.iter().position(|a| &a.name == n)).collect();
         let found: Vec<usize> = which.iter().flatten().copied().collect();
-        let mut values = split::resolved_values(&self.split_input(), index, &found).into_iter();
-        which
-            .iter()
-            .map(|w| w.and_then(|_| values.next()).and_then(|v| v.as_f64()).unwrap_or(f64::NAN))
-            .collect()
+        let numbers = |i| {
+            let mut values = split::resolved_values(&input, &base_of, i, &found).into_iter();
+            which
+                .iter()
+                .map(|w| w.and_then(|_| values.next()).and_then(|v| v.as_f64()).unwrap_or(f64::NAN))
+                .collect()
+        };
+        indices.iter().map(|&i| numbers(i)).collect()
     }
 
     /// Rebuilds a sweep from its canonical JSON (as stored in a dataset's parts).

@@ -247,7 +247,7 @@ fn value_at<'a>(root: &'a serde_json::Value, path: &str) -> &'a serde_json::Valu
 
 /// Each axis's base value (at its first path): a case that keeps the base value and one that
 /// sets it explicitly are one simulation.
-fn base_values(input: &SplitInput<'_>) -> Vec<serde_json::Value> {
+pub(crate) fn base_values(input: &SplitInput<'_>) -> Vec<serde_json::Value> {
     input
         .axes
         .iter()
@@ -314,25 +314,19 @@ pub(crate) fn shared_draws(
     ))
 }
 
-/// The values of axes `which` for case `index`, the base's where the case keeps it.
+/// The values of axes `which` for case `index`, `base_of` (from [`base_values`]) where the
+/// case keeps the base's.
 pub(crate) fn resolved_values(
     input: &SplitInput<'_>,
+    base_of: &[serde_json::Value],
     index: u64,
     which: &[usize],
 ) -> Vec<serde_json::Value> {
-    let base_of = base_values(input);
     let c = input.plan.case(index);
     which
         .iter()
         .map(|&a| c.values[a].as_ref().map_or_else(|| base_of[a].clone(), |v| v.to_json()))
         .collect()
-}
-
-/// The unit of case `index` as a key: the canonical JSON of its unit axes' values (`[]` for
-/// every case when no axis varies the unit: the study is one gearbox).
-pub(crate) fn unit_key(input: &SplitInput<'_>, index: u64) -> String {
-    let roles = AxisRoles::of(input.axes);
-    canonical_json(&serde_json::Value::Array(resolved_values(input, index, &roles.unit)))
 }
 
 fn keys(input: &SplitInput<'_>, roles: &AxisRoles, by: &[String], faults: bool) -> CaseKeys {
