@@ -61,26 +61,23 @@ def residual(tsa, teeth, shaft_orders, other_orders):
 
 
 def tooth_stats(r, teeth, offset):
-    """Segment energies, max / median, robust z of the max, and where the worst run begins."""
+    """Segment energies, max / median, robust z of the max, and where the log energy rises most."""
     m = len(r)
     tooth = np.mod(np.floor(np.arange(m) * teeth / m - offset).astype(np.int64), teeth)
     e = np.array([np.mean(r[tooth == t] ** 2) for t in range(teeth)])
     med = np.median(e)
     mad = np.median(np.abs(e - med)) * stats.norm.ppf(0.75) ** -1
     worst = int(np.argmax(e))
-    # Strong: half-way to the maximum on a log scale and an outlier by the modified z-score
-    # (3.5, Iglewicz and Hoaglin); the run may hold up to 2 weak segments (docs/features.md).
-    threshold = max(math.sqrt(med * e[worst]), med + 3.5 * mad)
-    onset, at, weak = worst, worst, 0
-    for _ in range(teeth - 1):
-        at = (at - 1) % teeth
-        if e[at] >= threshold:
-            onset, weak = at, 0
-        else:
-            weak += 1
-            if weak > 2:
-                break
-    return e[worst] / med, (e[worst] - med) / mad, onset + 1
+    # The rise: 0.6 ln E_t + 0.4 ln E_(t+1) less the mean ln E of the 3 teeth before, round the
+    # gear; the first maximum (docs/features.md).
+    log_e = np.log(np.maximum(e, 1e-12 * med))
+    before = min(3, teeth - 2)
+    rise = [
+        0.6 * log_e[t] + 0.4 * log_e[(t + 1) % teeth]
+        - np.mean([log_e[(t - k) % teeth] for k in range(1, before + 1)])
+        for t in range(teeth)
+    ]
+    return e[worst] / med, (e[worst] - med) / mad, int(np.argmax(rise)) + 1
 
 
 def demodulate(tsa, carrier, half_width, excluded):

@@ -8,23 +8,34 @@
 //! median absolute deviation over the teeth), so the worst tooth does not inflate the spread it
 //! is measured against.
 //!
-//! The index is where the anomaly *begins*, not where its energy peaks: a faulty tooth's mesh
-//! rings the gears and the housing for a few pitches after it (on the `rig` at 50 N m the
-//! largest segment is 1 to 4 pitches late, docs/features.md), and the response is causal, so
-//! the first tooth of the run of strong segments that ends at the strongest is the one that
-//! started it. Sources: the residual is Stewart's (1977) as Zakrajsek et al. (1993)
+//! The index is where the segment energy *rises* most, not where it peaks: a faulty tooth's mesh
+//! rings the gears and the housing for many pitches after it, with a beating envelope whose
+//! strongest segment can lie a pitch or half a turn late (on the `rig` at 50 N m and more, up
+//! to 14 pitches, docs/features.md), while the pitches just before the faulty tooth are the
+//! quietest of the turn: the ringing of its previous passage has died out. The response is
+//! causal, so the tooth where the log energy steps up from the quiet pitches before it is the
+//! one that started it. Sources: the residual is Stewart's (1977) as Zakrajsek et al. (1993)
 //! define it; cutting the TSA by tooth is the "individual tooth" view of McFadden (1987), and the
-//! robust z-score is Iglewicz and Hoaglin's (1993) modified z-score. `docs/features.md` has the
-//! formulas.
+//! robust z-score is Iglewicz and Hoaglin's (1993) modified z-score; locating the onset by the
+//! largest step between the means of a window after and a window before is the classical
+//! change-point statistic (Basseville and Nikiforov 1993), applied here to log energies.
+//! `docs/features.md` has the formulas.
 
-/// The modified z-score above which a tooth's segment is an outlier: Iglewicz and Hoaglin's
-/// (1993) recommended cut.
-pub const OUTLIER_Z: f64 = 3.5;
+/// Weights of the log energies of a tooth and of the tooth after it in its rise
+/// ([`ToothStats::worst_tooth`]). Two teeth, because on the `rig` the housing's response to a
+/// gear-1 fault peaks a pitch after the faulty tooth's segment; the tooth's own weight the
+/// larger, so that an anomaly confined to one segment is given to that tooth and not to the
+/// one before it. Chosen on 480 ideal-gear cases of the `rig` and checked on 384 others
+/// (docs/features.md, "Tooth-resolved indicators").
+pub const RISE_AFTER_WEIGHTS: [f64; 2] = [0.6, 0.4];
 
-/// Weak segments a run of strong ones may hold and still be one run: a lightly damped train
-/// (modal damping 1 to 5 %) rings on after a faulty tooth with a beating envelope, whose dips
-/// last up to two pitches on the `rig` (docs/features.md).
-pub const RUN_GAP_TEETH: usize = 2;
+/// Teeth before a tooth whose mean log energy its rise is measured from (fewer on a gear of
+/// fewer than 5 teeth, so that the two windows never overlap).
+pub const RISE_BEFORE_TEETH: usize = 3;
+
+/// Floor of a segment energy, relative to the median, before its logarithm: a silent segment
+/// of a synthetic residual must not give an infinite rise.
+const LOG_FLOOR: f64 = 1e-12;
 
 /// Scale of the median absolute deviation that makes it estimate the standard deviation of
 /// Gaussian data (`1 / Phi^-1(3/4)`).
@@ -38,13 +49,12 @@ pub struct ToothStats {
     pub energy_ratio: f64,
     /// Robust z-score of the worst tooth, `(E_max - median E) / (1.4826 MAD(E))` \[-\].
     pub robust_z: f64,
-    /// The tooth where the worst run of segments begins: going back from the strongest
-    /// segment, the earliest tooth whose energy is strong, `E >= max(sqrt(median E x E_max),
-    /// median E + 3.5 x 1.4826 MAD)` (half-way between the median and the maximum on a log
-    /// scale, and an outlier by the modified z-score), before more than [`RUN_GAP_TEETH`]
-    /// weak segments in a row. 1-based, as the
-    /// configuration and the `fault_tooth` label count (tooth 1 is index 0, in mesh at angle
-    /// 0); NaN when the angle reference does not fix which tooth is which.
+    /// The tooth where the log segment energy rises most: the argmax over teeth t of
+    /// `0.6 ln E_t + 0.4 ln E_(t+1) - mean(ln E_(t-3), ln E_(t-2), ln E_(t-1))`, the teeth
+    /// counted round the gear ([`RISE_AFTER_WEIGHTS`], [`RISE_BEFORE_TEETH`]); the lowest such
+    /// tooth on a tie. 1-based, as the configuration and the `fault_tooth` label count (tooth 1
+    /// is index 0, in mesh at angle 0); NaN when the angle reference does not fix which tooth
+    /// is which.
     pub worst_tooth: f64,
 }
 
@@ -96,11 +106,7 @@ pub fn tooth_stats(
     for (e, &n) in energies.iter_mut().zip(sorted.iter()) {
         *e /= n;
     }
-    let (worst, e_max) = energies
-        .iter()
-        .copied()
-        .enumerate()
-        .fold((0, f64::NEG_INFINITY), |best, (t, e)| if e > best.1 { (t, e) } else { best });
+    let e_max = energies.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     sorted.copy_from_slice(energies);
     let median = median_in_place(sorted);
     for v in sorted.iter_mut() {
@@ -111,20 +117,21 @@ pub fn tooth_stats(
         return ToothStats::NAN;
     }
     let spread = MAD_TO_SIGMA * mad;
-    let threshold = (median * e_max).sqrt().max(median + OUTLIER_Z * spread);
-    let (mut onset, mut at, mut weak) = (worst, worst, 0);
-    for _ in 1..z {
-        at = (at + z - 1) % z;
-        if energies[at] >= threshold {
-            onset = at;
-            weak = 0;
-        } else {
-            weak += 1;
-            if weak > RUN_GAP_TEETH {
-                break;
-            }
-        }
+    // `sorted` is free again: it holds the log energies.
+    for (l, &e) in sorted.iter_mut().zip(energies.iter()) {
+        *l = e.max(LOG_FLOOR * median).ln();
     }
+    let before = RISE_BEFORE_TEETH.min(z - RISE_AFTER_WEIGHTS.len());
+    let at = |t: usize, k: isize| sorted[(t as isize + k).rem_euclid(z as isize) as usize];
+    let rise = |t: usize| {
+        let after: f64 =
+            RISE_AFTER_WEIGHTS.iter().enumerate().map(|(k, w)| w * at(t, k as isize)).sum();
+        let prior: f64 = (1..=before).map(|k| at(t, -(k as isize))).sum::<f64>() / before as f64;
+        after - prior
+    };
+    let (onset, _) = (0..z)
+        .map(|t| (t, rise(t)))
+        .fold((0, f64::NEG_INFINITY), |best, (t, r)| if r > best.1 { (t, r) } else { best });
     ToothStats {
         energy_ratio: e_max / median,
         robust_z: if spread > 0.0 { (e_max - median) / spread } else { f64::NAN },
@@ -231,73 +238,66 @@ mod tests {
         // Median 16; |E - 16| = 15, 12, 7, 0, 9, 20, 33, whose median is 12.
         assert_eq!(st.energy_ratio, 49.0 / 16.0);
         assert_eq!(st.robust_z, (49.0 - 16.0) / (MAD_TO_SIGMA * 12.0));
-        // The strongest is tooth 7 (49); tooth 6 (36) is above sqrt(16 x 49) = 28 but no
-        // outlier (16 + 3.5 x 1.4826 x 12 = 78.3), nor is any other: the run is tooth 7 alone.
-        assert_eq!(st.worst_tooth, 7.0);
-        // Spread the others out so that 36 stands out: levels 1, 1, 1, 1, 1, 6, 7 give
-        // energies 1 x 5, 36, 49; median 1, MAD 0, threshold sqrt(49) = 7: the run is 6-7.
-        let r: Vec<f64> = (0..m)
-            .map(|j| match tooth_of_point(j, m, z as usize, 0.5) {
-                5 => 6.0,
-                6 => 7.0,
-                _ => 1.0,
+        // The log energies are 2 ln(t + 1): the rise of tooth t is 2 (0.6 ln(t + 1) + 0.4
+        // ln(t + 2) - mean of ln over the three teeth before), round the gear. It is largest
+        // for tooth 4 (index 3), teeth 1 to 3 before it: 2 (0.6 ln 4 + 0.4 ln 5 - ln 6 / 3) =
+        // 1.757.
+        let rise = |t: usize| {
+            let l = |k: isize| 2.0 * (((t as isize + k).rem_euclid(7) + 1) as f64).ln();
+            0.6 * l(0) + 0.4 * l(1) - (l(-1) + l(-2) + l(-3)) / 3.0
+        };
+        assert!((rise(3) - 1.757).abs() < 1e-3 && (0..7).all(|t| t == 3 || rise(t) < rise(3)));
+        assert_eq!(st.worst_tooth, 4.0);
+    }
+
+    /// A residual of level `level(t)` on tooth t's segment (offset 0.5), alternating in sign.
+    fn levels(m: usize, z: u32, level: impl Fn(usize) -> f64) -> Vec<f64> {
+        (0..m)
+            .map(|j| {
+                let a = level(tooth_of_point(j, m, z as usize, 0.5));
+                if j % 2 == 0 { a } else { -a }
             })
-            .collect();
-        assert_eq!(stats(&r, z, 0.5, true).0.worst_tooth, 6.0);
+            .collect()
     }
 
     #[test]
-    fn features_tooth_the_index_is_where_a_ringing_run_begins() {
-        // Tooth 17 (index 16) starts a response that rings on: levels 2, 3, 3, 1.5 over teeth
-        // 17 to 20, every other tooth 0.1. The strongest segment is tooth 18's (energy 9, the
-        // first of the two maxima), the threshold sqrt(0.01 x 9) = 0.3 (the MAD is 0): the run
-        // above it that ends at tooth 18 starts at tooth 17. Wrapping past tooth 30 works
-        // alike. Then a run broken by a beat: levels 2, 0.2, 0.2, 3 from tooth 17 on, two weak
-        // segments inside, is still one run from tooth 17; three weak ones end it.
+    fn features_tooth_the_index_is_where_the_log_energy_steps_up() {
         let (m, z) = (900usize, 30u32);
-        let levels = |first: usize| {
-            move |t: usize| match (t + z as usize - first) % z as usize {
-                0 => 2.0,
-                1 | 2 => 3.0,
-                3 => 1.5,
-                _ => 0.1,
-            }
-        };
-        for first in [16usize, 28] {
-            let level = levels(first);
-            let r: Vec<f64> = (0..m)
-                .map(|j| {
-                    let t = tooth_of_point(j, m, z as usize, 0.5);
-                    if j % 2 == 0 { level(t) } else { -level(t) }
-                })
-                .collect();
+        // One loud segment (energy a^2 among energies 1): the rise is 0.6 ln a^2 at that tooth,
+        // 0.4 ln a^2 at the tooth before, negative for the three after. Wrapping round works
+        // alike.
+        for first in [16usize, 0, 29] {
+            let r = levels(m, z, |t| if t == first { 3.0 } else { 1.0 });
             let (st, e) = stats(&r, z, 0.5, true);
-            assert_eq!(e[(first + 1) % 30], 9.0);
-            assert_eq!(st.worst_tooth, (first + 1) as f64, "run from index {first}");
-            assert_eq!(st.energy_ratio, 9.0 / 0.01f64.max(e[(first + 10) % 30]));
+            assert_eq!(e[first], 9.0);
+            assert_eq!(st.worst_tooth, (first + 1) as f64, "burst on index {first}");
         }
-        let beat = |gap: usize| {
-            let r: Vec<f64> = (0..m)
-                .map(|j| {
-                    let t = tooth_of_point(j, m, z as usize, 0.5);
-                    let level = match t.wrapping_sub(16) {
-                        0 => 2.0,
-                        k if k <= gap => 0.2,
-                        k if k == gap + 1 => 3.0,
-                        _ => 0.1,
-                    };
-                    if j % 2 == 0 { level } else { -level }
-                })
-                .collect();
-            stats(&r, z, 0.5, true).0.worst_tooth
+        // A fault that rings on with a beating envelope (levels from tooth 17 on: 1.5, 1, 0.8,
+        // then growing back to 3 fourteen teeth later and fading), after three quiet teeth (0.2)
+        // and a ringing tail of the turn before (0.5): the strongest segment is 14 teeth late,
+        // the largest step up from the quiet teeth is at tooth 17.
+        let envelope = [
+            1.5, 1.0, 0.8, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.2, 2.5, 2.8, 2.9, 3.0, 2.0, 1.2,
+            0.9,
+        ];
+        let ring = |t: usize| match (t + 30 - 16) % 30 {
+            k if k < envelope.len() => envelope[k],
+            k if k >= 27 => 0.2,
+            _ => 0.5,
         };
-        assert_eq!(beat(2), 17.0);
-        assert_eq!(beat(3), 21.0);
-        // A run that covers every tooth (a uniform level) ends nowhere: the walk stops after
-        // one turn, at the tooth after the strongest.
-        let flat: Vec<f64> = (0..m).map(|j| if j % 2 == 0 { 1.0 } else { -1.0 }).collect();
-        let (st, _) = stats(&flat, z, 0.0, true);
-        assert_eq!(st.worst_tooth, 2.0);
+        let (st, e) = stats(&levels(m, z, ring), z, 0.5, true);
+        let strongest = (0..30).max_by(|&a, &b| e[a].total_cmp(&e[b])).unwrap();
+        assert_eq!(strongest, (16 + 14) % 30);
+        assert_eq!(st.worst_tooth, 17.0);
+        // A uniform gear: every rise is 0, and the tie goes to the lowest tooth.
+        let (st, _) = stats(&levels(m, z, |_| 1.0), z, 0.0, true);
+        assert_eq!(st.worst_tooth, 1.0);
+        // A gear of 4 teeth, energies 1, 1, 4, 16: two teeth after and two (not three) before,
+        // so the windows never overlap. Tooth 3 rises by 0.6 ln 4 + 0.4 ln 16 = 1.94, tooth 4 by
+        // 0.6 ln 16 - ln 4 / 2 = 0.97. Three teeth before would wrap onto the tooth after and
+        // name tooth 4 (1.20 against 1.02).
+        let (st, _) = stats(&levels(400, 4, |t| [1.0, 1.0, 2.0, 4.0][t]), 4, 0.5, true);
+        assert_eq!(st.worst_tooth, 3.0);
     }
 
     #[test]
