@@ -135,6 +135,21 @@ pub struct HousingConfig {
     pub sensors: Vec<String>,
     /// The housing's modes.
     pub modes: Vec<HousingModeConfig>,
+    /// A remount of the gearbox and its accelerometers \[-\], 0 to 2^63 - 1: the seed of a
+    /// mounting of its own (docs/model.md, "Housing and sensors"). Each mode's frequency and
+    /// its shape at each sensor are then drawn about their values, as a gearbox bolted down
+    /// again and accelerometers mounted again read its casing through a transfer path of their
+    /// own. None (the default): the modes as given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub remount_seed: Option<u64>,
+    /// Coefficient of variation of each mode's shape at each sensor under a remount \[-\], in
+    /// [0, 0.5]: `chi_ks (1 + cv N(0, 1))`, N clamped at 3. Default 0.1 (about 1 dB).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub remount_sensor_cv: Option<f64>,
+    /// Coefficient of variation of each mode's natural frequency under a remount \[-\], in
+    /// [0, 0.1]: `f_k (1 + cv N(0, 1))`, N clamped at 3. Default 0.01.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub remount_frequency_cv: Option<f64>,
 }
 
 /// One housing mode `m (x'' + 2 zeta w x' + w^2 x) = sum_g (phi_g F_g + psi_g T_g)`, read by

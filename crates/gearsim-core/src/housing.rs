@@ -20,6 +20,7 @@ use nalgebra::{Matrix2, Matrix4, Vector2};
 use crate::config::HousingConfig;
 use crate::error::ConfigError;
 use crate::model::check::{finite_in, positive};
+use crate::rng::{GaussianRng, stream_seed};
 
 /// A validated housing mode.
 #[derive(Debug, Clone, PartialEq)]
@@ -45,6 +46,37 @@ pub struct Housing {
     pub sensors: Vec<String>,
     /// Modes.
     pub modes: Vec<HousingMode>,
+}
+
+/// Default coefficient of variation of a mode's shape at a sensor under a remount: 0.1, about
+/// 1 dB, the spread of a re-mounted accelerometer's reading on a casing over the band of its
+/// modes (docs/model.md, "Housing and sensors").
+pub const REMOUNT_SENSOR_CV: f64 = 0.1;
+
+/// Default coefficient of variation of a mode's natural frequency under a remount: 0.01, as a
+/// gearbox bolted down again shifts the casing's modes by about a per cent (docs/model.md).
+pub const REMOUNT_FREQUENCY_CV: f64 = 0.01;
+
+/// A remount's normal deviates are clamped at this many standard deviations, and its factors
+/// kept at or above [`REMOUNT_MIN_FACTOR`], so that a sensor keeps the sign it reads a mode with
+/// at the largest allowed cv.
+const REMOUNT_CLAMP_SIGMA: f64 = 3.0;
+const REMOUNT_MIN_FACTOR: f64 = 0.05;
+
+/// Draws a mounting of the housing: mode by mode, `f_k (1 + cv_f N)` and then `chi_ks (1 +
+/// cv_s N)` sensor by sensor, from one Gaussian stream seeded by `seed`.
+fn remount(modes: &mut [HousingMode], seed: u64, sensor_cv: f64, frequency_cv: f64) {
+    let mut g = GaussianRng::new(stream_seed(seed, "housing.remount"));
+    let mut factor = |cv: f64| {
+        let n = g.next_gaussian().clamp(-REMOUNT_CLAMP_SIGMA, REMOUNT_CLAMP_SIGMA);
+        (1.0 + cv * n).max(REMOUNT_MIN_FACTOR)
+    };
+    for mode in modes {
+        mode.omega_rad_s *= factor(frequency_cv);
+        for chi in &mut mode.sensors {
+            *chi *= factor(sensor_cv);
+        }
+    }
 }
 
 impl Housing {
@@ -110,6 +142,24 @@ impl Housing {
                 off_line: if m.off_line.is_empty() { vec![0.0; gears] } else { m.off_line.clone() },
                 sensors: m.sensors.clone(),
             });
+        }
+        if let Some(seed) = cfg.remount_seed {
+            let cv = |name: &str, v: Option<f64>, default: f64, max: f64| {
+                let v = v.unwrap_or(default);
+                finite_in(
+                    &format!("housing.{name}"),
+                    v,
+                    0.0,
+                    max,
+                    false,
+                    &format!("must be in [0, {max}]"),
+                )
+                .map(|()| v)
+            };
+            let sensor_cv = cv("remount_sensor_cv", cfg.remount_sensor_cv, REMOUNT_SENSOR_CV, 0.5)?;
+            let frequency_cv =
+                cv("remount_frequency_cv", cfg.remount_frequency_cv, REMOUNT_FREQUENCY_CV, 0.1)?;
+            remount(&mut modes, seed, sensor_cv, frequency_cv);
         }
         Ok(Self { sensors: cfg.sensors.clone(), modes })
     }
@@ -256,6 +306,10 @@ mod tests {
     use std::f64::consts::PI;
 
     fn two_modes() -> Housing {
+        Housing::new(&two_modes_config(), 2).unwrap()
+    }
+
+    fn two_modes_config() -> HousingConfig {
         let mode = |f: f64, z: f64, m: f64, loa: [f64; 2], s: [f64; 2]| HousingModeConfig {
             frequency_hz: f,
             damping_ratio: z,
@@ -264,14 +318,77 @@ mod tests {
             off_line: Vec::new(),
             sensors: s.to_vec(),
         };
-        let cfg = HousingConfig {
+        HousingConfig {
             sensors: vec!["top".into(), "side".into()],
             modes: vec![
                 mode(1800.0, 0.02, 6.0, [1.0, -0.4], [1.0, 0.3]),
                 mode(4300.0, 0.03, 3.0, [0.5, 0.8], [-0.6, 1.0]),
             ],
+            remount_seed: None,
+            remount_sensor_cv: None,
+            remount_frequency_cv: None,
+        }
+    }
+
+    #[test]
+    fn a_remount_draws_each_modes_frequency_and_sensor_shapes_about_their_values() {
+        let base = two_modes();
+        let with = |seed: u64, sensor_cv: Option<f64>, frequency_cv: Option<f64>| {
+            let cfg = HousingConfig {
+                remount_seed: Some(seed),
+                remount_sensor_cv: sensor_cv,
+                remount_frequency_cv: frequency_cv,
+                ..two_modes_config()
+            };
+            Housing::new(&cfg, 2).unwrap()
         };
-        Housing::new(&cfg, 2).unwrap()
+        // Zero spreads: the housing as given, to the bit.
+        assert_eq!(with(7, Some(0.0), Some(0.0)), base);
+        // The defaults, by the law: mode by mode, the frequency's factor and then each sensor's,
+        // 1 + cv N from the stream of the seed.
+        let r = with(7, None, None);
+        let mut g = GaussianRng::new(stream_seed(7, "housing.remount"));
+        for (m, m0) in r.modes.iter().zip(&base.modes) {
+            let n = g.next_gaussian().clamp(-3.0, 3.0);
+            assert_eq!(m.omega_rad_s, m0.omega_rad_s * (1.0 + REMOUNT_FREQUENCY_CV * n));
+            for (chi, chi0) in m.sensors.iter().zip(&m0.sensors) {
+                let n = g.next_gaussian().clamp(-3.0, 3.0);
+                assert_eq!(*chi, chi0 * (1.0 + REMOUNT_SENSOR_CV * n));
+            }
+            // What a remount does not touch: damping, mass, the bearings' shapes.
+            assert_eq!(
+                (m.damping_ratio, m.modal_mass_kg, &m.line_of_action, &m.off_line),
+                (m0.damping_ratio, m0.modal_mass_kg, &m0.line_of_action, &m0.off_line)
+            );
+        }
+        assert_ne!(r, base);
+        // The same seed, the same mounting; another seed, another.
+        assert_eq!(with(7, None, None), r);
+        assert_ne!(with(8, None, None), r);
+        // Over many mountings the factors' spread is the cv (200 seeds x 4 sensor shapes: the
+        // sample sd of 800 deviates of sd 0.1 is within 0.1 +- 0.008 at 3 sigma).
+        let factors: Vec<f64> = (0..200u64)
+            .flat_map(|seed| {
+                let h = with(seed, None, None);
+                let ratios: Vec<f64> = h
+                    .modes
+                    .iter()
+                    .zip(&base.modes)
+                    .flat_map(|(m, m0)| m.sensors.iter().zip(&m0.sensors).map(|(a, b)| a / b))
+                    .collect();
+                ratios
+            })
+            .collect();
+        let mean = factors.iter().sum::<f64>() / factors.len() as f64;
+        let sd = (factors.iter().map(|f| (f - mean).powi(2)).sum::<f64>()
+            / (factors.len() - 1) as f64)
+            .sqrt();
+        assert!((mean - 1.0).abs() < 0.011 && (sd - 0.1).abs() < 0.008, "mean {mean}, sd {sd}");
+        // A sensor keeps the sign it reads a mode with even at the largest spread.
+        let wide = with(3, Some(0.5), Some(0.1));
+        for (m, m0) in wide.modes.iter().zip(&base.modes) {
+            assert!(m.sensors.iter().zip(&m0.sensors).all(|(a, b)| a * b > 0.0));
+        }
     }
 
     /// Steady response \[m/s^2\] (real, imaginary) of `sensor` to a unit sine force along the
@@ -361,7 +478,13 @@ mod tests {
 
     #[test]
     fn bad_housing_names_the_field() {
-        let mut cfg = HousingConfig { sensors: vec!["top".into()], modes: vec![] };
+        let mut cfg = HousingConfig {
+            sensors: vec!["top".into()],
+            modes: vec![],
+            remount_seed: None,
+            remount_sensor_cv: None,
+            remount_frequency_cv: None,
+        };
         let e = Housing::new(&cfg, 4).unwrap_err().to_string();
         assert!(e.contains("housing.modes"), "{e}");
         cfg.modes.push(HousingModeConfig {
@@ -381,5 +504,14 @@ mod tests {
             e.contains("housing.modes.0.line_of_action") && e.contains("one value per gear (4)"),
             "{e}"
         );
+        let mut cfg = two_modes_config();
+        cfg.remount_seed = Some(1);
+        cfg.remount_sensor_cv = Some(0.6);
+        let e = Housing::new(&cfg, 2).unwrap_err().to_string();
+        assert!(e.contains("housing.remount_sensor_cv") && e.contains("[0, 0.5]"), "{e}");
+        cfg.remount_sensor_cv = None;
+        cfg.remount_frequency_cv = Some(-0.01);
+        let e = Housing::new(&cfg, 2).unwrap_err().to_string();
+        assert!(e.contains("housing.remount_frequency_cv") && e.contains("[0, 0.1]"), "{e}");
     }
 }

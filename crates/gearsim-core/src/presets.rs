@@ -234,6 +234,9 @@ fn housing(sensors: [&str; 2]) -> HousingConfig {
             mode(5600.0, 0.03, 3.0, [-0.5, 0.7, 0.6, 1.0], [-0.1, 0.3, 0.2, 0.3], [0.8, -0.6]),
             mode(8300.0, 0.04, 2.5, [0.3, 0.5, -0.8, 0.6], [0.1, 0.1, -0.2, 0.2], [-0.4, 0.9]),
         ],
+        remount_seed: None,
+        remount_sensor_cv: None,
+        remount_frequency_cv: None,
     }
 }
 

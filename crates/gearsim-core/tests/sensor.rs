@@ -196,3 +196,37 @@ fn a_20_khz_record_holds_no_aliased_power() {
         }
     }
 }
+
+/// A remount (`housing.remount_seed`) changes the transfer path from the bearings to the
+/// accelerometers and nothing else: the housing is one-way coupled, so every gear, shaft and
+/// mesh signal of the run is the same to the bit, while each accelerometer reads the same
+/// bearing forces through modes drawn about their values (their RMS within the spread that
+/// factors of 1 +- 3 x 10 % on the shapes and 1 +- 3 % on the frequencies allow).
+#[test]
+fn a_remount_changes_what_the_accelerometers_read_and_nothing_the_gears_do() {
+    let mut cfg = presets::rig();
+    cfg.sim.t_end_s = 0.6;
+    let settings = FeatureSettings::default();
+    let plain = run_case(&cfg, &settings, 1, &|| false).unwrap();
+    let housing = cfg.housing.as_mut().expect("rig has a housing");
+    housing.remount_seed = Some(5);
+    let remounted = run_case(&cfg, &settings, 1, &|| false).unwrap();
+    let (a, b) = (&plain.signals, &remounted.signals);
+    assert_eq!(a.signals, b.signals);
+    let mut accelerometers = 0;
+    for (spec, (x, y)) in a.signals.iter().zip(a.columns.iter().zip(&b.columns)) {
+        if spec.name.starts_with("housing_accel_") {
+            accelerometers += 1;
+            let from = a.index_at(cfg.sim.steady_start_s);
+            let rms = |v: &[f64]| {
+                (v[from..].iter().map(|s| s * s).sum::<f64>() / (v.len() - from) as f64).sqrt()
+            };
+            let ratio = rms(y) / rms(x);
+            assert!(x != y && (0.6..1.4).contains(&ratio), "{}: rms ratio {ratio}", spec.name);
+        } else {
+            let same = x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits());
+            assert!(same, "{} moved with the remount", spec.name);
+        }
+    }
+    assert_eq!(accelerometers, 2);
+}
