@@ -217,32 +217,39 @@ fn kloss_motor_runs_at_the_curves_equilibrium_and_stalls_beyond_breakdown() {
 
 /// One pair in contact at a time (contact ratio 1, no relief): the friction power is
 /// `mu F p_b (w_a + w_b) int_0^1 |sigma - sigma_P| dsigma` per mesh, sliding speed
-/// `(w_a + w_b) |x|` at a distance x from the pitch point.
+/// `(w_a + w_b) |x|` at a distance x from the pitch point. Under a driving load (40 N m) the
+/// drive flanks carry it; under a braking one (-40 N m: the load drives the motor as a
+/// generator) the coast flanks do, and their friction loses the same closed form on their own
+/// path of contact (the mirror of the drive path, whose integral is the same).
 #[test]
-fn flank_friction_loses_its_closed_form_power() {
-    let mut c = rig(40.0, "gear1", 0.0, 10e-6);
-    c.sim.t_end_s = 2.0;
-    for m in &mut c.meshes {
-        m.tip_relief = None;
-        m.contact_ratio = Some(1.0);
+fn flank_friction_loses_its_closed_form_power_on_either_flank() {
+    for load in [40.0, -40.0] {
+        let mut c = rig(load, "gear1", 0.0, 10e-6);
+        c.sim.t_end_s = 2.0;
+        for m in &mut c.meshes {
+            m.tip_relief = None;
+            m.contact_ratio = Some(1.0);
+        }
+        let r = run(&c);
+        let (model, _) = gearsim_core::validate(&c).unwrap();
+        let mut expected = 0.0;
+        for (i, mesh) in model.meshes.iter().enumerate() {
+            let sp = mesh.path.unwrap().pitch_point_pitches;
+            let f = r.mean(&format!("mesh{}_force", i + 1));
+            // The flank that carries the load: drive (force > 0) or coast (force < 0).
+            assert!(f * load > 0.0, "mesh {i} at {load} N m: mean force {f}");
+            let w = |g: usize| r.mean(&format!("{}_omega", model.gears[g].name));
+            expected += mesh.friction
+                * f.abs()
+                * mesh.base_pitch_m
+                * (w(mesh.driving) + w(mesh.driven))
+                * (sp * sp + (1.0 - sp).powi(2))
+                / 2.0;
+        }
+        let got = r.power.dissipated_w.friction;
+        println!("{load} N m: friction {got:.2} W, closed form {expected:.2} W");
+        assert!((got / expected - 1.0).abs() < 0.02, "{load} N m: {got} vs {expected}");
     }
-    let r = run(&c);
-    let (model, _) = gearsim_core::validate(&c).unwrap();
-    let mut expected = 0.0;
-    for (i, mesh) in model.meshes.iter().enumerate() {
-        let sp = mesh.path.unwrap().pitch_point_pitches;
-        let f = r.mean(&format!("mesh{}_force", i + 1));
-        let w = |g: usize| r.mean(&format!("{}_omega", model.gears[g].name));
-        expected += mesh.friction
-            * f
-            * mesh.base_pitch_m
-            * (w(mesh.driving) + w(mesh.driven))
-            * (sp * sp + (1.0 - sp).powi(2))
-            / 2.0;
-    }
-    let got = r.power.dissipated_w.friction;
-    println!("friction {got:.2} W, closed form {expected:.2} W");
-    assert!((got / expected - 1.0).abs() < 0.02, "{got} vs {expected}");
 }
 
 /// The rig from rest (`motor.start_at_operating_point = false`), `t_end_s` long, under `load`

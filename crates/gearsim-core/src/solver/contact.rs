@@ -72,7 +72,7 @@ pub struct ContactState {
     pub hub_n: f64,
     /// Coulomb friction force across the line of action \[N\], on the driven tooth (the
     /// driving one gets its reaction); its sign follows the sliding, reversing at the pitch
-    /// point. 0 on the coast flank and without friction.
+    /// point of the flank's own path. 0 without friction.
     pub friction_n: f64,
     /// The pit of the drive flank where the pair stands, if any (its Hertz law,
     /// [`flank_hertz`]).
@@ -336,8 +336,9 @@ pub fn separation_torques(
 
 /// Hub torques \[N m\] (driving, driven; each in its gear's direction of rotation) of a flank
 /// in contact whose teeth carry `contact_n` \[N\]: those of the separation
-/// ([`separation_torques`]), and on the drive flank the friction force `friction_n`
-/// ([`friction_force`]) at lever arms `rho_a`, `rho_b` from the base tangent points.
+/// ([`separation_torques`]), and the friction force `friction_n` ([`friction_force`]) at lever
+/// arms `rho_a`, `rho_b` from the base tangent points, taken where the flank stands on its own
+/// path of contact ([`path_roll`]).
 #[inline]
 pub fn hub_torques(
     model: &Model,
@@ -347,8 +348,8 @@ pub fn hub_torques(
     friction_n: f64,
 ) -> (f64, f64) {
     let (mut t_a, mut t_b) = separation_torques(model, mesh, fl, contact_n);
-    if let (Flank::Drive, Some(p)) = (fl.flank, mesh.path.filter(|_| mesh.friction > 0.0)) {
-        let rho_a = p.start_m + fl.sigma * mesh.base_pitch_m;
+    if let Some(p) = mesh.path.filter(|_| mesh.friction > 0.0) {
+        let rho_a = p.start_m + path_roll(mesh, fl) * mesh.base_pitch_m;
         let rho_b = p.tangents_m - rho_a;
         t_a -= friction_n * rho_a;
         t_b += friction_n * rho_b;
@@ -356,9 +357,25 @@ pub fn hub_torques(
     (t_a, t_b)
 }
 
+/// Where a flank's contact point stands on its own path of contact \[base pitches from the
+/// driving gear's end\]: the roll position on the drive flank; on the coast flank its mirror
+/// `contact_ratio - sigma`. The coast flank's path is the drive path reflected through the
+/// line of centres, run the other way (the driven gear drives it, so its contact begins at the
+/// driving gear's tip), so a coast pair that has rolled `sigma` into its zone stands where a
+/// drive pair stands at `contact_ratio - sigma`, at the same distances from the base tangent
+/// points. With it the coast flank's friction has the drive flank's form: the same lever arms,
+/// reversal at the pitch point, and a loss `mu F |v_slide|`.
+#[inline]
+fn path_roll(mesh: &Mesh, fl: &FlankState) -> f64 {
+    match fl.flank {
+        Flank::Drive => fl.sigma,
+        Flank::Coast => mesh.contact_ratio - fl.sigma,
+    }
+}
+
 /// The Coulomb friction force \[N\] of a flank whose normal load is `normal_n`: `mu F`,
-/// signed by the direction of sliding, which reverses at the pitch point; 0 on the coast
-/// flank and without a path of contact. `omega_a` is the driving hub's speed (its sign fixes
+/// signed by the direction of sliding, which reverses at the pitch point (of the flank's own
+/// path: [`path_roll`]); 0 without a path of contact. `omega_a` is the driving hub's speed (its sign fixes
 /// the direction of sliding).
 ///
 /// `roll_half_width_pitches` > 0 gives the force's mean over the roll interval
@@ -378,9 +395,9 @@ pub fn friction_force(
     omega_a: f64,
     roll_half_width_pitches: f64,
 ) -> f64 {
-    match (fl.flank, mesh.path) {
-        (Flank::Drive, Some(p)) if mesh.friction > 0.0 => {
-            let from_pitch = fl.sigma - p.pitch_point_pitches;
+    match mesh.path {
+        Some(p) if mesh.friction > 0.0 => {
+            let from_pitch = path_roll(mesh, fl) - p.pitch_point_pitches;
             let side = if roll_half_width_pitches > 0.0 {
                 (from_pitch / roll_half_width_pitches).clamp(-1.0, 1.0)
             } else {
