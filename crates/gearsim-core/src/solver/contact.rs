@@ -366,7 +366,7 @@ pub fn hub_torques(
 /// points. With it the coast flank's friction has the drive flank's form: the same lever arms,
 /// reversal at the pitch point, and a loss `mu F |v_slide|`.
 #[inline]
-fn path_roll(mesh: &Mesh, fl: &FlankState) -> f64 {
+pub fn path_roll(mesh: &Mesh, fl: &FlankState) -> f64 {
     match fl.flank {
         Flank::Drive => fl.sigma,
         Flank::Coast => mesh.contact_ratio - fl.sigma,
@@ -375,8 +375,8 @@ fn path_roll(mesh: &Mesh, fl: &FlankState) -> f64 {
 
 /// The Coulomb friction force \[N\] of a flank whose normal load is `normal_n`: `mu F`,
 /// signed by the direction of sliding, which reverses at the pitch point (of the flank's own
-/// path: [`path_roll`]); 0 without a path of contact. `omega_a` is the driving hub's speed (its sign fixes
-/// the direction of sliding).
+/// path: [`path_roll`]); 0 without a path of contact. `omega_a` is the driving hub's speed
+/// (its sign fixes the direction of sliding).
 ///
 /// `roll_half_width_pitches` > 0 gives the force's mean over the roll interval
 /// `sigma +- roll_half_width_pitches` instead of its value at `sigma`: the sign becomes
