@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 use super::POST_KEYS;
 use super::axes::Axis;
 use super::raw::{self, Cx, Node};
-use crate::design::{Plan, UNIT_AXIS};
+use crate::design::{CaseParams, Plan, UNIT_AXIS};
 use crate::error::SpecError;
 use crate::hash::{canonical_json, sha256_hex};
 
@@ -323,10 +323,12 @@ pub(crate) fn resolved_values(
     which: &[usize],
 ) -> Vec<serde_json::Value> {
     let c = input.plan.case(index);
-    which
-        .iter()
-        .map(|&a| c.values[a].as_ref().map_or_else(|| base_of[a].clone(), |v| v.to_json()))
-        .collect()
+    which.iter().map(|&a| resolved_value(&c, base_of, a)).collect()
+}
+
+/// The value of axis `a` for case `c`: its own, or `base_of[a]` where it keeps the base's.
+fn resolved_value(c: &CaseParams, base_of: &[serde_json::Value], a: usize) -> serde_json::Value {
+    c.values[a].as_ref().map_or_else(|| base_of[a].clone(), |v| v.to_json())
 }
 
 fn keys(input: &SplitInput<'_>, roles: &AxisRoles, by: &[String], faults: bool) -> CaseKeys {
@@ -344,8 +346,7 @@ fn keys(input: &SplitInput<'_>, roles: &AxisRoles, by: &[String], faults: bool) 
     let base_defects = input.base_json.get("defects").cloned().unwrap_or_default();
     for i in 0..input.plan.len() {
         let c = input.plan.case(i);
-        let resolved =
-            |a: usize| c.values[a].as_ref().map_or_else(|| base_of[a].clone(), |v| v.to_json());
+        let resolved = |a: usize| resolved_value(&c, &base_of, a);
         let key = |axes: &[usize]| {
             canonical_json(&serde_json::Value::Array(axes.iter().map(|&a| resolved(a)).collect()))
         };
