@@ -150,13 +150,18 @@ pub fn rig_base_radius_m(teeth: u32) -> f64 {
     RIG_MODULE_M * f64::from(teeth) * 20f64.to_radians().cos() / 2.0
 }
 
+/// The `rig` preset's time step \[s\]: half the paper's 10 us, what the housing's spectrum
+/// needs to converge under the preset's manufacturing scatter.
+pub const RIG_DT_S: f64 = 5e-6;
+
 /// The paper's gearbox made physically consistent for diagnostics, every change documented
 /// in docs/model.md with its source: module-consistent radii (equal base pitch, so a defect
 /// on any gear recurs at its own rotation), tooth damping 1 % of critical, a mesh damper of
 /// 7 % for sustained contact and the Lankarani-Nikravesh law for impacts only, long linear tip
 /// relief (pairs enter and leave at zero overlap), flank friction 0.05, the full Kloss motor, a
 /// brake of 0.1 kg m^2 on an output shaft carrying a 30 N m load, starting at the operating
-/// point, and the manufacturing scatter of a grade-6 unit ([`rig_scatter`]).
+/// point, the manufacturing scatter of a grade-6 unit ([`rig_scatter`]) and a time step of
+/// [`RIG_DT_S`].
 pub fn rig() -> ModelConfig {
     let mut c = paper();
     c.motor.law = MotorLaw::Kloss;
@@ -190,6 +195,11 @@ pub fn rig() -> ModelConfig {
     c.load = LoadConfig { node: "brake".into(), torque_n_m: 30.0, ..LoadConfig::default() };
     c.sim.t_end_s = 2.0;
     c.sim.steady_start_s = 0.5;
+    // With the grade-6 scatter, 10 us leaves the housing spectrum 6-12 % (rms) from dt/2, the
+    // tooth-on-contact band's dispersion and the hard entries; 5 us brings it to 1.1-2.6 % on
+    // units 1 and 2 for 1.43 times the cost of a case, less than any finer contact
+    // sub-stepping at 10 us that does as well (docs/model.md, "The rig's time step").
+    c.sim.dt_s = RIG_DT_S;
     c.housing = Some(rig_housing());
     c.tachos = vec![TachoConfig { gear: "gear1".into(), pulses_per_rev: 1 }];
     c.scatter = Some(rig_scatter());

@@ -40,10 +40,18 @@ fn cases() -> Vec<(&'static str, ModelConfig)> {
     rk4.sim.integrator = IntegratorKind::Rk4;
     rk4.sim.dt_s = 0.5e-6;
     rk4.shafts.iter_mut().for_each(|s| s.elements = 2);
-    let mut rig = presets::rig();
+    // The rig runs are pinned at the 10 us they were blessed at (the preset's step until it
+    // became `RIG_DT_S`): the step is a setting, and these pin the solver's path through the
+    // rig's physics. The sweep golden's `rig-sensor` runs the preset's own step.
+    let rig_preset = || {
+        let mut c = presets::rig();
+        c.sim.dt_s = 10e-6;
+        c
+    };
+    let mut rig = rig_preset();
     rig.load.torque_n_m = 50.0;
     rig.defects[0].size = Some(0.5);
-    let mut rig_d2 = presets::rig();
+    let mut rig_d2 = rig_preset();
     rig_d2.defects[0].gear = "gear2".into();
     rig_d2.defects[0].size = Some(0.8);
     rig_d2.load.amplitude_n_m = 10.0;
