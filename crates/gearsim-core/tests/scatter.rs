@@ -657,12 +657,15 @@ fn ideal_mesh_stiffness(m: &Model, mi: usize, w_n: f64) -> (f64, f64) {
 /// A reduced model of the train (docs/model.md, "Manufacturing scatter"): rigid hubs
 /// carrying their teeth, each shaft one torsion spring `G Ip / L` with its Rayleigh damper
 /// `beta k` and half its inertia at each end, each mesh a spring `k_mesh` with the model's
-/// mesh damper (`2 zeta sqrt(k m_e)`, m_e of the hubs), the motor and the brake as inertias
-/// (the load is a constant torque). Returns the transfer from a displacement excitation at
-/// mesh 1 (an offset added to its penetration) to mesh 1's transmission error at `f_hz`,
-/// normalised to 1 in statics (where the transmission error is minus the offset).
-fn reduced_te_transfer(cfg: &ModelConfig, k_mesh: [f64; 2], f_hz: f64) -> nalgebra::Complex<f64> {
+/// mesh damper (`2 zeta sqrt(k m_e)`, m_e of the hubs), the brake as an inertia (the load is
+/// a constant torque) and the motor as an inertia whose torque follows its speed through the
+/// lag: `delta M = M_s'(omega) delta omega / (1 + i w d_v)`, the slope of the characteristic at
+/// the operating point. Returns the transfer from a displacement excitation at mesh 1 (an
+/// offset added to its penetration) to mesh 1's transmission error at `f_hz`, normalised to 1
+/// in statics (where the transmission error is minus the offset).
+fn reduced_te_transfer(m: &Model, k_mesh: [f64; 2], f_hz: f64) -> nalgebra::Complex<f64> {
     use nalgebra::{Complex, DMatrix, DVector};
+    let cfg = &m.config;
     let n = 1 + cfg.gears.len() + cfg.rotors.len();
     let node = |name: &str| {
         if name == "motor" {
@@ -722,9 +725,16 @@ fn reduced_te_transfer(cfg: &ModelConfig, k_mesh: [f64; 2], f_hz: f64) -> nalgeb
         }
     }
     let w = 2.0 * PI * f_hz;
-    let z = DMatrix::from_fn(n, n, |i, j| {
+    let mut z = DMatrix::from_fn(n, n, |i, j| {
         Complex::new(stiff[(i, j)] - w * w * mass[(i, j)], w * damp[(i, j)])
     });
+    let mo = &m.motor;
+    let omega = m.chains[mo.chain].initial_omega_rad_s;
+    let h = 1e-6 * omega;
+    let slope = (mo.steady_torque_n_m(omega + h) - mo.steady_torque_n_m(omega - h)) / (2.0 * h);
+    // -delta M / delta phi with delta omega = i w delta phi: a damper where the characteristic
+    // falls with speed, cut off above 1 / d_v.
+    z[(0, 0)] -= Complex::new(0.0, w * slope) / Complex::new(1.0, w * mo.d_v);
     let force = excited.map(|v| -Complex::new(k_mesh[0], w * c_excited) * v);
     let x = z.lu().solve(&force).expect("the reduced train has no free rigid motion at f > 0");
     -excited.map(Complex::from).dot(&x)
@@ -799,7 +809,7 @@ fn the_loaded_rig_shows_its_runout_and_pitch_lines_in_the_transmission_error() {
         let f_hz = k * (phi[phi.len() - 1] - phi[0]) / (2.0 * PI) / (te.len() - 1) as f64 * 1e5;
         let factors: Vec<nalgebra::Complex<f64>> = [k1.0, k1.1]
             .iter()
-            .flat_map(|&a| [k2.0, k2.1].map(|b| reduced_te_transfer(&m.config, [a, b], f_hz)))
+            .flat_map(|&a| [k2.0, k2.1].map(|b| reduced_te_transfer(&m, [a, b], f_hz)))
             .collect();
         let (lo, hi) = factors
             .iter()
@@ -828,9 +838,11 @@ fn the_loaded_rig_shows_its_runout_and_pitch_lines_in_the_transmission_error() {
             measured / expected
         );
         // Order 2's phase is shown, not held: since the rig's shafts are damped at 1 % instead
-        // of overdamping every mode above 320 Hz (issue 34), it reads +3.6 deg against the
-        // reduced model's 0.6 (+4.5 deg without flank friction), more
-        // than the model's omissions were allowed; the cause is open (issue 34's note).
+        // of overdamping every mode above 320 Hz (issue 34), it reads +3.7 deg against the
+        // reduced model's 0.5 (+4.5 deg without flank friction), more than the model's
+        // omissions were allowed. Not the step (+3.6 deg at 10 us, +3.7 at 5 us), nor the motor's
+        // electromagnetic damping (in the reduced model, it moves its phase by under 0.1
+        // deg); the cause is open (issue 34's note).
         if k == 1.0 {
             assert!(phase.abs() < worst_arg + 3.0, "order {k}: phase {phase}");
         }
