@@ -2,7 +2,8 @@
 //! independent answer: a power balance that closes, a healthy mesh that is not impulsive,
 //! numbers that do not move with dt, a healthy transmission-error spectrum that holds only
 //! shaft orders and mesh harmonics, defects that show on their own gear's TSA, the Kloss
-//! curve's equilibrium and stall, and flank friction against its closed form.
+//! curve's equilibrium and stall, and flank friction against its closed form; and, with the
+//! preset's own scatter, a housing that converges at the preset's step.
 
 use gearsim_core::features::{
     CaseSignals, FeatureExtractor, FeatureSettings, MeshRef, SignalRef, TachoRef,
@@ -11,6 +12,7 @@ use gearsim_core::features::{
 use gearsim_core::signals::SignalBuffer;
 use gearsim_core::solver::{self, PowerBalance};
 use gearsim_core::{ModelConfig, SimError, presets};
+use realfft::RealFftPlanner;
 
 /// The rig at `load` N m with a defect of size `d` on tooth 1 of `gear`, 3 s at `dt_s`, with
 /// ideal gears: these checks and the numbers of docs/model.md they pin are the ideal rig's
@@ -58,7 +60,11 @@ impl Run {
 
     /// Every feature of the mesh-1 signals, the TSA on `gear`'s own angle.
     fn features(&self, gear: &str, teeth: u32) -> Vec<(String, f64)> {
-        let names = ["mesh1_te", "gear1_alpha", "gear2_alpha", "mesh1_force"];
+        self.features_of(&["mesh1_te", "gear1_alpha", "gear2_alpha", "mesh1_force"], gear, teeth)
+    }
+
+    /// Every feature of the signals `names`, the TSA on `gear`'s own angle.
+    fn features_of(&self, names: &[&str], gear: &str, teeth: u32) -> Vec<(String, f64)> {
         let refs: Vec<SignalRef> = names
             .iter()
             .map(|n| SignalRef { name: n, unit: "", samples: self.steady(n) })
@@ -313,5 +319,103 @@ fn stalls_are_sustained_and_name_the_torque_that_was_exceeded() {
     }
     if let Err(e) = sine(20.0) {
         panic!("20 Hz peaks must ride through: {e}");
+    }
+}
+
+/// The Hann-windowed amplitude spectrum of `x` less its mean, by a plain real FFT (not the
+/// features' own averaged spectrum, so the check does not lean on the code it checks).
+fn hann_amplitudes(x: &[f64]) -> Vec<f64> {
+    let n = x.len();
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let mut buf: Vec<f64> = x
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let w = 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos();
+            (v - mean) * w
+        })
+        .collect();
+    let fft = RealFftPlanner::<f64>::new().plan_fft_forward(n);
+    let mut out = fft.make_output_vec();
+    fft.process(&mut buf, &mut out).unwrap();
+    out.iter().map(|c| c.norm()).collect()
+}
+
+/// docs/model.md, "The rig's time step": with the preset's grade-6 unit at 50 N m, the housing
+/// at the preset's step is within 3 % (rms) of its half in spectrum, and its ER, FM0, FM4,
+/// sideband indices and every first-harmonic sideband of at least 5 % of its line within 2 %
+/// (a smaller sideband within 0.5 % of its line). Twice the step, the paper's 10 us, is
+/// printed against the same reference: what the preset's step is for.
+#[test]
+fn the_rigs_housing_converges_at_the_presets_step_under_its_scatter() {
+    let housing = ["housing_accel_top", "housing_accel_side"];
+    let cfg = |d: f64, dt_s: f64| {
+        let mut c = presets::rig();
+        c.load.torque_n_m = 50.0;
+        c.defects[0].size = Some(d);
+        c.sim.t_end_s = 2.5;
+        c.sim.dt_s = dt_s;
+        c
+    };
+    let dt = presets::RIG_DT_S;
+    for d in [0.0, 0.5] {
+        let fine = run(&cfg(d, dt / 2.0));
+        let ff = fine.features_of(&housing, "gear1", 30);
+        for step in [2.0 * dt, dt] {
+            let r = run(&cfg(d, step));
+            let f = r.features_of(&housing, "gear1", 30);
+            let held = step == dt;
+            for name in housing {
+                let (a, b) = (hann_amplitudes(r.steady(name)), hann_amplitudes(fine.steady(name)));
+                let diff = a.iter().zip(&b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt();
+                let gap = diff / b.iter().map(|y| y * y).sum::<f64>().sqrt();
+                println!(
+                    "D = {d}, {name}: spectrum {:.2} % at {:.1} us against {:.2} us",
+                    100.0 * gap,
+                    step * 1e6,
+                    dt * 0.5e6
+                );
+                let rel = |k: &str| {
+                    get(&f, &format!("{name}__{k}")) / get(&ff, &format!("{name}__{k}")) - 1.0
+                };
+                let mut worst: (f64, String) = (0.0, String::new());
+                let mut keep = |v: f64, k: String| {
+                    if v.abs() > worst.0 {
+                        worst = (v.abs(), k);
+                    }
+                };
+                for k in ["er", "fm0", "fm4", "mesh1_si_driving", "mesh1_si_driven"] {
+                    keep(rel(k), k.into());
+                }
+                for k in ["mesh2_si_driving", "mesh2_si_driven"] {
+                    keep(rel(k), k.into());
+                }
+                let mut small_worst = 0f64;
+                for mesh in ["mesh1", "mesh2"] {
+                    let line = get(&ff, &format!("{name}__{mesh}_h1_amp"));
+                    for side in ["lsb_driving", "usb_driving", "lsb_driven", "usb_driven"] {
+                        let k = format!("{mesh}_h1_{side}");
+                        let (x, y) =
+                            (get(&f, &format!("{name}__{k}")), get(&ff, &format!("{name}__{k}")));
+                        if y >= 0.05 * line {
+                            keep(x / y - 1.0, k);
+                        } else {
+                            small_worst = small_worst.max((x - y).abs() / line);
+                        }
+                    }
+                }
+                println!(
+                    "  largest indicator gap {:.2} % ({}), small sidebands {:.3} % of their line",
+                    100.0 * worst.0,
+                    worst.1,
+                    100.0 * small_worst
+                );
+                if held {
+                    assert!(gap < 0.03, "D = {d}, {name}: spectrum {gap} off dt/2");
+                    assert!(worst.0 < 0.02, "D = {d}, {name}: {} {} off dt/2", worst.1, worst.0);
+                    assert!(small_worst < 0.005, "D = {d}, {name}: small sideband {small_worst}");
+                }
+            }
+        }
     }
 }
