@@ -47,6 +47,12 @@ pub struct MeshLinear {
     pub loaded_pairs: f64,
     /// Static transmission error, peak to peak over the pitch \[m\].
     pub static_te_pp_m: f64,
+    /// Elastic approach of one pair carrying the whole load, `F c_teeth + (F / K)^(1/n)`
+    /// \[m\]: the deflection a long tip relief is sized to (ISO and AGMA practice take it at
+    /// the rated load), so that a pair enters its zone at zero overlap.
+    pub single_pair_approach_m: f64,
+    /// The mesh's tip relief at the tip, C_a \[m\]; 0 without relief.
+    pub relief_m: f64,
     /// Linear damping along the line of action \[N s/m\].
     pub damping_n_s_m: f64,
 }
@@ -153,6 +159,8 @@ pub fn mesh_at_load(model: &Model, mi: usize, load_n: f64) -> MeshLinear {
         stiffness_range_n_m: k_max - k_min,
         loaded_pairs: pairs / per,
         static_te_pp_m: te_max - te_min,
+        single_pair_approach_m: load_n * c_teeth + (load_n / mesh.hertz_k).powf(1.0 / n),
+        relief_m: mesh.relief.map_or(0.0, |r| r.amount_m),
         damping_n_s_m: (c_damper + c_ln) / per,
     }
 }
@@ -399,6 +407,44 @@ mod tests {
         // Static TE: the deflection under W alone against W / 2 on each of two pairs.
         let defl = |f: f64| f * c_teeth + (f / mesh.hertz_k).powf(1.0 / n);
         assert!((lin.static_te_pp_m / (defl(w) - defl(w / 2.0)) - 1.0).abs() < 1e-9, "{lin:?}");
+    }
+
+    /// Where one pair carries the rig's load outside its relief, the load sharing's approach is
+    /// the single-pair approach the relief is sized against; the rig's relief clears it at
+    /// 50 N m output on both meshes.
+    #[test]
+    fn the_single_pair_approach_is_the_load_sharings_where_one_pair_carries_the_load() {
+        let mut c = presets::rig();
+        c.scatter = None;
+        c.load.torque_n_m = 50.0;
+        let m = model(&c);
+        for mi in 0..m.meshes.len() {
+            let mesh = &m.meshes[mi];
+            let w = 1500.0;
+            let lin = mesh_at_load(&m, mi, w);
+            let c_teeth = statics::teeth_compliance(mesh, &m.gears);
+            let relief = mesh.relief.expect("the rig's meshes are relieved");
+            // A roll position whose only loaded pair is outside both reliefs.
+            let single = (0..ROLL_POSITIONS)
+                .map(|i| {
+                    let s = (i as f64 + 0.5) / ROLL_POSITIONS as f64;
+                    statics::roll_state(mesh, c_teeth, w, s)
+                })
+                .find(|st| {
+                    let loaded: Vec<_> = st.pairs().iter().filter(|p| p.1 > 0.0).collect();
+                    loaded.len() == 1 && relief.at(loaded[0].0, mesh.contact_ratio).0 == 0.0
+                })
+                .expect("a single-pair position outside the relief");
+            assert!(
+                (single.approach_m / lin.single_pair_approach_m - 1.0).abs() < 1e-9,
+                "{single:?} vs {lin:?}"
+            );
+            assert_eq!(lin.relief_m, relief.amount_m);
+        }
+        let modes = modes(&m);
+        for l in &modes.meshes {
+            assert!(l.relief_m > l.single_pair_approach_m, "{l:?}");
+        }
     }
 
     /// The rig as a gear-dynamics reviewer checks it: at least four underdamped modes below

@@ -70,7 +70,9 @@ fn modes_json(m: &Modes, below_hz: f64) -> serde_json::Value {
         .map(|l| {
             json!({"name": l.name, "load_n": l.load_n, "stiffness_n_m": l.stiffness_n_m,
                    "stiffness_range_n_m": l.stiffness_range_n_m, "loaded_pairs": l.loaded_pairs,
-                   "static_te_pp_m": l.static_te_pp_m, "damping_n_s_m": l.damping_n_s_m})
+                   "static_te_pp_m": l.static_te_pp_m,
+                   "single_pair_approach_m": l.single_pair_approach_m, "relief_m": l.relief_m,
+                   "damping_n_s_m": l.damping_n_s_m})
         })
         .collect();
     json!({
@@ -94,16 +96,20 @@ fn print_modes(m: &Modes, below_hz: f64, shapes: bool) -> Result<()> {
         m.friction_loss_w,
         m.motor_damping_n_m_s
     )?;
-    outln!("mesh    load N   k mean N/m  k range N/m  pairs  static TE p-p um  damping N s/m")?;
+    outln!(
+        "mesh    load N   k mean N/m  k range N/m  pairs  static TE p-p um  1-pair approach um  relief um  damping N s/m"
+    )?;
     for l in &m.meshes {
         outln!(
-            "{:<6} {:>7.1}  {:>11.4e}  {:>11.4e}  {:>5.2}  {:>16.2}  {:>13.1}",
+            "{:<6} {:>7.1}  {:>11.4e}  {:>11.4e}  {:>5.2}  {:>16.2}  {:>18.2}  {:>9.2}  {:>13.1}",
             l.name,
             l.load_n,
             l.stiffness_n_m,
             l.stiffness_range_n_m,
             l.loaded_pairs,
             l.static_te_pp_m * 1e6,
+            l.single_pair_approach_m * 1e6,
+            l.relief_m * 1e6,
             l.damping_n_s_m
         )?;
     }
