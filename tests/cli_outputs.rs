@@ -1,5 +1,6 @@
 //! End-to-end: `gearsim simulate --out DIR --plot` files, read back and compared with an
-//! in-process run of the same case; the written config reproduces the case exactly.
+//! in-process run of the same case; the written config reproduces the case exactly; and
+//! `gearsim modes --json` against the library's linearisation.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -118,4 +119,48 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
         if p.is_dir() { out.extend(walk(&p)) } else { out.push(p) }
     }
     out
+}
+
+/// `gearsim modes --json` is the library's linearisation of the same case, number for number:
+/// the rig at 50 N m, whose meshes carry one pair's approach below their 60 um relief and keep
+/// at least four underdamped roots below 2 kHz; a `--campbell` path that is no field is refused,
+/// naming it.
+#[test]
+fn modes_json_is_the_librarys_linearisation_of_the_same_case() {
+    let out = Command::new(env!("CARGO_BIN_EXE_gearsim"))
+        .args(["modes", "--preset", "rig", "--set", "load.torque_n_m=50", "--json"])
+        .output()
+        .expect("gearsim runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let cfg = presets::rig().with_overrides(&["load.torque_n_m=50"]).unwrap();
+    let (model, _) = Model::new(&cfg).unwrap();
+    let lib = gearsim_core::modes::modes(&model);
+    let meshes = j["meshes"].as_array().expect("meshes");
+    assert_eq!(meshes.len(), lib.meshes.len());
+    for (jm, lm) in meshes.iter().zip(&lib.meshes) {
+        let num = |k: &str| jm[k].as_f64().unwrap_or_else(|| panic!("{k} in {jm}"));
+        assert_eq!(num("load_n"), lm.load_n);
+        assert_eq!(num("static_te_pp_m"), lm.static_te_pp_m);
+        assert_eq!(num("single_pair_approach_m"), lm.single_pair_approach_m);
+        assert_eq!(num("relief_m"), 60e-6);
+        assert!(lm.single_pair_approach_m < lm.relief_m, "{lm:?}");
+    }
+    let under = j["eigenvalues"]
+        .as_array()
+        .expect("eigenvalues")
+        .iter()
+        .filter(|e| {
+            e["oscillating"].as_bool() == Some(true)
+                && e["damping_ratio"].as_f64().unwrap() < 1.0
+                && e["frequency_hz"].as_f64().unwrap() < 2000.0
+        })
+        .count();
+    assert!(under >= 4, "{under} underdamped roots below 2 kHz");
+    let bad = Command::new(env!("CARGO_BIN_EXE_gearsim"))
+        .args(["modes", "--preset", "rig", "--campbell", "load.nosuch=1,2"])
+        .output()
+        .expect("gearsim runs");
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success() && err.contains("load.nosuch"), "{err}");
 }
