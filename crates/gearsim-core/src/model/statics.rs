@@ -23,15 +23,35 @@ use super::{Gear, Mesh};
 pub const ROLL_POSITIONS: usize = 512;
 
 /// Pair force \[N\] at combined deflection `y` \[m\] of a pair whose teeth have compliance
-/// `c_teeth` in all: `y = F c_teeth + (F / K)^(1/n)`, solved by bisection (monotone in F).
+/// `c_teeth` in all: `y = F c_teeth + (F / K)^(1/n)`.
+///
+/// Solved for the contact's own approach `u = (F / K)^(1/n)`, where `h(u) = c K u^n + u - y`
+/// is convex and increasing (`n >= 1`): Newton's method from above never overshoots the root,
+/// so it falls monotonically, quadratically once near it. Each of the spring laws alone bounds
+/// `u` from above (`u <= y`, `c K u^n <= y`); the smaller is the start, within a factor of 2
+/// of the root, so 5 to 7 steps reach it to rounding, one `powf` each, where a bisection to
+/// 1e-13 took about 43 (the operating point solves this some 10^6 times per model).
 pub fn pair_force(mesh: &Mesh, c_teeth: f64, y: f64) -> f64 {
     if y <= 0.0 {
         return 0.0;
     }
-    let deflection = |f: f64| f * c_teeth + (f / mesh.hertz_k).powf(1.0 / mesh.exponent);
-    // The force of the stiffer of the two springs alone bounds it from above.
-    let hi = (y / c_teeth).min(mesh.hertz_k * y.powf(mesh.exponent));
-    bisect_increasing(deflection, y, hi, 100, 1e-13)
+    let (n, k) = (mesh.exponent, mesh.hertz_k);
+    let ck = c_teeth * k;
+    let mut u = y.min((y / ck).powf(1.0 / n));
+    for _ in 0..100 {
+        let un1 = u.powf(n - 1.0);
+        let h = ck * un1 * u + u - y;
+        let step = h / (n * ck * un1 + 1.0);
+        // Rounding can leave `h` a hair below 0 at the root: the fall has ended.
+        if step <= 0.0 {
+            break;
+        }
+        u -= step;
+        if step <= 1e-15 * u {
+            break;
+        }
+    }
+    k * u.powf(n)
 }
 
 /// The `x` in `[0, hi]` where the increasing `f` reaches `target`, by bisection: at most
@@ -231,6 +251,36 @@ mod tests {
     use super::super::PathOfContact;
     use super::*;
     use crate::{model::Model, presets};
+
+    /// The pair force is the root of `y = F c + (F / K)^(1/n)`: checked by putting it back
+    /// into the law (to 1e-13 of y), over deflections from 1 nm to 1 mm (contact-dominated to
+    /// teeth-dominated) and exponents 1 (two linear springs in series: `F = y / (c + 1/K)`,
+    /// closed form) to 2.
+    #[test]
+    fn the_pair_force_solves_the_series_law() {
+        let mut c = presets::rig();
+        c.scatter = None;
+        let (model, _) = Model::new(&c).unwrap();
+        let mut mesh = model.meshes[0].clone();
+        let c_teeth = teeth_compliance(&mesh, &model.gears);
+        for n in [1.0, 1.5, 2.0] {
+            mesh.exponent = n;
+            for e in -9..=-3 {
+                for m in [1.0, 3.7] {
+                    let y = m * 10f64.powi(e);
+                    let f = pair_force(&mesh, c_teeth, y);
+                    let back = f * c_teeth + (f / mesh.hertz_k).powf(1.0 / n);
+                    assert!((back / y - 1.0).abs() < 1e-13, "n {n}, y {y}: {f} gives {back}");
+                    if n == 1.0 {
+                        let want = y / (c_teeth + 1.0 / mesh.hertz_k);
+                        assert!((f / want - 1.0).abs() < 1e-14, "{f} vs {want}");
+                    }
+                }
+            }
+            assert_eq!(pair_force(&mesh, c_teeth, 0.0), 0.0);
+            assert_eq!(pair_force(&mesh, c_teeth, -1e-6), 0.0);
+        }
+    }
 
     #[test]
     fn a_single_pair_slides_with_the_closed_form_moment() {
