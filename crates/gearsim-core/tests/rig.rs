@@ -384,10 +384,16 @@ fn the_rigs_housing_converges_at_the_presets_step_under_its_scatter() {
                         worst = (v.abs(), k);
                     }
                 };
-                for k in ["er", "fm0", "fm4", "mesh1_si_driving", "mesh1_si_driven"] {
-                    keep(rel(k), k.into());
-                }
-                for k in ["mesh2_si_driving", "mesh2_si_driven"] {
+                let indicators = [
+                    "er",
+                    "fm0",
+                    "fm4",
+                    "mesh1_si_driving",
+                    "mesh1_si_driven",
+                    "mesh2_si_driving",
+                    "mesh2_si_driven",
+                ];
+                for k in indicators {
                     keep(rel(k), k.into());
                 }
                 let mut small_worst = 0f64;

@@ -30,7 +30,7 @@ pub const ROLL_POSITIONS: usize = 512;
 /// so it falls monotonically, quadratically once near it. Each of the spring laws alone bounds
 /// `u` from above (`u <= y`, `c K u^n <= y`); the smaller is the start, within a factor of 2
 /// of the root, so 5 to 7 steps reach it to rounding, one `powf` each, where a bisection to
-/// 1e-13 took about 43 (the operating point solves this some 10^6 times per model).
+/// 1e-13 took about 43 (the operating point solves this about 10^5 times per model).
 pub fn pair_force(mesh: &Mesh, c_teeth: f64, y: f64) -> f64 {
     if y <= 0.0 {
         return 0.0;
