@@ -5,7 +5,7 @@
 //! relief as the model has it) share the mesh's load along the line of action; a pair is the
 //! series of its two teeth (at their mean compliance over each gear) and its Hertz contact,
 //! `y = F c_teeth + (F / K)^(1/n)`. The common approach `x` that carries the load is found by
-//! bisection, as is each pair's force at its own `x - e(sigma)`.
+//! bisection, each pair's force at its own `x - e(sigma)` by Newton's method ([`pair_force`]).
 //!
 //! The operating point adds what the load alone leaves out: the Coulomb flank friction's
 //! mean loss. On the drive flank the friction `mu F` slides at `(omega_a + omega_b) |sigma -
