@@ -159,7 +159,7 @@ pub fn mesh_at_load(model: &Model, mi: usize, load_n: f64) -> MeshLinear {
         stiffness_range_n_m: k_max - k_min,
         loaded_pairs: pairs / per,
         static_te_pp_m: te_max - te_min,
-        single_pair_approach_m: load_n * c_teeth + (load_n / mesh.hertz_k).powf(1.0 / n),
+        single_pair_approach_m: statics::pair_deflection(mesh, c_teeth, load_n),
         relief_m: mesh.relief.map_or(0.0, |r| r.amount_m),
         damping_n_s_m: (c_damper + c_ln) / per,
     }
@@ -218,12 +218,7 @@ pub fn modes(model: &Model) -> Modes {
     let mo = &model.motor;
     let motor_dof = offsets[mo.chain] + model.chains[mo.chain].motor_dof.expect("motor DOF");
     let motor_omega = mo.operating_speed_rad_s(op.motor_torque_n_m);
-    let motor_damping = if mo.enabled {
-        let h = 1e-6 * mo.w0_rad_s;
-        -(mo.steady_torque_n_m(motor_omega + h) - mo.steady_torque_n_m(motor_omega - h)) / (2.0 * h)
-    } else {
-        0.0
-    };
+    let motor_damping = if mo.enabled { -mo.characteristic_slope(motor_omega) } else { 0.0 };
     let mut parts: Vec<String> = meshes.iter().map(|l| l.name.clone()).collect();
     let shafts: Vec<(usize, &crate::model::topology::ShaftDofs)> = model
         .chains

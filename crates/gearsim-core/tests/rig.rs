@@ -341,6 +341,49 @@ fn hann_amplitudes(x: &[f64]) -> Vec<f64> {
     out.iter().map(|c| c.norm()).collect()
 }
 
+/// How far one sensor's record of a coarse run is from a fine one's.
+struct Gaps {
+    /// rms of the difference of the Hann amplitude spectra over the fine one's.
+    spectrum: f64,
+    /// The largest relative gap of ER, FM0, FM4, the sideband indices and the first-harmonic
+    /// sidebands of at least 5 % of their line, and its feature.
+    indicator: (f64, String),
+    /// The largest gap of a smaller first-harmonic sideband, over its line.
+    small_sideband: f64,
+}
+
+fn gaps(coarse: &Run, fine: &Run, f: &[(String, f64)], ff: &[(String, f64)], name: &str) -> Gaps {
+    let (a, b) = (hann_amplitudes(coarse.steady(name)), hann_amplitudes(fine.steady(name)));
+    let diff = a.iter().zip(&b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt();
+    let spectrum = diff / b.iter().map(|y| y * y).sum::<f64>().sqrt();
+    let pair = |k: &str| (get(f, &format!("{name}__{k}")), get(ff, &format!("{name}__{k}")));
+    let mut indicator = (0.0, String::new());
+    let mut small_sideband = 0f64;
+    let mut keep = |v: f64, k: &str| {
+        if v.abs() > indicator.0 {
+            indicator = (v.abs(), k.to_string());
+        }
+    };
+    let indices = ["mesh1_si_driving", "mesh1_si_driven", "mesh2_si_driving", "mesh2_si_driven"];
+    for k in ["er", "fm0", "fm4"].into_iter().chain(indices) {
+        let (x, y) = pair(k);
+        keep(x / y - 1.0, k);
+    }
+    for mesh in ["mesh1", "mesh2"] {
+        let line = get(ff, &format!("{name}__{mesh}_h1_amp"));
+        for side in ["lsb_driving", "usb_driving", "lsb_driven", "usb_driven"] {
+            let k = format!("{mesh}_h1_{side}");
+            let (x, y) = pair(&k);
+            if y >= 0.05 * line {
+                keep(x / y - 1.0, &k);
+            } else {
+                small_sideband = small_sideband.max((x - y).abs() / line);
+            }
+        }
+    }
+    Gaps { spectrum, indicator, small_sideband }
+}
+
 /// docs/model.md, "The rig's time step": with the preset's grade-6 unit at 50 N m, the housing
 /// at the preset's step is within 3 % (rms) of its half in spectrum, and its ER, FM0, FM4,
 /// sideband indices and every first-harmonic sideband of at least 5 % of its line within 2 %
@@ -364,62 +407,23 @@ fn the_rigs_housing_converges_at_the_presets_step_under_its_scatter() {
         for step in [2.0 * dt, dt] {
             let r = run(&cfg(d, step));
             let f = r.features_of(&housing, "gear1", 30);
-            let held = step == dt;
             for name in housing {
-                let (a, b) = (hann_amplitudes(r.steady(name)), hann_amplitudes(fine.steady(name)));
-                let diff = a.iter().zip(&b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt();
-                let gap = diff / b.iter().map(|y| y * y).sum::<f64>().sqrt();
+                let g = gaps(&r, &fine, &f, &ff, name);
                 println!(
-                    "D = {d}, {name}: spectrum {:.2} % at {:.1} us against {:.2} us",
-                    100.0 * gap,
+                    "D = {d}, {name} at {:.1} us against {:.2} us: spectrum {:.2} %, largest indicator gap {:.2} % ({}), small sidebands {:.3} % of their line",
                     step * 1e6,
-                    dt * 0.5e6
+                    dt * 0.5e6,
+                    100.0 * g.spectrum,
+                    100.0 * g.indicator.0,
+                    g.indicator.1,
+                    100.0 * g.small_sideband
                 );
-                let rel = |k: &str| {
-                    get(&f, &format!("{name}__{k}")) / get(&ff, &format!("{name}__{k}")) - 1.0
-                };
-                let mut worst: (f64, String) = (0.0, String::new());
-                let mut keep = |v: f64, k: String| {
-                    if v.abs() > worst.0 {
-                        worst = (v.abs(), k);
-                    }
-                };
-                let indicators = [
-                    "er",
-                    "fm0",
-                    "fm4",
-                    "mesh1_si_driving",
-                    "mesh1_si_driven",
-                    "mesh2_si_driving",
-                    "mesh2_si_driven",
-                ];
-                for k in indicators {
-                    keep(rel(k), k.into());
-                }
-                let mut small_worst = 0f64;
-                for mesh in ["mesh1", "mesh2"] {
-                    let line = get(&ff, &format!("{name}__{mesh}_h1_amp"));
-                    for side in ["lsb_driving", "usb_driving", "lsb_driven", "usb_driven"] {
-                        let k = format!("{mesh}_h1_{side}");
-                        let (x, y) =
-                            (get(&f, &format!("{name}__{k}")), get(&ff, &format!("{name}__{k}")));
-                        if y >= 0.05 * line {
-                            keep(x / y - 1.0, k);
-                        } else {
-                            small_worst = small_worst.max((x - y).abs() / line);
-                        }
-                    }
-                }
-                println!(
-                    "  largest indicator gap {:.2} % ({}), small sidebands {:.3} % of their line",
-                    100.0 * worst.0,
-                    worst.1,
-                    100.0 * small_worst
-                );
-                if held {
-                    assert!(gap < 0.03, "D = {d}, {name}: spectrum {gap} off dt/2");
-                    assert!(worst.0 < 0.02, "D = {d}, {name}: {} {} off dt/2", worst.1, worst.0);
-                    assert!(small_worst < 0.005, "D = {d}, {name}: small sideband {small_worst}");
+                if step == dt {
+                    assert!(g.spectrum < 0.03, "D = {d}, {name}: spectrum {} off dt/2", g.spectrum);
+                    let (v, k) = &g.indicator;
+                    assert!(*v < 0.02, "D = {d}, {name}: {k} {v} off dt/2");
+                    let small = g.small_sideband;
+                    assert!(small < 0.005, "D = {d}, {name}: small sideband {small}");
                 }
             }
         }

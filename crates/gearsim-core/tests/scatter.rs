@@ -729,9 +729,7 @@ fn reduced_te_transfer(m: &Model, k_mesh: [f64; 2], f_hz: f64) -> nalgebra::Comp
         Complex::new(stiff[(i, j)] - w * w * mass[(i, j)], w * damp[(i, j)])
     });
     let mo = &m.motor;
-    let omega = m.chains[mo.chain].initial_omega_rad_s;
-    let h = 1e-6 * omega;
-    let slope = (mo.steady_torque_n_m(omega + h) - mo.steady_torque_n_m(omega - h)) / (2.0 * h);
+    let slope = mo.characteristic_slope(m.chains[mo.chain].initial_omega_rad_s);
     // -delta M / delta phi with delta omega = i w delta phi: a damper where the characteristic
     // falls with speed, cut off above 1 / d_v.
     z[(0, 0)] -= Complex::new(0.0, w * slope) / Complex::new(1.0, w * mo.d_v);

@@ -101,6 +101,15 @@ impl Motor {
         self.steady_torque_at(omega_rad_s, 1.0)
     }
 
+    /// The slope `dM_s/domega` of the steady characteristic at `omega_rad_s` \[N m s/rad\]
+    /// (negative on the stable branch: a damper), by a central difference over 1e-6 of the
+    /// idle speed.
+    pub fn characteristic_slope(&self, omega_rad_s: f64) -> f64 {
+        let h = 1e-6 * self.w0_rad_s;
+        (self.steady_torque_n_m(omega_rad_s + h) - self.steady_torque_n_m(omega_rad_s - h))
+            / (2.0 * h)
+    }
+
     /// [`Self::steady_torque_n_m`] with the supply (and the synchronous speed) at `scale`
     /// times their configured values: a drive's supply ramp (`model::operating`).
     pub fn steady_torque_at(&self, omega_rad_s: f64, scale: f64) -> f64 {

@@ -22,8 +22,13 @@ use super::{Gear, Mesh};
 /// Roll positions per base pitch.
 pub const ROLL_POSITIONS: usize = 512;
 
-/// Pair force \[N\] at combined deflection `y` \[m\] of a pair whose teeth have compliance
-/// `c_teeth` in all: `y = F c_teeth + (F / K)^(1/n)`.
+/// The series law of a pair whose teeth have compliance `c_teeth` in all: its combined
+/// deflection \[m\] under force `f_n` \[N\], `F c_teeth + (F / K)^(1/n)`.
+pub fn pair_deflection(mesh: &Mesh, c_teeth: f64, f_n: f64) -> f64 {
+    f_n * c_teeth + (f_n / mesh.hertz_k).powf(1.0 / mesh.exponent)
+}
+
+/// Pair force \[N\] at combined deflection `y` \[m\]: the inverse of [`pair_deflection`].
 ///
 /// Solved for the contact's own approach `u = (F / K)^(1/n)`, where `h(u) = c K u^n + u - y`
 /// is convex and increasing (`n >= 1`): Newton's method from above never overshoots the root,
@@ -269,7 +274,7 @@ mod tests {
                 for m in [1.0, 3.7] {
                     let y = m * 10f64.powi(e);
                     let f = pair_force(&mesh, c_teeth, y);
-                    let back = f * c_teeth + (f / mesh.hertz_k).powf(1.0 / n);
+                    let back = pair_deflection(&mesh, c_teeth, f);
                     assert!((back / y - 1.0).abs() < 1e-13, "n {n}, y {y}: {f} gives {back}");
                     if n == 1.0 {
                         let want = y / (c_teeth + 1.0 / mesh.hertz_k);
