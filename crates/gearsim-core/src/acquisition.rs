@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::features::sensor::{add_white_noise, interpolate_linear};
 use crate::features::time_domain::time_stats;
-use crate::features::{FeatureError, Resampler};
+use crate::features::{FeatureError, ResampleGrid, Resampler};
 use crate::model::SignalSpec;
 use crate::rng::stream_seed;
 use crate::signals::{SignalBuffer, glob_match};
@@ -206,8 +206,21 @@ impl FrontEnd {
         &self.chain
     }
 
-    /// Where the record's samples fall for a solver record of `n_in` samples at `fs_in_hz`.
+    /// Where the record's samples fall for a solver record of `n_in` samples at `fs_in_hz`,
+    /// with the anti-alias filter designed for that rate (reused while the rate stays).
     pub fn timing(&mut self, fs_in_hz: f64, n_in: usize) -> Result<Timing, FeatureError> {
+        let timing = self.layout(fs_in_hz, n_in)?;
+        if let (Some(fs_out), true) = (self.chain.rate_hz, self.chain.anti_alias)
+            && self.resampler.as_ref().is_none_or(|r| r.fs_in() != fs_in_hz)
+        {
+            self.resampler = Some(Resampler::new(fs_in_hz, fs_out)?);
+        }
+        Ok(timing)
+    }
+
+    /// [`Self::timing`] without designing the filter: where the samples fall and the errors
+    /// of the rates, as a check of a case needs them.
+    pub fn layout(&self, fs_in_hz: f64, n_in: usize) -> Result<Timing, FeatureError> {
         if !(fs_in_hz.is_finite() && fs_in_hz > 0.0) {
             return Err(FeatureError::range("sample_rate_hz", fs_in_hz, "a finite rate > 0 Hz"));
         }
@@ -229,15 +242,12 @@ impl FrontEnd {
             let len = if n_in == 0 { 0 } else { (n_in - 1) / k as usize + 1 };
             return Ok(Timing { rate_hz: fs_out, offset: 0.0, step: k, len });
         }
-        if self.resampler.as_ref().is_none_or(|r| r.fs_in() != fs_in_hz) {
-            self.resampler = Some(Resampler::new(fs_in_hz, fs_out)?);
-        }
-        let r = self.resampler.as_ref().expect("designed above");
+        let grid = ResampleGrid::new(fs_in_hz, fs_out)?;
         Ok(Timing {
             rate_hz: fs_out,
-            offset: r.position(0),
-            step: r.step(),
-            len: r.output_len(n_in),
+            offset: grid.position(0),
+            step: grid.step(),
+            len: grid.output_len(n_in),
         })
     }
 
@@ -634,6 +644,22 @@ mod tests {
             assert!((t - raw.t_s[i]).abs() <= 1e-12 * raw.t_s[i], "record sample {j}: {t} s");
         }
         assert_eq!((timing.step, timing.offset.fract()), (5.0, 0.0));
+    }
+
+    /// The layout a case's check computes without designing the filter is the timing of the
+    /// designed filter, at whole and fractional rate ratios, and so are its errors.
+    #[test]
+    fn the_layout_is_the_designed_filters_timing() {
+        for (fs_in, rate) in [(100_000.0, 20_000.0), (300_000.0, 20_000.0), (100_000.0, 12_800.0)] {
+            for anti_alias in [true, false] {
+                let chain = SensorChain { rate_hz: Some(rate), anti_alias, ..Default::default() };
+                let mut fe = FrontEnd::new(chain).unwrap();
+                let layout = fe.layout(fs_in, 50_000).map_err(|e| e.to_string());
+                assert_eq!(layout, fe.timing(fs_in, 50_000).map_err(|e| e.to_string()));
+                // Only a fractional ratio without the filter is refused.
+                assert_eq!(layout.is_err(), !anti_alias && rate == 12_800.0, "{layout:?}");
+            }
+        }
     }
 
     #[test]

@@ -460,7 +460,7 @@ impl CasePlan {
         })?;
         let fs_in_hz = 1.0 / model.sample_interval_s();
         let timing = FrontEnd::new(self.sensor.clone())
-            .and_then(|mut f| f.timing(fs_in_hz, model.samples()))
+            .and_then(|f| f.layout(fs_in_hz, model.samples()))
             .map_err(|e| {
                 let field = feature_error_field(&e, POST_KEYS[0]);
                 sweep.fail_at(&self.params, field.as_deref(), format!("sensor: {e}"))

@@ -40,7 +40,7 @@ use thiserror::Error;
 
 pub use demod::{Demodulation, Demodulator};
 pub use gear::{AngleGrid, ConditionIndicators, MeshLines, OrderAnalyzer, OrderSets, tsa};
-pub use sensor::{Resampler, add_noise, angle_from_pulses, resample, tacho_pulses};
+pub use sensor::{ResampleGrid, Resampler, add_noise, angle_from_pulses, resample, tacho_pulses};
 pub use settings::{Band, DEFAULT_SIGNALS, FeatureSettings, TsaReference};
 pub use spectrum::{Peak, Spectrum, SpectrumAnalyzer, WindowKind, find_peaks};
 use time_domain::MomentSums;

@@ -62,21 +62,22 @@ fn bessel_i0(x: f64) -> f64 {
     }
 }
 
-/// A band-limiting resampler from one sample rate to another, built once per rate pair.
-#[derive(Debug, Clone)]
-pub struct Resampler {
-    fs_in: f64,
-    fs_out: f64,
+/// Where a [`Resampler`]'s outputs fall, without its filter's table (which takes
+/// milliseconds to design): its length and the input samples per output. What a sweep's
+/// up-front check of every case needs of the sensor chain.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ResampleGrid {
     /// Input samples per output sample.
     step: f64,
     /// Half the number of taps.
     half: usize,
-    /// `PHASES + 1` rows of `2 half` taps; row p is the filter at sub-sample offset p / PHASES.
-    table: Vec<f64>,
+    /// Kaiser's beta and the cut-off over the input's Nyquist frequency.
+    beta: f64,
+    cut: f64,
 }
 
-impl Resampler {
-    /// Designs the filter for `fs_in_hz` to `fs_out_hz` (both finite and positive).
+impl ResampleGrid {
+    /// The grid of the filter for `fs_in_hz` to `fs_out_hz` (both finite and positive).
     pub fn new(fs_in_hz: f64, fs_out_hz: f64) -> Result<Self, FeatureError> {
         for (field, v) in [("sample_rate_hz", fs_in_hz), ("resample_hz", fs_out_hz)] {
             if !(v.is_finite() && v > 0.0) {
@@ -91,47 +92,12 @@ impl Resampler {
         let beta = 0.1102 * (a - 8.7);
         let dw = 2.0 * std::f64::consts::PI * transition_hz / fs_in_hz;
         let taps = ((a - 7.95) / (2.285 * dw)).ceil() as usize + 1;
-        let half = taps.div_ceil(2).max(2);
-        let width = 2 * half;
-        let cut = 2.0 * cutoff_hz / fs_in_hz;
-        let i0_beta = bessel_i0(beta);
-        let mut table = vec![0.0; (PHASES + 1) * width];
-        for p in 0..=PHASES {
-            let frac = p as f64 / PHASES as f64;
-            let row = &mut table[p * width..(p + 1) * width];
-            for (m, h) in row.iter_mut().enumerate() {
-                let u = frac + (half as f64 - 1.0) - m as f64;
-                let t = u / half as f64;
-                let w = if t.abs() < 1.0 {
-                    bessel_i0(beta * (1.0 - t * t).sqrt()) / i0_beta
-                } else {
-                    0.0
-                };
-                let x = std::f64::consts::PI * cut * u;
-                let sinc = if x.abs() < 1e-12 { 1.0 } else { x.sin() / x };
-                *h = cut * sinc * w;
-            }
-            // Unit gain at DC in every phase, so a constant stays exactly constant.
-            let sum: f64 = row.iter().sum();
-            row.iter_mut().for_each(|h| *h /= sum);
-        }
         Ok(Self {
-            fs_in: fs_in_hz,
-            fs_out: fs_out_hz,
             step: input_per_output(fs_in_hz, fs_out_hz),
-            half,
-            table,
+            half: taps.div_ceil(2).max(2),
+            beta,
+            cut: 2.0 * cutoff_hz / fs_in_hz,
         })
-    }
-
-    /// Input rate \[Hz\].
-    pub fn fs_in(&self) -> f64 {
-        self.fs_in
-    }
-
-    /// Output rate \[Hz\].
-    pub fn fs_out(&self) -> f64 {
-        self.fs_out
     }
 
     /// Input samples per output sample (a whole number when the rates' ratio is one to
@@ -160,19 +126,95 @@ impl Resampler {
     pub fn position(&self, j: usize) -> f64 {
         self.half as f64 + j as f64 * self.step
     }
+}
+
+/// A band-limiting resampler from one sample rate to another, built once per rate pair.
+#[derive(Debug, Clone)]
+pub struct Resampler {
+    fs_in: f64,
+    fs_out: f64,
+    grid: ResampleGrid,
+    /// `PHASES + 1` rows of `2 half` taps; row p is the filter at sub-sample offset p / PHASES.
+    table: Vec<f64>,
+}
+
+impl Resampler {
+    /// Designs the filter for `fs_in_hz` to `fs_out_hz` (both finite and positive).
+    pub fn new(fs_in_hz: f64, fs_out_hz: f64) -> Result<Self, FeatureError> {
+        let grid = ResampleGrid::new(fs_in_hz, fs_out_hz)?;
+        let (half, beta, cut) = (grid.half, grid.beta, grid.cut);
+        let width = 2 * half;
+        let i0_beta = bessel_i0(beta);
+        let mut table = vec![0.0; (PHASES + 1) * width];
+        for p in 0..=PHASES {
+            let frac = p as f64 / PHASES as f64;
+            let row = &mut table[p * width..(p + 1) * width];
+            for (m, h) in row.iter_mut().enumerate() {
+                let u = frac + (half as f64 - 1.0) - m as f64;
+                let t = u / half as f64;
+                let w = if t.abs() < 1.0 {
+                    bessel_i0(beta * (1.0 - t * t).sqrt()) / i0_beta
+                } else {
+                    0.0
+                };
+                let x = std::f64::consts::PI * cut * u;
+                let sinc = if x.abs() < 1e-12 { 1.0 } else { x.sin() / x };
+                *h = cut * sinc * w;
+            }
+            // Unit gain at DC in every phase, so a constant stays exactly constant.
+            let sum: f64 = row.iter().sum();
+            row.iter_mut().for_each(|h| *h /= sum);
+        }
+        Ok(Self { fs_in: fs_in_hz, fs_out: fs_out_hz, grid, table })
+    }
+
+    /// Where its outputs fall.
+    pub fn grid(&self) -> &ResampleGrid {
+        &self.grid
+    }
+
+    /// Input rate \[Hz\].
+    pub fn fs_in(&self) -> f64 {
+        self.fs_in
+    }
+
+    /// Output rate \[Hz\].
+    pub fn fs_out(&self) -> f64 {
+        self.fs_out
+    }
+
+    /// Input samples per output sample ([`ResampleGrid::step`]).
+    pub fn step(&self) -> f64 {
+        self.grid.step
+    }
+
+    /// Number of filter taps.
+    pub fn taps(&self) -> usize {
+        self.grid.taps()
+    }
+
+    /// Number of output samples for `n_in` input samples ([`ResampleGrid::output_len`]).
+    pub fn output_len(&self, n_in: usize) -> usize {
+        self.grid.output_len(n_in)
+    }
+
+    /// Position of output sample `j` in input samples ([`ResampleGrid::position`]).
+    pub fn position(&self, j: usize) -> f64 {
+        self.grid.position(j)
+    }
 
     /// Resamples `x` into `out` (cleared first).
     pub fn process(&self, x: &[f64], out: &mut Vec<f64>) {
         out.clear();
         let n_out = self.output_len(x.len());
         out.reserve(n_out);
-        if self.step.fract() == 0.0 {
+        if self.grid.step.fract() == 0.0 {
             // A whole number of input samples per output (100 kHz to 20 kHz): every output
             // lands on phase 0 (its position is a whole number, as the general path below
             // finds it), one stride after the one before. Four outputs' dot products run side
             // by side, each summed in `dot1`'s order (the same bits), so that their chains of
             // additions overlap instead of waiting one for another.
-            let (stride, width) = (self.step as usize, 2 * self.half);
+            let (stride, width) = (self.grid.step as usize, self.taps());
             let r0 = &self.table[..width];
             let window = |j: usize| &x[j * stride + 1..j * stride + 1 + width];
             let mut j = 0;
@@ -189,7 +231,7 @@ impl Resampler {
     /// [`Self::process`]'s `n_out` outputs at any ratio: each output's filter interpolated
     /// between its two neighbouring tabulated phases.
     fn process_at_phases(&self, x: &[f64], n_out: usize, out: &mut Vec<f64>) {
-        let width = 2 * self.half;
+        let width = self.taps();
         for j in 0..n_out {
             let u0 = self.position(j);
             let i0 = u0.floor() as usize;
@@ -198,7 +240,7 @@ impl Resampler {
             let b = pf - p as f64;
             let r0 = &self.table[p * width..(p + 1) * width];
             let r1 = &self.table[(p + 1) * width..(p + 2) * width];
-            let xs = &x[i0 + 1 - self.half..i0 + 1 + self.half];
+            let xs = &x[i0 + 1 - self.grid.half..i0 + 1 + self.grid.half];
             // An output on a tabulated phase needs one dot product, not two.
             if b == 0.0 {
                 out.push(dot1(xs, r0));
@@ -438,8 +480,8 @@ mod tests {
         for (fs_in, fs_out) in [(100_000.0, 20_000.0), (100_000.0, 25_000.0), (30_000.0, 10_000.0)]
         {
             let r = Resampler::new(fs_in, fs_out).unwrap();
-            assert_eq!(r.step.fract(), 0.0);
-            for n in [2 * r.half + 1, 2 * r.half + 7, 10_007] {
+            assert_eq!(r.step().fract(), 0.0);
+            for n in [r.taps() + 1, r.taps() + 7, 10_007] {
                 let x: Vec<f64> =
                     (0..n).map(|i| (i as f64 * 0.37).sin() + 1e-3 * i as f64).collect();
                 let (mut fast, mut each) = (Vec::new(), Vec::new());

@@ -61,17 +61,32 @@ pub fn pair_force(mesh: &Mesh, c_teeth: f64, y: f64) -> f64 {
 
 /// The `x` in `[0, hi]` where the increasing `f` reaches `target`, by bisection: at most
 /// `iterations` halvings, stopped once the bracket is within `rel_tol` of its upper end.
+///
+/// A halving whose midpoint lies outside `sure` = `(below, above)` is taken without
+/// evaluating `f`: every `x <= below` has `f(x) < target` and every `x >= above` has
+/// `f(x) >= target`, as the caller has made certain. The halvings and the result are those
+/// of the plain bisection (`sure = None`), to the bit; only the last few, inside `sure`,
+/// evaluate `f`.
 fn bisect_increasing(
     f: impl Fn(f64) -> f64,
     target: f64,
     hi: f64,
     iterations: usize,
     rel_tol: f64,
+    sure: Option<(f64, f64)>,
 ) -> f64 {
+    let (below, above) = sure.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
     let (mut lo, mut hi) = (0.0, hi);
     for _ in 0..iterations {
         let mid = 0.5 * (lo + hi);
-        if f(mid) < target {
+        let under = if mid <= below {
+            true
+        } else if mid >= above {
+            false
+        } else {
+            f(mid) < target
+        };
+        if under {
             lo = mid
         } else {
             hi = mid
@@ -81,6 +96,63 @@ fn bisect_increasing(
         }
     }
     0.5 * (lo + hi)
+}
+
+/// Relative margin of [`surely_around`]'s interval about the root, and the relative margin
+/// its ends' forces must clear the load by. The pair forces are computed to a few parts in
+/// 1e16 (Newton's method to rounding, a sum of at most four), so a force 1e-13 below or above
+/// the load is so in exact arithmetic too, and then at every approach beyond (the exact
+/// forces increase with the approach).
+const SURE_SPAN: f64 = 1e-11;
+const SURE_FORCE: f64 = 1e-13;
+
+/// An interval `(below, above)` about the approach at which the pairs `(sigma, _)` carry
+/// `load_n`, outside which the computed total force is certainly below (at and under
+/// `below`) or at or above (at and over `above`) the load; `None` when its ends do not show
+/// that. Found by Newton's method on the total force, which is convex and increasing in the
+/// approach (each pair's series law is), from `hi`, where it is at least the load: from above
+/// a convex increasing function's Newton steps never overshoot. A handful of evaluations
+/// instead of the bisection's forty, which then evaluates only inside the interval.
+fn surely_around(
+    mesh: &Mesh,
+    c_teeth: f64,
+    pairs: &[(f64, f64)],
+    relief: &impl Fn(f64) -> f64,
+    load_n: f64,
+    hi: f64,
+) -> Option<(f64, f64)> {
+    let total = |x: f64| -> f64 {
+        pairs.iter().map(|&(sg, _)| pair_force(mesh, c_teeth, x - relief(sg))).sum()
+    };
+    // The total and its slope: a pair's dF / dy from its force, as y = F c + (F / K)^(1/n)
+    // gives dy / dF = c + u / (n F), u = (F / K)^(1/n).
+    let with_slope = |x: f64| -> (f64, f64) {
+        pairs.iter().fold((0.0, 0.0), |(sum, slope), &(sg, _)| {
+            let f = pair_force(mesh, c_teeth, x - relief(sg));
+            if f > 0.0 {
+                let u = (f / mesh.hertz_k).powf(1.0 / mesh.exponent);
+                (sum + f, slope + 1.0 / (c_teeth + u / (mesh.exponent * f)))
+            } else {
+                (sum, slope)
+            }
+        })
+    };
+    let mut x = hi;
+    for _ in 0..60 {
+        let (f, d) = with_slope(x);
+        if !(d > 0.0) {
+            return None;
+        }
+        let step = (f - load_n) / d;
+        x -= step;
+        if step.abs() <= 1e-15 * x {
+            break;
+        }
+    }
+    let (below, above) = (x * (1.0 - SURE_SPAN), x * (1.0 + SURE_SPAN));
+    let certain =
+        total(below) < load_n * (1.0 - SURE_FORCE) && total(above) > load_n * (1.0 + SURE_FORCE);
+    certain.then_some((below, above))
 }
 
 /// The sum of both teeth's mean compliances over their gears \[m/N\].
@@ -114,6 +186,12 @@ impl RollState {
 /// Mesh `mesh` carrying `load_n` at roll position `s` in `[0, 1)` \[base pitches\], its teeth
 /// of compliance `c_teeth` ([`teeth_compliance`]).
 pub fn roll_state(mesh: &Mesh, c_teeth: f64, load_n: f64, s: f64) -> RollState {
+    solve_roll(mesh, c_teeth, load_n, s, true)
+}
+
+/// [`roll_state`], its bisection told where the root surely is (`known`) or not: the same
+/// bits either way (a unit test holds them equal), in a third of the time.
+fn solve_roll(mesh: &Mesh, c_teeth: f64, load_n: f64, s: f64, known: bool) -> RollState {
     let eps = mesh.contact_ratio;
     let relief = |sigma: f64| mesh.relief.map_or(0.0, |r| r.at(sigma, eps).0);
     let mut st = RollState { approach_m: 0.0, pairs: [(0.0, 0.0); 4], len: 0 };
@@ -132,7 +210,10 @@ pub fn roll_state(mesh: &Mesh, c_teeth: f64, load_n: f64, s: f64) -> RollState {
         while total(hi) < load_n && hi < 1.0 {
             hi *= 2.0;
         }
-        st.approach_m = bisect_increasing(total, load_n, hi, 200, 1e-14);
+        let sure = known
+            .then(|| surely_around(mesh, c_teeth, &st.pairs[..st.len], &relief, load_n, hi))
+            .flatten();
+        st.approach_m = bisect_increasing(total, load_n, hi, 200, 1e-14, sure);
     }
     let x = st.approach_m;
     for p in &mut st.pairs[..st.len] {
@@ -291,6 +372,55 @@ mod tests {
             assert_eq!(pair_force(&mesh, c_teeth, 0.0), 0.0);
             assert_eq!(pair_force(&mesh, c_teeth, -1e-6), 0.0);
         }
+    }
+
+    /// The bisection told where the root surely is gives the plain bisection's approach and
+    /// forces to the bit, and is told at nearly every roll position: every mesh of the three
+    /// presets, with and without their relief, exponents 1 to 2, teeth from a tenth to ten
+    /// times their compliance, loads from 1 N to 30 kN (the rig's meshes carry some 1 kN at
+    /// 50 N m).
+    #[test]
+    fn the_told_bisection_gives_the_plain_ones_bits() {
+        let (mut told, mut cases) = (0usize, 0usize);
+        for cfg in [presets::paper(), presets::rig(), presets::phm2009()] {
+            let (model, _) = Model::new(&cfg).unwrap();
+            for mesh0 in &model.meshes {
+                let c0 = teeth_compliance(mesh0, &model.gears);
+                for (relief, n, c_scale) in
+                    [(true, 1.5, 1.0), (false, 1.5, 1.0), (true, 1.0, 0.1), (true, 2.0, 10.0)]
+                {
+                    let mut mesh = mesh0.clone();
+                    mesh.exponent = n;
+                    if !relief {
+                        mesh.relief = None;
+                    }
+                    let c_teeth = c0 * c_scale;
+                    for load in [1.0, 30.0, 1e3, 3e4] {
+                        for i in (0..ROLL_POSITIONS).step_by(7) {
+                            let s = (i as f64 + 0.5) / ROLL_POSITIONS as f64;
+                            let fast = solve_roll(&mesh, c_teeth, load, s, true);
+                            let plain = solve_roll(&mesh, c_teeth, load, s, false);
+                            assert_eq!(
+                                fast.approach_m.to_bits(),
+                                plain.approach_m.to_bits(),
+                                "load {load} N, s {s}, n {n}: {fast:?} vs {plain:?}"
+                            );
+                            assert_eq!(fast, plain);
+                            let pairs = &fast.pairs[..fast.len];
+                            let relief = |sg: f64| {
+                                mesh.relief.map_or(0.0, |r| r.at(sg, mesh.contact_ratio).0)
+                            };
+                            let hi = fast.approach_m * 2.0;
+                            told += usize::from(
+                                surely_around(&mesh, c_teeth, pairs, &relief, load, hi).is_some(),
+                            );
+                            cases += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(told as f64 > 0.95 * cases as f64, "told at {told} of {cases}");
     }
 
     #[test]

@@ -107,7 +107,7 @@ pub(crate) fn resolve(
     sensor: &SensorChain,
 ) -> Result<WaveformSpec, SpecError> {
     let timing = FrontEnd::new(sensor.clone())
-        .and_then(|mut f| f.timing(1.0 / model.sample_interval_s(), model.samples()))
+        .and_then(|f| f.layout(1.0 / model.sample_interval_s(), model.samples()))
         .map_err(|e| cx.at(node, "sensor", e.to_string()))?;
     let t = raw::table(cx, node, "waveforms", "a table: [waveforms]")?;
     raw::check_keys(

@@ -85,12 +85,11 @@ impl Fixes {
         Self { fixes, runs }
     }
 
-    /// A stiffness fix reads and kicks its tooth at every evaluation: holds them all.
+    /// A stiffness fix reads and kicks its tooth at every evaluation: holds them all, for
+    /// good, run by run.
     pub fn hold(&self, own: &mut OwnStates) {
         for run in &self.runs {
-            for t in run.teeth.clone() {
-                own.hold(t);
-            }
+            own.pin_run(run.teeth.clone());
         }
     }
 

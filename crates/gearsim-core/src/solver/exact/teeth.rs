@@ -174,6 +174,13 @@ pub(super) struct OwnStates {
     /// The held teeth, and each tooth's place in that list.
     held: Vec<usize>,
     held_at: Vec<usize>,
+    /// Runs of teeth held for good whose propagators follow one another
+    /// ([`Self::pin_run`]): the drift advances them as slices, with no list to follow.
+    pinned: Vec<Range<usize>>,
+    /// The held teeth outside `pinned`, and each tooth's place in that list (the drift's
+    /// list; `held` keeps the order the ledger's sums were taken in).
+    loose: Vec<usize>,
+    loose_at: Vec<usize>,
     /// The present tick and the tick's duration \[s\].
     now: u64,
     tick_s: f64,
@@ -217,6 +224,9 @@ impl OwnStates {
             hold: vec![0; teeth],
             held: Vec::with_capacity(teeth),
             held_at: vec![usize::MAX; teeth],
+            pinned: Vec::new(),
+            loose: Vec::with_capacity(teeth),
+            loose_at: vec![usize::MAX; teeth],
             now: 0,
             tick_s: dt / TICKS_PER_STEP as f64,
             props,
@@ -292,8 +302,35 @@ impl OwnStates {
             m.count -= 1;
             self.held_at[t] = self.held.len();
             self.held.push(t);
+            self.loose_at[t] = self.loose.len();
+            self.loose.push(t);
         }
         self.hold[t] += 1;
+    }
+
+    /// Holds the teeth `teeth` for good, each tooth's propagator the next after the one
+    /// before's ([`Self::props_follow`]): the drift then advances them as one slice.
+    pub fn pin_run(&mut self, teeth: Range<usize>) {
+        debug_assert!((teeth.start..teeth.end - 1).all(|t| self.props_follow(t)), "{teeth:?}");
+        for t in teeth.clone() {
+            self.hold(t);
+            // A pinned tooth is never released to lazy (its pin holds it): it leaves the
+            // drift's list for the run.
+            let at = self.loose_at[t];
+            if at != usize::MAX {
+                Self::swap_out(&mut self.loose, &mut self.loose_at, at);
+                self.loose_at[t] = usize::MAX;
+            }
+        }
+        self.pinned.push(teeth);
+    }
+
+    /// Removes entry `at` of a list of teeth whose places `list_at` keeps.
+    fn swap_out(list: &mut Vec<usize>, list_at: &mut [usize], at: usize) {
+        list.swap_remove(at);
+        if let Some(&moved) = list.get(at) {
+            list_at[moved] = at;
+        }
     }
 
     /// One need of tooth `t` ends; with none left it turns lazy at the present tick.
@@ -310,12 +347,11 @@ impl OwnStates {
             }
             m.count += 1;
             self.tick[t] = self.now;
-            let at = self.held_at[t];
-            self.held.swap_remove(at);
-            if let Some(&moved) = self.held.get(at) {
-                self.held_at[moved] = at;
-            }
+            let (at, loose_at) = (self.held_at[t], self.loose_at[t]);
+            Self::swap_out(&mut self.held, &mut self.held_at, at);
             self.held_at[t] = usize::MAX;
+            Self::swap_out(&mut self.loose, &mut self.loose_at, loose_at);
+            self.loose_at[t] = usize::MAX;
         }
     }
 
@@ -379,7 +415,16 @@ impl OwnStates {
     /// Advances the held teeth and the lazy teeth's moments over one sub-step of `level`.
     pub fn drift(&mut self, level: usize) {
         let sub_step = &self.sub_steps[level];
-        for &t in &self.held {
+        // Each tooth on its own: the order of the teeth moves no bit.
+        for run in &self.pinned {
+            let p = self.prop_of[run.start];
+            let steps = &sub_step[p..p + run.len()];
+            let (w, wd) = (&mut self.w[run.clone()], &mut self.wd[run.clone()]);
+            for ((w, wd), s) in w.iter_mut().zip(wd.iter_mut()).zip(steps) {
+                (*w, *wd) = apply(&s.prop, (*w, *wd));
+            }
+        }
+        for &t in &self.loose {
             let p = &sub_step[self.prop_of[t]].prop;
             (self.w[t], self.wd[t]) = apply(p, (self.w[t], self.wd[t]));
         }
@@ -475,6 +520,59 @@ mod tests {
         assert!(own.surely_below(0, 1.01e-6));
         for limit in [0.1e-6, 0.5e-6, 0.9e-6] {
             assert_eq!(own.surely_below(0, limit), now < limit, "{limit} vs {now}");
+        }
+    }
+
+    /// Teeth pinned as a run drift to the same bits as teeth held one by one, with other
+    /// teeth held and released around them, and their ledger sums are taken in the same order.
+    #[test]
+    fn a_pinned_run_drifts_as_its_teeth_held_one_by_one() {
+        let (k, m) = (5.0e8f64, 0.013);
+        let c = 2e-3 * (k * m).sqrt();
+        // Tooth 0 and 3 ride their class's propagator; 1 and 2 have their own (a fix run).
+        let props = || {
+            vec![
+                ToothProp::new(k, c, m, DT),
+                ToothProp::new(1.03 * k, c, m, DT),
+                ToothProp::new(0.98 * k, c, m, DT),
+            ]
+        };
+        let (prop_of, class_of) = (vec![0, 1, 2, 0], vec![0; 4]);
+        let mut one = OwnStates::new(props(), prop_of.clone(), class_of.clone(), vec![0], DT);
+        let mut run = OwnStates::new(props(), prop_of, class_of, vec![0], DT);
+        for own in [&mut one, &mut run] {
+            own.hold(3);
+            for t in 0..4 {
+                own.shift(t, 1e-6 * (t as f64 + 1.0), 0.01);
+            }
+        }
+        one.hold(1);
+        one.hold(2);
+        run.pin_run(1..3);
+        for i in 0..5_000 {
+            for own in [&mut one, &mut run] {
+                match i % 300 {
+                    0 => own.hold(0),
+                    100 => own.release(3),
+                    150 => own.hold(3),
+                    200 => own.release(0),
+                    _ => {}
+                }
+                if i % 300 < 200 {
+                    own.kick(0, 1e-4, 0);
+                }
+                own.kick(1, -2e-4, 0);
+                own.kick(2, 3e-4, 0);
+                own.drift(i % 3);
+            }
+            for t in 0..4 {
+                let (a, b) = (one.state(t), run.state(t));
+                assert_eq!((a.0.to_bits(), a.1.to_bits()), (b.0.to_bits(), b.1.to_bits()));
+            }
+            let (mut sa, mut sb) = ([0.0], [0.0]);
+            one.rate_square_sums(&[0.3], &mut sa);
+            run.rate_square_sums(&[0.3], &mut sb);
+            assert_eq!(sa[0].to_bits(), sb[0].to_bits(), "step {i}");
         }
     }
 
