@@ -9,22 +9,26 @@ use super::teeth::OwnStates;
 use super::train::Train;
 use crate::model::Model;
 
-/// A tooth whose bending stiffness `k_i` the manufacturing scatter moved off its class's
-/// `k_c` by `dk`. Its own state `w_i` is advanced exactly with `k_i` (its own
+/// The stiffness fixes: a tooth whose bending stiffness `k_i` the manufacturing scatter moved
+/// off its class's `k_c` by `dk`. Its own state `w_i` is advanced exactly with `k_i` (its own
 /// `ToothProp`, `teeth`), so it rings at its own frequency and a load deflects it by exactly
 /// `F / k_i`; the class's exact system carries `y` and `W` with `k_c`. What that leaves out is
 /// applied as impulses at each kick, like a contact: `-dk y` on `w_i` (`y`, the class's
 /// answer to the rim's acceleration, is a fraction of a micrometre), `-dk u_i` on the class's
 /// `W'`, and its reaction `R dk u_i` on the hub. The scatter is a few percent of k, so these
 /// explicit parts are second order in the step and small. Its gear and class are its
-/// [`FixRun`]'s, and so is its tooth: 24 bytes a fix.
-#[derive(Clone, Copy)]
-struct StiffnessFix {
+/// [`FixRun`]'s, and so is its tooth. One column per quantity, a fix's entry in each: the
+/// kicks are added to the teeth's own rates as slices.
+#[derive(Default)]
+struct StiffnessFixes {
     /// Scattered minus class stiffness \[N/m\].
-    dk: f64,
-    /// `-dk y` and `-dk u_i` at the latest evaluation \[N\].
-    force_own_n: f64,
-    force_class_n: f64,
+    dk: Vec<f64>,
+    /// The half-step velocity kicks of the latest evaluation \[m/s\]: `-dk y h / m` through
+    /// the tooth's impulse filter, on its own state, and `-dk u_i h / m` on its class's `W'`.
+    /// Both half kicks of a sub-step apply the same, so they are formed once, at the
+    /// evaluation, with the operations the kicks took (the same bits).
+    kick_own: Vec<f64>,
+    kick_class: Vec<f64>,
 }
 
 /// Consecutive fixes of one gear and tooth class on consecutive teeth: they read one `y`,
@@ -53,7 +57,7 @@ impl FixRun {
 
 /// Every stiffness fix of the model, in gear and tooth order, and their runs.
 pub(super) struct Fixes {
-    fixes: Vec<StiffnessFix>,
+    fixes: StiffnessFixes,
     runs: Vec<FixRun>,
 }
 
@@ -62,14 +66,16 @@ impl Fixes {
     /// tooth's class in `tooth_class`), cut into runs where `own` lays consecutive teeth's
     /// propagators out consecutively.
     pub fn new(model: &Model, tooth_class: &[usize], own: &OwnStates) -> Self {
-        let (mut fixes, mut runs) = (Vec::new(), Vec::<FixRun>::new());
+        let (mut fixes, mut runs) = (StiffnessFixes::default(), Vec::<FixRun>::new());
         for (gi, g) in model.gears.iter().enumerate() {
             let first = crate::solver::first_tooth(model, gi);
             let pairs = g.tooth_stiffness_n_m.iter().zip(g.unscattered_stiffness_n_m());
             for (t, (&k, &k_class)) in pairs.enumerate().filter(|(_, (k, c))| k != c) {
                 let (tooth, class) = (first + t, tooth_class[first + t]);
-                let i = fixes.len();
-                fixes.push(StiffnessFix { dk: k - k_class, force_own_n: 0.0, force_class_n: 0.0 });
+                let i = fixes.dk.len();
+                fixes.dk.push(k - k_class);
+                fixes.kick_own.push(0.0);
+                fixes.kick_class.push(0.0);
                 match runs.last_mut() {
                     Some(r)
                         if r.class == class
@@ -96,7 +102,7 @@ impl Fixes {
     /// Number of fixes.
     #[cfg(test)]
     pub fn count(&self) -> usize {
-        self.fixes.len()
+        self.fixes.dk.len()
     }
 
     /// The runs, in order.
@@ -106,43 +112,43 @@ impl Fixes {
     }
 
     /// The scatter's stiffness corrections at the current deflections, and their hub
-    /// reactions added to `hub_torque` \[N m\], per gear.
+    /// reactions added to `hub_torque` \[N m\], per gear; their kicks for half a step `h`
+    /// \[s\] at sub-cycling `level` (the step's kicks read them).
     #[inline]
-    pub fn evaluate(&mut self, train: &Train, hub_torque: &mut [f64]) {
+    pub fn evaluate(&mut self, train: &Train, hub_torque: &mut [f64], h: f64, level: usize) {
+        let StiffnessFixes { dk, kick_own, kick_class } = &mut self.fixes;
         for run in &self.runs {
             let c = &train.classes[run.class];
             // The teeth are held: their own states are current.
             let y = train.chains[c.chain].x[c.base];
-            let r = train.gears[c.gear].r;
+            let gear = &train.gears[c.gear];
+            let (r, inv_m) = (gear.r, h / gear.m);
             let mut torque = hub_torque[c.gear];
             let own_w = train.own.held_w_run(run.teeth.clone());
-            for (f, &w) in self.fixes[run.fixes()].iter_mut().zip(own_w) {
+            let filters = train.own.filter_run(run.teeth.clone(), level);
+            let fixes = run.fixes();
+            let kicks = kick_own[fixes.clone()].iter_mut().zip(&mut kick_class[fixes.clone()]);
+            for (((&dk, &w), &filter), (own, class)) in
+                dk[fixes].iter().zip(own_w).zip(filters).zip(kicks)
+            {
                 let u = y + w;
-                f.force_own_n = -f.dk * y;
-                f.force_class_n = -f.dk * u;
-                torque += r * f.dk * u;
+                *own = -dk * y * inv_m * filter;
+                *class = -dk * u * inv_m;
+                torque += r * dk * u;
             }
             hub_torque[c.gear] = torque;
         }
     }
 
-    /// Half a step `h` \[s\] of the latest evaluation's corrections, at sub-cycling `level`:
-    /// on each tooth's own state and, summed over the run, on its class's `W'`.
+    /// Half a step of the latest evaluation's corrections: on each tooth's own state and,
+    /// summed over the run, on its class's `W'`.
     #[inline]
-    pub fn half_kick(&self, train: &mut Train, h: f64, level: usize) {
+    pub fn half_kick(&self, train: &mut Train) {
         for run in &self.runs {
-            // `h / m` once per run, not per tooth (the same value).
             let c = &train.classes[run.class];
-            let inv_m = h / train.gears[c.gear].m;
             let class_rate = &mut train.chains[c.chain].x[c.base + 3];
-            let mut sum = *class_rate;
-            // One pass: the sum's chain of additions runs beside the teeth's kicks.
-            let kicks = self.fixes[run.fixes()].iter().map(|f| {
-                sum += f.force_class_n * inv_m;
-                f.force_own_n * inv_m
-            });
-            train.own.kick_run(run.teeth.clone(), kicks, level);
-            *class_rate = sum;
+            *class_rate = self.fixes.kick_class[run.fixes()].iter().fold(*class_rate, |s, k| s + k);
+            train.own.kick_run(run.teeth.clone(), &self.fixes.kick_own[run.fixes()]);
         }
     }
 }

@@ -140,7 +140,9 @@ impl<'m> ExactSplit<'m> {
             self.hub_torque[mesh.driven] += tb;
             self.stats.contact_evaluations += ms.contacts().len() as u64;
         }
-        self.fixes.evaluate(&self.train, &mut self.hub_torque);
+        // The half step the kicks apply (`half_kick`'s, to the bit).
+        let h = 0.5 * self.clock.h;
+        self.fixes.evaluate(&self.train, &mut self.hub_torque, h, self.clock.level);
         self.drive.evaluate(self.model, &self.train, self.clock.time_s());
         Ok(())
     }
@@ -152,7 +154,7 @@ impl<'m> ExactSplit<'m> {
         for (ms, mesh) in self.meshes.iter().zip(&self.model.meshes) {
             ms.half_kick(mesh, &mut self.train, h, self.clock.level);
         }
-        self.fixes.half_kick(&mut self.train, h, self.clock.level);
+        self.fixes.half_kick(&mut self.train);
         for g in 0..self.train.gears.len() {
             let torque = self.hub_torque[g];
             if torque != 0.0 {

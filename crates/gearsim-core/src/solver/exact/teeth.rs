@@ -376,24 +376,22 @@ impl OwnStates {
         self.prop_of[t + 1] == self.prop_of[t] + 1
     }
 
-    /// [`Self::kick`] on each of the held teeth `teeth` (not empty) in turn, by the velocity
-    /// kicks `dvs`, one a tooth, where each tooth's propagator follows the one before's
-    /// ([`Self::props_follow`]): the states and the filters are read as slices.
+    /// The impulse filters at sub-cycling `level` of the held teeth `teeth`, each tooth's
+    /// propagator following the one before's ([`Self::props_follow`]).
     #[inline]
-    pub fn kick_run(
-        &mut self,
-        teeth: Range<usize>,
-        dvs: impl ExactSizeIterator<Item = f64>,
-        level: usize,
-    ) {
-        // Every kick is taken: the caller's iterator may carry a sum of its own.
-        assert_eq!(dvs.len(), teeth.len(), "one kick a tooth");
+    pub fn filter_run(&self, teeth: Range<usize>, level: usize) -> impl Iterator<Item = &f64> {
         let p = self.prop_of[teeth.start];
         debug_assert!((teeth.start..teeth.end - 1).all(|t| self.props_follow(t)), "{teeth:?}");
+        self.sub_steps[level][p..p + teeth.len()].iter().map(|s| &s.filter)
+    }
+
+    /// Velocity kicks `dvs` \[m/s\], already through their impulse filters
+    /// ([`Self::filter_run`]), on the held teeth `teeth`, one a tooth.
+    #[inline]
+    pub fn kick_run(&mut self, teeth: Range<usize>, dvs: &[f64]) {
         debug_assert!(teeth.clone().all(|t| self.hold[t] > 0), "{teeth:?} kicked while lazy");
-        let sub_steps = &self.sub_steps[level][p..p + teeth.len()];
-        for ((wd, s), dv) in self.wd[teeth].iter_mut().zip(sub_steps).zip(dvs) {
-            *wd += dv * s.filter;
+        for (wd, dv) in self.wd[teeth].iter_mut().zip(dvs) {
+            *wd += dv;
         }
     }
 
