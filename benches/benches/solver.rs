@@ -1,8 +1,9 @@
-//! Solver benchmarks, at the presets' dt = 10 us, every step sampled (100 kHz):
+//! Solver benchmarks, at each preset's own step (the paper's 10 us, the rig's 3.33 us), every
+//! step sampled:
 //!
-//! * `startup`: the first 0.2 simulated s from rest (20,000 steps), where contacts close
-//!   hard and the impulses are sub-cycled;
-//! * `steady`: the run loop for 0.2 s (20,000 steps) from the state at 1 s, reached outside
+//! * `startup`: the first 0.2 simulated s from rest (20,000 steps of the paper, 60,000 of the
+//!   rig), where contacts close hard and the impulses are sub-cycled;
+//! * `steady`: the run loop for 0.2 s from the state at 1 s, reached outside
 //!   the timing, with the power ledger running (started at 0.5 s, and again by the run loop
 //!   0.1 s into the window, its `steady_start_s`) as in every case's steady window;
 //! * `case_5s`: one whole 5 s case (500,000 steps), as `gearsim simulate` runs it, into a
@@ -24,8 +25,8 @@ fn main() {
     divan::main();
 }
 
-/// The timed steady window \[s\]: 20,000 steps at 10 us (the model's `t_end_s`; the run loop
-/// takes that many steps from wherever the integrator stands).
+/// The timed steady window \[s\] (the model's `t_end_s`; the run loop takes that many steps
+/// from wherever the integrator stands).
 const STEADY_S: f64 = 0.2;
 
 fn preset(name: &str) -> Config {
@@ -46,8 +47,9 @@ fn model(mut cfg: Config, t_end_s: f64, steady_start_s: f64) -> Model {
 /// An integrator at 1 s, its ledger started at 0.5 s (as the run loop starts it).
 fn at_one_second(model: &Model) -> Box<dyn Integrator + '_> {
     let mut integ = solver::integrator(model);
-    for i in 0..100_000 {
-        if i == 50_000 {
+    let steps = (1.0 / model.dt_s()).round() as u64;
+    for i in 0..steps {
+        if i == steps / 2 {
             integ.start_ledger();
         }
         integ.step().expect("runs");
