@@ -112,7 +112,7 @@ const SURE_FORCE: f64 = 1e-13;
 /// that. Found by Newton's method on the total force, which is convex and increasing in the
 /// approach (each pair's series law is), from `hi`, where it is at least the load: from above
 /// a convex increasing function's Newton steps never overshoot. A handful of evaluations
-/// instead of the bisection's forty, which then evaluates only inside the interval.
+/// instead of the bisection's forty halvings, which then evaluate only inside the interval.
 fn surely_around(
     mesh: &Mesh,
     c_teeth: f64,
@@ -190,7 +190,8 @@ pub fn roll_state(mesh: &Mesh, c_teeth: f64, load_n: f64, s: f64) -> RollState {
 }
 
 /// [`roll_state`], its bisection told where the root surely is (`known`) or not: the same
-/// bits either way (a unit test holds them equal), in a third of the time.
+/// bits either way (a unit test holds them equal), with half the force evaluations (27 a pair
+/// instead of 55 on the rig at 50 N m).
 fn solve_roll(mesh: &Mesh, c_teeth: f64, load_n: f64, s: f64, known: bool) -> RollState {
     let eps = mesh.contact_ratio;
     let relief = |sigma: f64| mesh.relief.map_or(0.0, |r| r.at(sigma, eps).0);
