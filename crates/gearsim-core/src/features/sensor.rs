@@ -168,11 +168,6 @@ impl Resampler {
         Ok(Self { fs_in: fs_in_hz, fs_out: fs_out_hz, grid, table })
     }
 
-    /// Where its outputs fall.
-    pub fn grid(&self) -> &ResampleGrid {
-        &self.grid
-    }
-
     /// Input rate \[Hz\].
     pub fn fs_in(&self) -> f64 {
         self.fs_in

@@ -118,12 +118,10 @@ fn surely_around(
     c_teeth: f64,
     pairs: &[(f64, f64)],
     relief: &impl Fn(f64) -> f64,
+    total: &impl Fn(f64) -> f64,
     load_n: f64,
     hi: f64,
 ) -> Option<(f64, f64)> {
-    let total = |x: f64| -> f64 {
-        pairs.iter().map(|&(sg, _)| pair_force(mesh, c_teeth, x - relief(sg))).sum()
-    };
     // The total and its slope: a pair's dF / dy from its force, as y = F c + (F / K)^(1/n)
     // gives dy / dF = c + u / (n F), u = (F / K)^(1/n).
     let with_slope = |x: f64| -> (f64, f64) {
@@ -211,8 +209,9 @@ fn solve_roll(mesh: &Mesh, c_teeth: f64, load_n: f64, s: f64, known: bool) -> Ro
         while total(hi) < load_n && hi < 1.0 {
             hi *= 2.0;
         }
+        let pairs = &st.pairs[..st.len];
         let sure = known
-            .then(|| surely_around(mesh, c_teeth, &st.pairs[..st.len], &relief, load_n, hi))
+            .then(|| surely_around(mesh, c_teeth, pairs, &relief, &total, load_n, hi))
             .flatten();
         st.approach_m = bisect_increasing(total, load_n, hi, 200, 1e-14, sure);
     }
@@ -411,10 +410,16 @@ mod tests {
                             let relief = |sg: f64| {
                                 mesh.relief.map_or(0.0, |r| r.at(sg, mesh.contact_ratio).0)
                             };
+                            let total = |x: f64| -> f64 {
+                                pairs
+                                    .iter()
+                                    .map(|&(sg, _)| pair_force(&mesh, c_teeth, x - relief(sg)))
+                                    .sum()
+                            };
                             let hi = fast.approach_m * 2.0;
-                            told += usize::from(
-                                surely_around(&mesh, c_teeth, pairs, &relief, load, hi).is_some(),
-                            );
+                            let sure =
+                                surely_around(&mesh, c_teeth, pairs, &relief, &total, load, hi);
+                            told += usize::from(sure.is_some());
                             cases += 1;
                         }
                     }
