@@ -9,7 +9,14 @@
 //! GEARSIM_BLESS=1 cargo test --release -p gearsim-core --test golden
 //! ```
 //!
-//! and commit `tests/golden/solver.txt`. The hashes assume IEEE-754 double arithmetic without
+//! and commit `tests/golden/solver.txt`.
+//!
+//! A change of rounding (issue 38: a sum taken in another order) moves every bit but must not
+//! move the physics. `rig-features.txt` therefore holds every feature of loaded rig cases with
+//! the manufacturing scatter as the solver pinned bit for bit to df394d6 computed them
+//! (written at ec0a168), and each must stay within 1e-9 of it, relative. It is blessed on
+//! its own (`GEARSIM_BLESS_FEATURES=1`), and only for a change of the physics: re-blessing it
+//! with each change of rounding would let the errors add up unseen. The hashes assume IEEE-754 double arithmetic without
 //! fused multiply-adds. Rust fuses nothing it is not asked to (the code has no `mul_add`), so
 //! a build for the machine's CPU (`RUSTFLAGS="-C target-cpu=native"`, which vectorises with
 //! AVX) gives the same hashes: checked on an x86_64 with AVX-512 and FMA.
@@ -17,7 +24,9 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
+use gearsim_core::case::run_case;
 use gearsim_core::config::IntegratorKind;
+use gearsim_core::features::{FeatureExtractor, FeatureSettings};
 use gearsim_core::signals::SignalBuffer;
 use gearsim_core::{ModelConfig, presets, rng, solver};
 
@@ -118,4 +127,101 @@ fn reference_runs_match_their_snapshot() {
         );
     }
     assert_eq!(pinned.lines().count(), now.lines().count(), "snapshot has other cases:\n{now}");
+}
+
+/// Loaded rig cases with scatter (50 N m, and neither mesh lets go in the steady window),
+/// healthy and with a stiffness loss, on two units, at the 10 us the rig sweeps run: name and
+/// config.
+fn loaded_rig_cases() -> Vec<(String, ModelConfig)> {
+    let mut out = Vec::new();
+    for unit in [1, 2] {
+        for d in [0.0, 0.5] {
+            let mut c = presets::rig();
+            c.sim.dt_s = 10e-6;
+            c.sim.t_end_s = 1.0;
+            c.sim.steady_start_s = 0.5;
+            c.load.torque_n_m = 50.0;
+            c.defects[0].size = Some(d);
+            let scatter = c.scatter.as_mut().expect("the rig has scatter");
+            scatter.seed = unit;
+            // Grade 2: the preset's grade 6 lets the meshes of these units rattle at 50 N m
+            // (a mesh force of zero in up to a fifth of the samples), and an impact amplifies
+            // any change of rounding; the stiffness scatter, whose fixes a change of their
+            // sums' order moves, is the preset's.
+            scatter.iso_grade = 2;
+            out.push((format!("rig-unit{unit}-d{d}"), c));
+        }
+    }
+    out
+}
+
+/// Every feature of the housing accelerometers, the motor torque, the meshes' forces and the
+/// gears' accelerations: `(case, feature, value)`.
+fn loaded_rig_features() -> Vec<(String, String, f64)> {
+    let settings = FeatureSettings {
+        signals: ["housing_accel_*", "motor_torque", "mesh*_force", "gear*_alpha"]
+            .map(String::from)
+            .to_vec(),
+        ..FeatureSettings::default()
+    };
+    let extractor = FeatureExtractor::new(settings.clone()).expect("valid settings");
+    let mut rows = Vec::new();
+    for (name, cfg) in loaded_rig_cases() {
+        let out = run_case(&cfg, &settings, 1, &|| false).expect("the case runs");
+        // Loaded: neither mesh lets go in the steady window.
+        let from = out.signals.index_at(cfg.sim.steady_start_s);
+        for mesh in ["mesh1_force", "mesh2_force"] {
+            let force = &out.signals.get(mesh).expect("a mesh force")[from..];
+            let least = force.iter().copied().fold(f64::INFINITY, f64::min);
+            assert!(least > 0.0, "{name}: {mesh} falls to {least} N");
+        }
+        for f in out.named_features(&extractor) {
+            rows.push((name.clone(), f.name, f.value));
+        }
+    }
+    rows
+}
+
+#[test]
+fn loaded_rig_features_stay_within_1e9_of_the_pinned_solvers() {
+    let path: PathBuf =
+        [env!("CARGO_MANIFEST_DIR"), "tests", "golden", "rig-features.txt"].iter().collect();
+    let now = loaded_rig_features();
+    if std::env::var_os("GEARSIM_BLESS_FEATURES").is_some() {
+        let mut text = String::from("# case feature value (tests/golden.rs)\n");
+        for (case, feature, value) in &now {
+            // `{:?}` prints the shortest text that reads back to the same bits.
+            writeln!(text, "{case} {feature} {value:?}").unwrap();
+        }
+        std::fs::write(&path, &text).expect("write the features");
+        println!("wrote {} features to {}", now.len(), path.display());
+        return;
+    }
+    let pinned = std::fs::read_to_string(&path).expect("tests/golden/rig-features.txt exists");
+    let pinned: Vec<(&str, &str, f64)> = pinned
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| {
+            let mut w = l.split(' ');
+            let (case, feature) = (w.next().unwrap(), w.next().unwrap());
+            (case, feature, w.next().unwrap().parse().expect("a number"))
+        })
+        .collect();
+    assert_eq!(pinned.len(), now.len(), "the cases or the feature columns changed");
+    assert!(now.len() > 1000, "a full feature set: {}", now.len());
+    let (mut worst, mut finite) = ((0.0f64, String::new()), 0);
+    for ((case, feature, want), (got_case, got_feature, got)) in pinned.iter().zip(&now) {
+        assert_eq!((*case, *feature), (got_case.as_str(), got_feature.as_str()));
+        if want.is_nan() {
+            assert!(got.is_nan(), "{case} {feature}: {got}, pinned NaN");
+            continue;
+        }
+        finite += 1;
+        let rel = if *want == 0.0 { got.abs() } else { ((got - want) / want).abs() };
+        assert!(rel <= 1e-9, "{case} {feature}: {got:e}, pinned {want:e}, relative {rel:.1e}");
+        if rel > worst.0 {
+            worst = (rel, format!("{case} {feature}"));
+        }
+    }
+    println!("{finite} finite features; the largest relative change {:.2e} ({})", worst.0, worst.1);
 }
