@@ -23,22 +23,19 @@ use crate::model::Model;
 struct StiffnessFixes {
     /// Scattered minus class stiffness \[N/m\].
     dk: Vec<f64>,
-    /// The half-step velocity kicks of the latest evaluation \[m/s\]: `-dk y h / m` through
-    /// the tooth's impulse filter, on its own state, and `-dk u_i h / m` on its class's `W'`.
-    /// Both half kicks of a sub-step apply the same, so they are formed once, at the
-    /// evaluation, with the operations the kicks took (the same bits).
+    /// The half-step velocity kicks of the latest evaluation on the teeth's own states
+    /// \[m/s\]: `-dk y h / m` through the tooth's impulse filter. Both half kicks of a
+    /// sub-step apply the same, so they are formed once, at the evaluation.
     kick_own: Vec<f64>,
-    kick_class: Vec<f64>,
+    /// The correction forces `dk u_i` of the latest evaluation \[N\], which the run sums.
+    force: Vec<f64>,
 }
-
 /// Consecutive fixes of one gear and tooth class on consecutive teeth: they read one `y`,
-/// kick one `W'` and load one hub. A run's sums (its class's `W'` kick, its hub's reaction)
-/// are taken in a register, term by term in the fixes' order: the same additions in the same
-/// order as adding each fix into memory, so the same bits; but a sum through memory waits at
-/// every term for its own store to be forwarded, and the scatter's hundred teeth summed that
-/// way were a fifth of a `rig` step. Its teeth (and their propagators, see
-/// [`OwnStates::props_follow`]) being consecutive, a run reads and kicks their own states as
-/// slices, with no index to look up or bounds check per fix.
+/// kick one `W'` and load one hub. One sum of its correction forces gives both (its class's
+/// `W'` kick, its hub's reaction), taken in four interleaved partial sums ([`sum4`]). Its
+/// teeth (and their propagators, see [`OwnStates::props_follow`]) being consecutive, a run
+/// reads and kicks their own states as slices, with no index to look up or bounds check per
+/// fix.
 pub(super) struct FixRun {
     /// Index into the tooth classes (its gear, its chain and `y`'s place in it).
     pub class: usize,
@@ -46,6 +43,9 @@ pub(super) struct FixRun {
     first_fix: usize,
     /// The global teeth of its fixes, in the same order.
     pub teeth: Range<usize>,
+    /// The half-step kick of the latest evaluation on its class's `W'`: `-h / m sum dk u_i`
+    /// \[m/s\].
+    kick_class: f64,
 }
 
 impl FixRun {
@@ -75,7 +75,7 @@ impl Fixes {
                 let i = fixes.dk.len();
                 fixes.dk.push(k - k_class);
                 fixes.kick_own.push(0.0);
-                fixes.kick_class.push(0.0);
+                fixes.force.push(0.0);
                 match runs.last_mut() {
                     Some(r)
                         if r.class == class
@@ -84,7 +84,12 @@ impl Fixes {
                     {
                         r.teeth.end = tooth + 1;
                     }
-                    _ => runs.push(FixRun { class, first_fix: i, teeth: tooth..tooth + 1 }),
+                    _ => runs.push(FixRun {
+                        class,
+                        first_fix: i,
+                        teeth: tooth..tooth + 1,
+                        kick_class: 0.0,
+                    }),
                 }
             }
         }
@@ -116,27 +121,26 @@ impl Fixes {
     /// \[s\] at sub-cycling `level` (the step's kicks read them).
     #[inline]
     pub fn evaluate(&mut self, train: &Train, hub_torque: &mut [f64], h: f64, level: usize) {
-        let StiffnessFixes { dk, kick_own, kick_class } = &mut self.fixes;
-        for run in &self.runs {
+        let StiffnessFixes { dk, kick_own, force } = &mut self.fixes;
+        for run in &mut self.runs {
             let c = &train.classes[run.class];
             // The teeth are held: their own states are current.
             let y = train.chains[c.chain].x[c.base];
             let gear = &train.gears[c.gear];
             let (r, inv_m) = (gear.r, h / gear.m);
-            let mut torque = hub_torque[c.gear];
             let own_w = train.own.held_w_run(run.teeth.clone());
             let filters = train.own.filter_run(run.teeth.clone(), level);
             let fixes = run.fixes();
-            let kicks = kick_own[fixes.clone()].iter_mut().zip(&mut kick_class[fixes.clone()]);
-            for (((&dk, &w), &filter), (own, class)) in
-                dk[fixes].iter().zip(own_w).zip(filters).zip(kicks)
+            let kicks = kick_own[fixes.clone()].iter_mut().zip(&mut force[fixes.clone()]);
+            for (((&dk, &w), &filter), (own, force)) in
+                dk[fixes.clone()].iter().zip(own_w).zip(filters).zip(kicks)
             {
-                let u = y + w;
                 *own = -dk * y * inv_m * filter;
-                *class = -dk * u * inv_m;
-                torque += r * dk * u;
+                *force = dk * (y + w);
             }
-            hub_torque[c.gear] = torque;
+            let sum = sum4(&force[fixes]);
+            hub_torque[c.gear] += r * sum;
+            run.kick_class = -sum * inv_m;
         }
     }
 
@@ -146,9 +150,46 @@ impl Fixes {
     pub fn half_kick(&self, train: &mut Train) {
         for run in &self.runs {
             let c = &train.classes[run.class];
-            let class_rate = &mut train.chains[c.chain].x[c.base + 3];
-            *class_rate = self.fixes.kick_class[run.fixes()].iter().fold(*class_rate, |s, k| s + k);
+            train.chains[c.chain].x[c.base + 3] += run.kick_class;
             train.own.kick_run(run.teeth.clone(), &self.fixes.kick_own[run.fixes()]);
         }
+    }
+}
+
+/// The sum of `xs` in four interleaved partial sums, `((s0 + s1) + (s2 + s3))` and then the
+/// tail in order. A sum in one register waits at every term for the addition before it (a
+/// hundred teeth of the scatter summed that way twice a sub-step, and once more for the hub,
+/// were a tenth of a `rig` step); four independent ones overlap. The rounding differs from the
+/// sum in order by a few units in the last place of the largest term.
+#[inline]
+fn sum4(xs: &[f64]) -> f64 {
+    let mut chunks = xs.chunks_exact(4);
+    let mut s = [0.0f64; 4];
+    for c in &mut chunks {
+        s[0] += c[0];
+        s[1] += c[1];
+        s[2] += c[2];
+        s[3] += c[3];
+    }
+    chunks.remainder().iter().fold((s[0] + s[1]) + (s[2] + s[3]), |acc, x| acc + x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::sum4;
+
+    #[test]
+    fn sum4_is_the_sum_in_its_order() {
+        // Integers below 2^53 add exactly in any order: the partial sums must cover every
+        // term once, whatever the length's remainder.
+        for n in 0..13 {
+            let xs: Vec<f64> = (0..n).map(|i| f64::from(1u32 << i)).collect();
+            assert_eq!(sum4(&xs), f64::from((1u32 << n) - 1), "{n} terms");
+        }
+        // The order: (1 - 1e16) + (1e16 + 1) loses both ones (the spacing at 1e16 is 2); the
+        // sum in order, ((1 - 1e16) + 1e16) + 1, keeps the last.
+        let xs = [1.0, -1e16, 1e16, 1.0];
+        assert_eq!(xs.iter().sum::<f64>(), 1.0);
+        assert_eq!(sum4(&xs), 0.0);
     }
 }
