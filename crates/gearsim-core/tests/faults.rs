@@ -457,6 +457,7 @@ fn a_pit_adds_its_depth_to_the_separation_exactly_where_it_lies() {
                 ),
                 hubs: [(0.0, 0.0); 2],
                 edge_w: 0.0,
+                eccentricity: None,
             };
             let flanks = |m: &Model| {
                 let mut v = Vec::new();

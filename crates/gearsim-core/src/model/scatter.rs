@@ -450,6 +450,45 @@ pub struct FlankOffset {
     pub lever_m: [f64; 2],
 }
 
+/// The sines and cosines of a mesh's two eccentricity angles `theta = phi + phase` (driving,
+/// driven) at an evaluation. Two `sin_cos` an evaluation were a twentieth of a `rig` step;
+/// between evaluations a hub turns by a few milliradians, so the next are rotated on by that
+/// angle ([`rotated`]), with exact sines every [`Self::MAX_AGE`] evaluations so that the
+/// rotations' rounding (an ulp or two each) never adds up past tens of ulps of the
+/// eccentricity (1e-19 m at 10 um).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EccentricityTurn {
+    theta_rad: [f64; 2],
+    sin_cos: [(f64, f64); 2],
+    /// Rotations since the last exact sines.
+    age: u32,
+}
+
+impl EccentricityTurn {
+    /// Rotations between exact sines.
+    pub const MAX_AGE: u32 = 16;
+
+    /// `(sin theta, cos theta)` of the driving (0) and the driven (1) gear.
+    pub fn sin_cos(&self) -> [(f64, f64); 2] {
+        self.sin_cos
+    }
+}
+
+/// `(sin, cos)` of `theta + d` from those of `theta`, for `|d| <= 0.05` rad (else `None`):
+/// `sin d` and `1 - cos d` by their Taylor series, whose first omitted terms (`d^9 / 9!`,
+/// `d^10 / 10!`) are below 1e-16 of the kept ones there, and the rotation taken as a
+/// correction of the old values, which keeps their precision.
+#[inline]
+fn rotated((s, c): (f64, f64), d: f64) -> Option<(f64, f64)> {
+    if !(d.abs() <= 0.05) {
+        return None;
+    }
+    let d2 = d * d;
+    let sin_d = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)));
+    let versin_d = 0.5 * d2 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)));
+    Some((s + (c * sin_d - s * versin_d), c - (s * sin_d + c * versin_d)))
+}
+
 /// One mesh's view of its two gears' draws, laid out for the pair loop: index 0 is the
 /// driving gear, 1 the driven one; flank side 0 the drive flank, 1 the coast flank.
 #[derive(Debug, Clone, PartialEq)]
@@ -491,16 +530,44 @@ impl MeshScatter {
     }
 
     /// The eccentricities' offsets of the drive and the coast flank at hub angles `phi_rad`
-    /// (driving, driven). Each gear's centre, offset by e and turning with it, moves its
-    /// flanks by its projection on each line of action: on the drive flank `e sin(theta)`,
-    /// `theta = phi + phase`, for both gears; on the coast flank `-e sin(theta - 2 alpha)` for
-    /// the driving gear and `-e sin(theta + 2 alpha)` for the driven one (docs/model.md).
+    /// (driving, driven), from exact sines ([`Self::eccentricity_of`]).
     #[inline]
     pub fn eccentricity_at(&self, phi_rad: [f64; 2]) -> [FlankOffset; 2] {
+        self.eccentricity_of(&self.turn(phi_rad, None))
+    }
+
+    /// Where the eccentricities stand at hub angles `phi_rad` (driving, driven): rotated on
+    /// from `previous`, this mesh's turn at an earlier evaluation, when it is near
+    /// ([`EccentricityTurn`]), else from exact sines.
+    #[inline]
+    pub fn turn(&self, phi_rad: [f64; 2], previous: Option<&EccentricityTurn>) -> EccentricityTurn {
+        let theta_rad = [0, 1].map(|g| phi_rad[g] + self.eccentricity[g].1);
+        match previous {
+            Some(p) if p.age < EccentricityTurn::MAX_AGE => {
+                let mut sin_cos = [(0.0, 0.0); 2];
+                for g in 0..2 {
+                    match rotated(p.sin_cos[g], theta_rad[g] - p.theta_rad[g]) {
+                        Some(sc) => sin_cos[g] = sc,
+                        None => return self.turn(phi_rad, None),
+                    }
+                }
+                EccentricityTurn { theta_rad, sin_cos, age: p.age + 1 }
+            }
+            _ => EccentricityTurn { theta_rad, sin_cos: theta_rad.map(f64::sin_cos), age: 0 },
+        }
+    }
+
+    /// The eccentricities' offsets of the drive and the coast flank at `turn`. Each gear's
+    /// centre, offset by e and turning with it, moves its flanks by its projection on each
+    /// line of action: on the drive flank `e sin(theta)`, `theta = phi + phase`, for both
+    /// gears; on the coast flank `-e sin(theta - 2 alpha)` for the driving gear and
+    /// `-e sin(theta + 2 alpha)` for the driven one (docs/model.md).
+    #[inline]
+    pub fn eccentricity_of(&self, turn: &EccentricityTurn) -> [FlankOffset; 2] {
         let (c2, s2) = self.coast_turn;
         let mut out = [FlankOffset::default(); 2];
-        for (g, &(e, phase)) in self.eccentricity.iter().enumerate() {
-            let (s, c) = (phi_rad[g] + phase).sin_cos();
+        for (g, &(e, _)) in self.eccentricity.iter().enumerate() {
+            let (s, c) = turn.sin_cos[g];
             // sin(theta -+ 2 alpha) and its derivative: -+ for the driving (0) / driven (1).
             let turn = if g == 0 { -s2 } else { s2 };
             let (coast, coast_d) = (s * c2 + c * turn, c * c2 - s * turn);
@@ -545,6 +612,40 @@ impl MeshScatter {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A turn rotated on evaluation by evaluation stays within a few ulps of the exact sines,
+    /// at any angle and at the steps a hub turns by, and renews itself every `MAX_AGE`.
+    #[test]
+    fn a_rotated_turn_is_the_exact_sines_to_a_few_ulps() {
+        let sc = MeshScatter {
+            pitch_m: [vec![], vec![]],
+            profile: [[vec![], vec![]], [vec![], vec![]]],
+            eccentricity: [(1e-5, 0.3), (2e-5, -1.1)],
+            coast_turn: (0.8f64.cos(), 0.8f64.sin()),
+            inv_contact_ratio: 0.6,
+        };
+        let mut worst = 0.0f64;
+        for (start, step) in [(0.0, 1.6e-3), (500.0, 7.3e-4), (-3.0, -2.2e-3), (1e4, 0.033)] {
+            let mut turn = sc.turn([start, 1.5 * start], None);
+            for i in 1..=200 {
+                let phi = [start + step * i as f64, 1.5 * (start + step * i as f64)];
+                turn = sc.turn(phi, Some(&turn));
+                assert_eq!(turn.age, i % (EccentricityTurn::MAX_AGE + 1));
+                let exact = sc.turn(phi, None);
+                for g in 0..2 {
+                    let ((s, c), (se, ce)) = (turn.sin_cos[g], exact.sin_cos[g]);
+                    worst = worst.max((s - se).abs()).max((c - ce).abs());
+                }
+                let (a, b) = (sc.eccentricity_of(&turn), sc.eccentricity_at(phi));
+                assert!((a[1].offset_m - b[1].offset_m).abs() < 1e-19, "{a:?} {b:?}");
+            }
+        }
+        // An ulp or two a rotation, `MAX_AGE` rotations at most.
+        assert!(worst < 4e-15, "{worst:e}");
+        // Beyond 0.05 rad, exact sines.
+        let turn = sc.turn([0.0, 0.0], None);
+        assert_eq!(sc.turn([0.06, 0.0], Some(&turn)), sc.turn([0.06, 0.0], None));
+    }
 
     /// The grade-5 formulas at the rig's gear 1 (m 4.5 mm, d 135 mm) by hand, and the step of
     /// sqrt(2) per grade.

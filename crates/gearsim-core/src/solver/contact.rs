@@ -39,6 +39,7 @@
 //! ([`separation_torques`]).
 
 use crate::model::faults::{FlankEffect, Pit};
+use crate::model::scatter::EccentricityTurn;
 use crate::model::{Mesh, Model};
 
 /// The flank of a contact.
@@ -143,6 +144,9 @@ pub struct MeshPosition {
     /// Half the roll \[base pitches\] of the step whose kicks carry this evaluation's forces,
     /// `0.5 h |ds/dt|`, when the zone's edges are weighted (see [`Self::following`]); 0 off.
     pub edge_w: f64,
+    /// Where the eccentricities of the scatter stand at `hubs`, when the mesh has scatter
+    /// (`None` on a mesh with scatter: from exact sines at `hubs`, where they are read).
+    pub eccentricity: Option<EccentricityTurn>,
 }
 
 impl MeshPosition {
@@ -161,7 +165,9 @@ impl MeshPosition {
 
     /// [`Self::new`], with the teeth of the zone's first pair stepped from `previous`, this
     /// mesh's position at an earlier evaluation, when the zone moved by at most a pair: no
-    /// 64-bit division of [`tooth_of`] (tens of cycles each) in every evaluation.
+    /// 64-bit division of [`tooth_of`] (tens of cycles each) in every evaluation; and its
+    /// eccentricities rotated on from there
+    /// ([`crate::model::scatter::MeshScatter::turn`]).
     ///
     /// Edge weighting, `edge_step_s` = the step `h` \[s\] whose kicks carry the force evaluated
     /// here (ignored with `frozen` pairs, which never enter nor leave). The contact law is
@@ -204,7 +210,11 @@ impl MeshPosition {
         };
         let teeth = (model.gears[mesh.driving].teeth(), model.gears[mesh.driven].teeth());
         let lo_teeth = pair_teeth(zone.0, teeth, previous.map(|p| (p.zone.0, p.lo_teeth)));
-        Self { s, s_rate, zone, lo_teeth, hubs: [hub_a, hub_b], edge_w }
+        let eccentricity = mesh
+            .scatter
+            .as_ref()
+            .map(|sc| sc.turn([hub_a.0, hub_b.0], previous.and_then(|p| p.eccentricity.as_ref())));
+        Self { s, s_rate, zone, lo_teeth, hubs: [hub_a, hub_b], edge_w, eccentricity }
     }
 }
 
@@ -224,7 +234,10 @@ pub fn for_each_flank(
     let (za, zb) = (model.gears[mesh.driving].teeth(), model.gears[mesh.driven].teeth());
     let (lo, hi) = pos.zone;
     // The eccentricities move every pair of the mesh alike: once per evaluation.
-    let ecc = mesh.scatter.as_ref().map(|sc| sc.eccentricity_at([pos.hubs[0].0, pos.hubs[1].0]));
+    let ecc = mesh.scatter.as_ref().map(|sc| match &pos.eccentricity {
+        Some(turn) => sc.eccentricity_of(turn),
+        None => sc.eccentricity_at([pos.hubs[0].0, pos.hubs[1].0]),
+    });
     let (cr, w) = (mesh.contact_ratio, pos.edge_w);
     let (mut ta, mut tb) = pos.lo_teeth;
     for m in lo..=hi {
