@@ -453,9 +453,9 @@ pub struct FlankOffset {
 /// The sines and cosines of a mesh's two eccentricity angles `theta = phi + phase` (driving,
 /// driven) at an evaluation. Two `sin_cos` an evaluation were a twentieth of a `rig` step;
 /// between evaluations a hub turns by a few milliradians, so the next are rotated on by that
-/// angle ([`rotated`]), with exact sines every [`Self::MAX_AGE`] evaluations so that the
-/// rotations' rounding (an ulp or two each) never adds up past tens of ulps of the
-/// eccentricity (1e-19 m at 10 um).
+/// angle (Taylor series of its sine and versine), with exact sines every [`Self::MAX_AGE`]
+/// evaluations so that the rotations' rounding (an ulp or two each) never adds up past tens
+/// of ulps of the eccentricity (1e-19 m at 10 um).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EccentricityTurn {
     theta_rad: [f64; 2],
