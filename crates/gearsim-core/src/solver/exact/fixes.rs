@@ -30,6 +30,7 @@ struct StiffnessFixes {
     /// The correction forces `dk u_i` of the latest evaluation \[N\], which the run sums.
     force: Vec<f64>,
 }
+
 /// Consecutive fixes of one gear and tooth class on consecutive teeth: they read one `y`,
 /// kick one `W'` and load one hub. One sum of its correction forces gives both (its class's
 /// `W'` kick, its hub's reaction), taken in four interleaved partial sums ([`sum4`]). Its
@@ -157,10 +158,10 @@ impl Fixes {
 }
 
 /// The sum of `xs` in four interleaved partial sums, `((s0 + s1) + (s2 + s3))` and then the
-/// tail in order. A sum in one register waits at every term for the addition before it (a
-/// hundred teeth of the scatter summed that way twice a sub-step, and once more for the hub,
-/// were a tenth of a `rig` step); four independent ones overlap. The rounding differs from the
-/// sum in order by a few units in the last place of the largest term.
+/// tail in order. A sum in one register waits at every term for the addition before it; four
+/// independent ones overlap (with the run's two sums made one, a `rig` case with scatter runs
+/// in about 0.93 of the time). Its rounding errors are of the size of the sum in order's,
+/// but not the same ones.
 #[inline]
 fn sum4(xs: &[f64]) -> f64 {
     let mut chunks = xs.chunks_exact(4);
