@@ -226,9 +226,9 @@ fn q90_and_max(v: &[f64]) -> (f64, f64) {
 /// carry spectral lines at the rounding floor (the motor torque's mesh harmonics at 1e-10 N m),
 /// so that conditioning is 2e-8 to 4e-8 relative at the 90th percentile and 1e-6 to 5e-6 at
 /// most, and only about 40 % of the features stay within 1e-9 of the pinned values: no change
-/// of rounding can keep every one there. The bound is therefore the
-/// conditioning's, per case, at its 90th percentile and at its largest, times
-/// [`CONDITIONING_FACTOR`]. A change of the physics moves features by orders more.
+/// of rounding can keep every one there. The bound is therefore the conditioning's, per case,
+/// at its 90th percentile and at its largest, times [`CONDITIONING_FACTOR`]. A change of the
+/// physics moves features by orders more.
 #[test]
 fn loaded_rig_features_move_no_more_than_the_pinned_solvers_conditioning() {
     let path: PathBuf =

@@ -467,11 +467,6 @@ pub struct EccentricityTurn {
 impl EccentricityTurn {
     /// Rotations between exact sines.
     pub const MAX_AGE: u32 = 16;
-
-    /// `(sin theta, cos theta)` of the driving (0) and the driven (1) gear.
-    pub fn sin_cos(&self) -> [(f64, f64); 2] {
-        self.sin_cos
-    }
 }
 
 /// `(sin, cos)` of `theta + d` from those of `theta`, for `|d| <= 0.05` rad (else `None`):
