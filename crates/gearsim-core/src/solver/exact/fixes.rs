@@ -127,8 +127,7 @@ impl Fixes {
             let c = &train.classes[run.class];
             // The teeth are held: their own states are current.
             let y = train.chains[c.chain].x[c.base];
-            let gear = &train.gears[c.gear];
-            let (r, inv_m) = (gear.r, h / gear.m);
+            let inv_m = h / train.gears[c.gear].m;
             let own_w = train.own.held_w_run(run.teeth.clone());
             let filters = train.own.filter_run(run.teeth.clone(), level);
             let fixes = run.fixes();
@@ -136,25 +135,69 @@ impl Fixes {
             for (((&dk, &w), &filter), (own, force)) in
                 dk[fixes.clone()].iter().zip(own_w).zip(filters).zip(kicks)
             {
-                *own = -dk * y * inv_m * filter;
-                *force = dk * (y + w);
+                (*own, *force) = correction(dk, y, w, inv_m, filter);
             }
-            let sum = sum4(&force[fixes]);
-            hub_torque[c.gear] += r * sum;
-            run.kick_class = -sum * inv_m;
+        }
+        self.add_reactions(train, hub_torque, h);
+    }
+
+    /// A sub-step's drift of the fixed teeth with what the fixes do around it, in one pass a
+    /// run: the first half kick's corrections on their own states (which [`Self::half_kick`]
+    /// with `teeth: false` left out), the drift over a sub-step of `level`, and the
+    /// corrections at the drifted state for half a step `h` \[s\] (what [`Self::evaluate`]
+    /// would form from it). The chains must have drifted already (it reads their `y`); the
+    /// evaluation that follows adds the reactions ([`Self::add_reactions`]). The same bits as
+    /// the three apart.
+    #[inline]
+    pub fn kick_drift(&mut self, train: &mut Train, h: f64, level: usize) {
+        let StiffnessFixes { dk, kick_own, force } = &mut self.fixes;
+        let Train { chains, classes, gears, own, .. } = train;
+        for run in &self.runs {
+            let c = &classes[run.class];
+            let y = chains[c.chain].x[c.base];
+            let inv_m = h / gears[c.gear].m;
+            let fixes = run.fixes();
+            let (dk, kick_own, force) =
+                (&dk[fixes.clone()], &mut kick_own[fixes.clone()], &mut force[fixes]);
+            own.kick_drift_run(run.teeth.clone(), level, kick_own, dk, force, |w, filter, dk| {
+                correction(dk, y, w, inv_m, filter)
+            });
         }
     }
 
-    /// Half a step of the latest evaluation's corrections: on each tooth's own state and,
-    /// summed over the run, on its class's `W'`.
+    /// The hub reactions of the latest corrections, added to `hub_torque` \[N m\], and
+    /// their kicks on the classes' `W'` for half a step `h` \[s\]: one sum a run.
     #[inline]
-    pub fn half_kick(&self, train: &mut Train) {
+    pub fn add_reactions(&mut self, train: &Train, hub_torque: &mut [f64], h: f64) {
+        for run in &mut self.runs {
+            let c = &train.classes[run.class];
+            let gear = &train.gears[c.gear];
+            let sum = sum4(&self.fixes.force[run.fixes()]);
+            hub_torque[c.gear] += gear.r * sum;
+            run.kick_class = -sum * (h / gear.m);
+        }
+    }
+
+    /// Half a step of the latest evaluation's corrections: summed over each run, on its
+    /// class's `W'`, and, with `teeth`, on each tooth's own state (a sub-step's first half
+    /// kick leaves those to [`Self::kick_drift`]).
+    #[inline]
+    pub fn half_kick(&self, train: &mut Train, teeth: bool) {
         for run in &self.runs {
             let c = &train.classes[run.class];
             train.chains[c.chain].x[c.base + 3] += run.kick_class;
-            train.own.kick_run(run.teeth.clone(), &self.fixes.kick_own[run.fixes()]);
+            if teeth {
+                train.own.kick_run(run.teeth.clone(), &self.fixes.kick_own[run.fixes()]);
+            }
         }
     }
+}
+
+/// A fix's half-step kick on its tooth's own state \[m/s\], `-dk y h / m` through the
+/// tooth's impulse filter (`inv_m` is `h / m`), and its correction force `dk u_i` \[N\].
+#[inline(always)]
+fn correction(dk: f64, y: f64, w: f64, inv_m: f64, filter: f64) -> (f64, f64) {
+    (-dk * y * inv_m * filter, dk * (y + w))
 }
 
 /// The sum of `xs` in four interleaved partial sums, `((s0 + s1) + (s2 + s3))` and then the

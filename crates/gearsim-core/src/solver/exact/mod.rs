@@ -47,10 +47,10 @@
 //!
 //! * `train`: the linear train: the chains' exact systems (`chain`: propagators in register
 //!   blocks, with an AVX copy), the hubs' and tooth classes' places in them and the teeth's
-//!   own states (`teeth`: held or lazy); where a hub or a tooth is, the kicks on them, the
-//!   drift;
+//!   own states (`teeth`: held or lazy); where a hub or a tooth is, the kicks on them;
 //! * `mesh`: each mesh's contacts, their forces, hub torques and impulses;
-//! * `fixes`: the manufacturing scatter's stiffness corrections;
+//! * `fixes`: the manufacturing scatter's stiffness corrections, which ride their teeth's
+//!   drift (one pass a sub-step: the kick, the drift, the new corrections);
 //! * `drive`: the Kloss motor's rate and the random load;
 //! * `sampling`: the step means the samples read; `ledger`: the power ledger;
 //! * `subcycling`: the levels, the step's choice of level and the clock;
@@ -130,6 +130,11 @@ impl<'m> ExactSplit<'m> {
     /// Positions changed: find the pairs in contact, the force each carries over the step and
     /// the torques on the hubs, and the motor's Kloss rate.
     fn evaluate(&mut self) -> Result<(), SimError> {
+        self.evaluate_with(FixCorrections::FromState)
+    }
+
+    /// [`Self::evaluate`], the fixes' corrections formed as `fixes` says.
+    fn evaluate_with(&mut self, fixes: FixCorrections) -> Result<(), SimError> {
         self.stiffest = 0.0;
         self.hub_torque.iter_mut().for_each(|t| *t = 0.0);
         for (mi, mesh) in self.model.meshes.iter().enumerate() {
@@ -142,19 +147,28 @@ impl<'m> ExactSplit<'m> {
         }
         // The half step the kicks apply (`half_kick`'s, to the bit).
         let h = 0.5 * self.clock.h;
-        self.fixes.evaluate(&self.train, &mut self.hub_torque, h, self.clock.level);
+        match fixes {
+            FixCorrections::FromState => {
+                self.fixes.evaluate(&self.train, &mut self.hub_torque, h, self.clock.level)
+            }
+            FixCorrections::Drifted => {
+                self.fixes.add_reactions(&self.train, &mut self.hub_torque, h)
+            }
+        }
         self.drive.evaluate(self.model, &self.train, self.clock.time_s());
         Ok(())
     }
 
     /// Applies half a step of the impulses found by the latest evaluation: tooth impulses,
-    /// hub torques, the Kloss motor rate; and books their dissipative work.
-    fn half_kick(&mut self) {
+    /// hub torques, the Kloss motor rate; and books their dissipative work. Without
+    /// `fix_teeth`, the fixes' kicks on their teeth's own states are left to the drift that
+    /// follows ([`Self::drift`]).
+    fn half_kick(&mut self, fix_teeth: bool) {
         let h = 0.5 * self.clock.h;
         for (ms, mesh) in self.meshes.iter().zip(&self.model.meshes) {
             ms.half_kick(mesh, &mut self.train, h, self.clock.level);
         }
-        self.fixes.half_kick(&mut self.train);
+        self.fixes.half_kick(&mut self.train, fix_teeth);
         for g in 0..self.train.gears.len() {
             let torque = self.hub_torque[g];
             if torque != 0.0 {
@@ -168,6 +182,27 @@ impl<'m> ExactSplit<'m> {
             }
         }
     }
+
+    /// A sub-step's drift after a half kick without the fixes' teeth: the chains, then the
+    /// fixed teeth with their kicks and new corrections ([`Fixes::kick_drift`]), then the
+    /// other held teeth.
+    fn drift(&mut self) {
+        let level = self.clock.level;
+        for ch in &mut self.train.chains {
+            ch.drift(level);
+        }
+        self.fixes.kick_drift(&mut self.train, 0.5 * self.clock.h, level);
+        self.train.own.drift_unpinned(level);
+    }
+}
+
+/// Where an evaluation takes the stiffness fixes' corrections from.
+#[derive(Clone, Copy)]
+enum FixCorrections {
+    /// Formed from the present state.
+    FromState,
+    /// Formed by the drift that led to the present state ([`Fixes::kick_drift`]).
+    Drifted,
 }
 
 impl StateView for ExactSplit<'_> {
@@ -221,10 +256,10 @@ impl Integrator for ExactSplit<'_> {
             self.evaluate()?;
         }
         for _ in 0..1u64 << level {
-            self.half_kick();
-            self.train.drift(self.clock.level);
-            self.evaluate()?;
-            self.half_kick();
+            self.half_kick(false);
+            self.drift();
+            self.evaluate_with(FixCorrections::Drifted)?;
+            self.half_kick(true);
         }
         self.clock.step += 1;
         self.stats.steps += 1;

@@ -150,6 +150,30 @@ impl Moments {
     }
 }
 
+/// The [`SubStep`]s of one level as columns, one entry a propagator: what a pinned run's
+/// pass ([`OwnStates::kick_drift_run`]) reads as slices, indexed as its states are.
+struct SubStepColumns {
+    /// The propagators' entries, row-major: `p00 w + p01 w'`, `p10 w + p11 w'`.
+    p00: Vec<f64>,
+    p01: Vec<f64>,
+    p10: Vec<f64>,
+    p11: Vec<f64>,
+    filter: Vec<f64>,
+}
+
+impl SubStepColumns {
+    fn of(steps: &[SubStep]) -> Self {
+        let column = |f: fn(&SubStep) -> f64| steps.iter().map(f).collect();
+        Self {
+            p00: column(|s| s.prop[0]),
+            p01: column(|s| s.prop[1]),
+            p10: column(|s| s.prop[2]),
+            p11: column(|s| s.prop[3]),
+            filter: column(|s| s.filter),
+        }
+    }
+}
+
 /// A tooth's propagator and impulse filter over one sub-step of a level: what the held teeth
 /// read every sub-step, laid out by level (see [`OwnStates`]).
 #[derive(Clone, Copy)]
@@ -190,6 +214,8 @@ pub(super) struct OwnStates {
     /// tooth's 288-byte `ToothProp`; with the scatter's 100 held teeth those did not stay in
     /// the L1 cache.
     sub_steps: Vec<Vec<SubStep>>,
+    /// The same as columns, by level ([`Self::kick_drift_run`]).
+    columns: Vec<SubStepColumns>,
     prop_of: Vec<usize>,
     class_of: Vec<usize>,
     /// Each class's propagator (its lazy teeth's), and the moments of its lazy teeth.
@@ -215,8 +241,9 @@ impl OwnStates {
         for &c in &class_of {
             lazy[c].count += 1;
         }
-        let sub_steps =
+        let sub_steps: Vec<Vec<SubStep>> =
             (0..LEVELS).map(|l| props.iter().map(|p| p.sub_step(l)).collect()).collect();
+        let columns = sub_steps.iter().map(|level| SubStepColumns::of(level)).collect();
         Self {
             w: vec![0.0; teeth],
             wd: vec![0.0; teeth],
@@ -231,6 +258,7 @@ impl OwnStates {
             tick_s: dt / TICKS_PER_STEP as f64,
             props,
             sub_steps,
+            columns,
             prop_of,
             class_of,
             class_prop,
@@ -410,7 +438,10 @@ impl OwnStates {
         }
     }
 
-    /// Advances the held teeth and the lazy teeth's moments over one sub-step of `level`.
+    /// Advances the held teeth and the lazy teeth's moments over one sub-step of `level`
+    /// (the step drifts the pinned runs with their fixes' kicks instead:
+    /// [`Self::kick_drift_run`], [`Self::drift_unpinned`]).
+    #[cfg(test)]
     pub fn drift(&mut self, level: usize) {
         let sub_step = &self.sub_steps[level];
         // Each tooth on its own: the order of the teeth moves no bit.
@@ -422,6 +453,48 @@ impl OwnStates {
                 (*w, *wd) = apply(&s.prop, (*w, *wd));
             }
         }
+        self.drift_unpinned(level);
+    }
+
+    /// [`Self::kick_run`] of `kicks` on the pinned run `teeth`, then its drift over a sub-step
+    /// of `level`, tooth by tooth: then `(kicks[i], outs[i]) = after(w, filter, ins[i])`,
+    /// given the tooth's drifted own deflection, its impulse filter at `level` and its entry
+    /// of `ins` (one a tooth, as `outs`: what the caller keeps per tooth). One pass where a
+    /// stiffness fix took three (its half kick, the drift, its correction at the drifted
+    /// state), each tooth with the same operations in the same order: the same bits. Every
+    /// operand is a slice of the run's length, the propagators' columns too, so the loop has
+    /// no bounds check (read through zipped iterators, it took more instructions).
+    #[inline]
+    pub fn kick_drift_run(
+        &mut self,
+        teeth: Range<usize>,
+        level: usize,
+        kicks: &mut [f64],
+        ins: &[f64],
+        outs: &mut [f64],
+        after: impl Fn(f64, f64, f64) -> (f64, f64),
+    ) {
+        debug_assert!(self.pinned.contains(&teeth), "{teeth:?} is no pinned run");
+        let n = teeth.len();
+        let p = self.prop_of[teeth.start];
+        let c = &self.columns[level];
+        let (p00, p01, p10, p11) =
+            (&c.p00[p..][..n], &c.p01[p..][..n], &c.p10[p..][..n], &c.p11[p..][..n]);
+        let filter = &c.filter[p..][..n];
+        let (w, wd) = (&mut self.w[teeth.clone()], &mut self.wd[teeth]);
+        let (kicks, ins, outs) = (&mut kicks[..n], &ins[..n], &mut outs[..n]);
+        for i in 0..n {
+            wd[i] += kicks[i];
+            // `apply`'s operations, in its order.
+            (w[i], wd[i]) = (p00[i] * w[i] + p01[i] * wd[i], p10[i] * w[i] + p11[i] * wd[i]);
+            (kicks[i], outs[i]) = after(w[i], filter[i], ins[i]);
+        }
+    }
+
+    /// [`Self::drift`] of everything but the pinned runs, which the caller advances with
+    /// [`Self::kick_drift_run`] in the same sub-step (before or after this).
+    pub fn drift_unpinned(&mut self, level: usize) {
+        let sub_step = &self.sub_steps[level];
         for &t in &self.loose {
             let p = &sub_step[self.prop_of[t]].prop;
             (self.w[t], self.wd[t]) = apply(p, (self.w[t], self.wd[t]));
@@ -571,6 +644,51 @@ mod tests {
             one.rate_square_sums(&[0.3], &mut sa);
             run.rate_square_sums(&[0.3], &mut sb);
             assert_eq!(sa[0].to_bits(), sb[0].to_bits(), "step {i}");
+        }
+    }
+
+    /// A pinned run kicked and drifted in one pass ([`OwnStates::kick_drift_run`]) takes the
+    /// bits of its kicks ([`OwnStates::kick_run`]) and then the drift, at every level, and
+    /// hands its `after` each tooth's drifted deflection, filter and item.
+    #[test]
+    fn a_run_kicked_and_drifted_in_one_pass_keeps_the_bits_of_the_two() {
+        let (k, m) = (5.0e8f64, 0.013);
+        let c = 2e-3 * (k * m).sqrt();
+        let props = || (0..3).map(|i| ToothProp::new((0.97 + 0.03 * i as f64) * k, c, m, DT));
+        let apart_props: Vec<_> = props().collect();
+        let mut apart = OwnStates::new(apart_props, vec![0, 1, 2], vec![0; 3], vec![0], DT);
+        let mut fused = OwnStates::new(props().collect(), vec![0, 1, 2], vec![0; 3], vec![0], DT);
+        for own in [&mut apart, &mut fused] {
+            own.pin_run(0..3);
+            for t in 0..3 {
+                own.shift(t, 1e-6 * (t as f64 + 1.0), -0.01 * t as f64);
+            }
+        }
+        // Each tooth's next kick depends on its drifted state, as a fix's correction does.
+        let next = |w: f64, filter: f64| -3e2 * w * filter + 1e-5;
+        let (mut kicks_apart, mut kicks_fused) = ([2e-4, -1e-4, 3e-5], [2e-4, -1e-4, 3e-5]);
+        for i in 0..3_000 {
+            let level = i % 3;
+            apart.kick_run(0..3, &kicks_apart);
+            apart.drift(level);
+            let filters: Vec<f64> = apart.filter_run(0..3, level).copied().collect();
+            for t in 0..3 {
+                kicks_apart[t] = next(apart.held_w_run(0..3)[t], filters[t]);
+            }
+            // What goes out: each tooth's drifted deflection, plus its filter times its `in`.
+            let (ins, mut outs) = ([1.0, 2.0, 3.0], [0.0; 3]);
+            fused.kick_drift_run(0..3, level, &mut kicks_fused, &ins, &mut outs, |w, f, x| {
+                (next(w, f), w + f * x)
+            });
+            for t in 0..3 {
+                let (a, b) = (apart.state(t), fused.state(t));
+                assert_eq!((a.0.to_bits(), a.1.to_bits()), (b.0.to_bits(), b.1.to_bits()));
+                assert_eq!(kicks_apart[t].to_bits(), kicks_fused[t].to_bits(), "step {i}");
+                assert_eq!(outs[t].to_bits(), (a.0 + filters[t] * ins[t]).to_bits());
+            }
+            // The unpinned drift moves the clock alone here: the run has drifted.
+            fused.drift_unpinned(level);
+            assert_eq!(fused.now, apart.now);
         }
     }
 

@@ -2,8 +2,9 @@
 //! ([`ChainSys`]), the hubs' and the tooth classes' places in it, and the teeth's own states
 //! ([`OwnStates`]). It answers where a hub or a tooth is (a tooth's `u_i = y + w_i` from its
 //! class's `y` in the chain state and its own `w_i`), takes the kicks on a tooth or a hub, and
-//! drifts everything over a sub-step, and checks its state for divergence. The other parts
-//! read and kick it; none holds a piece of it.
+//! checks its state for divergence. Its parts drift on their own, in the order of
+//! `ExactSplit::drift`, which the stiffness fixes join. The other parts read and kick it; none
+//! holds a piece of it.
 
 use super::chain::ChainSys;
 use super::subcycling::Clock;
@@ -135,14 +136,6 @@ impl Train {
         let x = &mut self.chains[c.chain].x;
         x[c.base + 2] += du;
         x[c.base + 3] += dv;
-    }
-
-    /// Advances the chains and the held teeth over one sub-step of `level`.
-    pub fn drift(&mut self, level: usize) {
-        for ch in &mut self.chains {
-            ch.drift(level);
-        }
-        self.own.drift(level);
     }
 
     /// The divergence check of the whole state at the present step of `clock`: every tooth's
