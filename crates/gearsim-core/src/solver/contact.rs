@@ -144,8 +144,10 @@ pub struct MeshPosition {
     /// Half the roll \[base pitches\] of the step whose kicks carry this evaluation's forces,
     /// `0.5 h |ds/dt|`, when the zone's edges are weighted (see [`Self::following`]); 0 off.
     pub edge_w: f64,
-    /// Where the eccentricities of the scatter stand at `hubs`, when the mesh has scatter
-    /// (`None` on a mesh with scatter: from exact sines at `hubs`, where they are read).
+    /// Where the scatter's eccentricities stand at `hubs`, rotated on from the previous
+    /// position ([`Self::following`] on a mesh with scatter). `None` on a mesh without
+    /// scatter, and on a position built by hand: a mesh with scatter then reads them from
+    /// exact sines at `hubs`.
     pub eccentricity: Option<EccentricityTurn>,
 }
 

@@ -405,12 +405,13 @@ impl OwnStates {
     }
 
     /// The impulse filters at sub-cycling `level` of the held teeth `teeth`, each tooth's
-    /// propagator following the one before's ([`Self::props_follow`]).
+    /// propagator following the one before's ([`Self::props_follow`]): a slice of the level's
+    /// columns, as [`Self::kick_drift_run`] reads them.
     #[inline]
-    pub fn filter_run(&self, teeth: Range<usize>, level: usize) -> impl Iterator<Item = &f64> {
+    pub fn filter_run(&self, teeth: Range<usize>, level: usize) -> &[f64] {
         let p = self.prop_of[teeth.start];
         debug_assert!((teeth.start..teeth.end - 1).all(|t| self.props_follow(t)), "{teeth:?}");
-        self.sub_steps[level][p..p + teeth.len()].iter().map(|s| &s.filter)
+        &self.columns[level].filter[p..p + teeth.len()]
     }
 
     /// Velocity kicks `dvs` \[m/s\], already through their impulse filters
@@ -671,7 +672,7 @@ mod tests {
             let level = i % 3;
             apart.kick_run(0..3, &kicks_apart);
             apart.drift(level);
-            let filters: Vec<f64> = apart.filter_run(0..3, level).copied().collect();
+            let filters = apart.filter_run(0..3, level).to_vec();
             for t in 0..3 {
                 kicks_apart[t] = next(apart.held_w_run(0..3)[t], filters[t]);
             }
